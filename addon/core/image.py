@@ -1,0 +1,211 @@
+"""Image utilities shared by every effect: validation, sanitising, resampling and
+the 4-tap jittered ("Kawase") pass.
+
+Images are ``(H, W, C)`` float32 arrays of linear, scene-referred values (C is 1, 3
+or 4); single-channel passes such as depth may also be ``(H, W)``. Nothing here
+modifies its input.
+"""
+
+import numpy as np
+
+#: Largest magnitude kept by :func:`sanitize`: the largest finite half float, which is
+#: what an OpenEXR half channel can hold. One +Inf pixel becomes this instead of
+#: spreading Inf (and then NaN) through a whole blur.
+CEILING = 65504.0
+
+#: Rec. 709 / sRGB luminance weights for linear RGB.
+LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+def check_image(image, name="image", *, channels=(1, 3, 4), allow_2d=False):
+    """Return ``image`` as a float32 array, or raise ValueError naming ``name``.
+
+    Empty images (a zero dimension) are allowed: every effect maps them to an empty
+    result of the same shape.
+    """
+    arr = np.asarray(image)
+    if arr.dtype.kind not in "fiub":
+        raise ValueError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
+    if arr.ndim == 2 and allow_2d:
+        return arr.astype(np.float32, copy=False)
+    if arr.ndim != 3 or arr.shape[2] not in channels:
+        want = " or ".join(str(c) for c in channels)
+        extra = " or (H, W)" if allow_2d else ""
+        raise ValueError(
+            f"{name}: expected shape (H, W, C) with C = {want}{extra}, got {arr.shape}"
+        )
+    return arr.astype(np.float32, copy=False)
+
+
+def sanitize(image, *, ceiling=CEILING):
+    """Return a float32 copy with NaN and -Inf set to 0 and values clamped to
+    ``[-ceiling, ceiling]`` (so +Inf and 1e30 become ``ceiling``).
+
+    ceiling: positive float, default :data:`CEILING` (65504, the half-float maximum).
+    """
+    if not ceiling > 0 or not np.isfinite(ceiling):
+        raise ValueError(f"ceiling: must be a positive finite number, got {ceiling!r}")
+    arr = np.array(image, dtype=np.float32, copy=True)
+    arr[np.isnan(arr) | np.isneginf(arr)] = 0.0
+    np.clip(arr, -ceiling, ceiling, out=arr)
+    return arr
+
+
+def luminance(image):
+    """Rec. 709 luminance of the RGB channels of an ``(H, W, C>=3)`` image, ``(H, W)``."""
+    arr = np.asarray(image, dtype=np.float32)
+    return arr[..., 0] * LUMA[0] + arr[..., 1] * LUMA[1] + arr[..., 2] * LUMA[2]
+
+
+def check_size(height, width, name="size"):
+    """Validate an output size in pixels (both at least 1)."""
+    for label, value in (("height", height), ("width", width)):
+        if int(value) != value or value < 1:
+            raise ValueError(f"{name}: {label} must be a whole number >= 1, got {value!r}")
+    return int(height), int(width)
+
+
+def _area_matrix(n_in, n_out):
+    """(n_out, n_in) weights of an exact box resample: output pixel i averages the
+    input interval [i * n_in / n_out, (i + 1) * n_in / n_out)."""
+    edges = np.arange(n_out + 1, dtype=np.float64) * (n_in / n_out)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    left = np.arange(n_in, dtype=np.float64)[None, :]
+    overlap = np.clip(np.minimum(hi, left + 1) - np.maximum(lo, left), 0.0, None)
+    return (overlap / (hi - lo)).astype(np.float32)
+
+
+def _area_axis(arr, n_out, axis):
+    n_in = arr.shape[axis]
+    if n_out == n_in:
+        return arr
+    if n_in % n_out == 0:
+        f = n_in // n_out
+        shape = arr.shape[:axis] + (n_out, f) + arr.shape[axis + 1 :]
+        return arr.reshape(shape).mean(axis=axis + 1, dtype=np.float32)
+    m = _area_matrix(n_in, n_out)
+    moved = np.moveaxis(arr, axis, 0)
+    out = np.tensordot(m, moved, axes=(1, 0))
+    return np.moveaxis(out, 0, axis).astype(np.float32, copy=False)
+
+
+def area_downsample(image, height, width):
+    """Exact box (area-average) resample of ``image`` to ``(height, width)``.
+
+    Any ratio works (not only whole factors); each output pixel is the mean of the
+    input area it covers, so the image's mean value is preserved exactly. Use it to
+    shrink; growing with it gives nearest-neighbour blocks (use :func:`bilinear_upsample`).
+    """
+    arr = check_image(image, allow_2d=True)
+    height, width = check_size(height, width)
+    if arr.size == 0:
+        return np.zeros((height, width) + arr.shape[2:], np.float32)
+    return _area_axis(_area_axis(arr, height, 0), width, 1)
+
+
+def _bilinear_axis(arr, n_out, axis):
+    n_in = arr.shape[axis]
+    if n_out == n_in:
+        return arr
+    # Pixel centres line up as on a GPU: output centre i maps to input position
+    # (i + 0.5) * n_in / n_out - 0.5, clamped to the edge texels.
+    pos = (np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - 0.5
+    pos = np.clip(pos, 0.0, n_in - 1)
+    i0 = np.floor(pos).astype(np.intp)
+    i1 = np.minimum(i0 + 1, n_in - 1)
+    frac = (pos - i0).astype(np.float32)
+    shape = [1] * arr.ndim
+    shape[axis] = n_out
+    frac = frac.reshape(shape)
+    a = np.take(arr, i0, axis=axis)
+    b = np.take(arr, i1, axis=axis)
+    return a + (b - a) * frac
+
+
+def bilinear_upsample(image, height, width):
+    """Bilinear resample of ``image`` to ``(height, width)`` with GPU-style pixel
+    centres and clamp-to-edge addressing (the way a texture unit magnifies a small
+    glare or blur buffer)."""
+    arr = check_image(image, allow_2d=True)
+    height, width = check_size(height, width)
+    if arr.size == 0:
+        return np.zeros((height, width) + arr.shape[2:], np.float32)
+    # Width first while there are few rows, then whole rows are gathered (fast).
+    return _bilinear_axis(_bilinear_axis(arr, width, 1), height, 0)
+
+
+def resample(image, height, width):
+    """Resize each axis with :func:`area_downsample` where it shrinks and
+    :func:`bilinear_upsample` where it grows."""
+    arr = check_image(image, allow_2d=True)
+    height, width = check_size(height, width)
+    if arr.size == 0:
+        return np.zeros((height, width) + arr.shape[2:], np.float32)
+    for axis, n in ((1, width), (0, height)):
+        arr = _area_axis(arr, n, axis) if n < arr.shape[axis] else _bilinear_axis(arr, n, axis)
+    return arr
+
+
+EDGES = ("clamp", "wrap")
+
+
+def _pad(arr, before, after, axis, edge):
+    widths = [(0, 0)] * arr.ndim
+    widths[axis] = (before, after)
+    return np.pad(arr, widths, mode="edge" if edge == "clamp" else "wrap")
+
+
+def _kawase_axis(arr, k, axis, edge):
+    # The 1-D factor of the 4-tap pass: bilinear taps at +-(k + 0.5) average texel
+    # pairs, so the taps are -k-1, -k, k, k+1 with weight 1/4 each.
+    n = arr.shape[axis]
+    p = _pad(arr, k + 1, k + 1, axis, edge)
+
+    def tap(offset):
+        start = k + 1 + offset
+        return p[(slice(None),) * axis + (slice(start, start + n),)]
+
+    return (tap(-k - 1) + tap(-k) + tap(k) + tap(k + 1)) * np.float32(0.25)
+
+
+def kawase_pass(image, k, *, edge="clamp"):
+    """One pass of the 4-tap jittered filter (talk: "Kawase blur").
+
+    Each output texel is the mean of four bilinear taps at (+-(k+0.5), +-(k+0.5))
+    texels, i.e. a separable 4-tap kernel per axis with variance ``k^2 + k + 1/2``.
+
+    k: whole number >= 0, the pass index in texels. edge: ``"clamp"`` (repeat the
+    border texel) or ``"wrap"`` (tile).
+    """
+    arr = check_image(image, allow_2d=True)
+    if int(k) != k or k < 0:
+        raise ValueError(f"k: must be a whole number >= 0, got {k!r}")
+    if edge not in EDGES:
+        raise ValueError(f"edge: must be one of {EDGES}, got {edge!r}")
+    if arr.size == 0:
+        return arr.copy()
+    k = int(k)
+    return _kawase_axis(_kawase_axis(arr, k, 0, edge), k, 1, edge)
+
+
+def kawase_blur(image, passes=(0, 1, 2, 2, 3), *, edge="clamp"):
+    """Apply :func:`kawase_pass` for each k in ``passes``; the result approximates a
+    Gaussian of variance ``sum(k^2 + k + 1/2)`` texels^2 per axis (5.34^2 for the
+    classic 0, 1, 2, 2, 3)."""
+    arr = check_image(image, allow_2d=True).copy()
+    for k in passes:
+        arr = kawase_pass(arr, k, edge=edge)
+    return arr
+
+
+def kawase_variance(passes):
+    """Per-axis variance in texels^2 of :func:`kawase_blur` with ``passes``."""
+    return float(sum(k * k + k + 0.5 for k in passes))
+
+
+def buffer_size(height, width, fraction):
+    """Size of a working buffer that is ``fraction`` of the frame on each axis,
+    at least 1x1. fraction: (0, 1]."""
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction: must be in (0, 1], got {fraction!r}")
+    return max(1, round(height * fraction)), max(1, round(width * fraction))
