@@ -10,8 +10,8 @@ Each effect module of the core declares one :class:`Effect` named ``EFFECT``;
 :data:`EFFECTS` collects them in pipeline order.
 """
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 
 KINDS = ("float", "int", "bool", "enum")
 
