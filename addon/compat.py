@@ -1,0 +1,299 @@
+"""The one place where Blender 4.5 LTS and 5.x differ for RTFX.
+
+Everything else in RTFX calls these functions instead of checking
+``bpy.app.version``. What differs:
+
+- The scene's compositor tree: 4.5 has ``scene.use_nodes`` + ``scene.node_tree``
+  with a Composite node; 5.x assigns a node group to
+  ``scene.compositing_node_group`` whose Group Output has an Image socket.
+- Node options: many are RNA properties in 4.5 and menu input sockets in 5.x
+  (Glare type/quality, Scale type, Translate interpolation/extension, Filter type,
+  Set Alpha mode). :func:`set_option` takes one canonical key and an upper-case
+  value (``"BILINEAR"``) and writes whichever form the running Blender has.
+- A few socket names (Filter ``Fac`` -> ``Factor``): :func:`find_socket`.
+- Multilayer EXR: ``file_format = 'OPEN_EXR_MULTILAYER'`` (4.5) vs
+  ``media_type = 'MULTI_LAYER_IMAGE'`` (5.x).
+"""
+
+import bpy
+
+VERSION = tuple(bpy.app.version)
+#: True on Blender 5.0 and later (compositor trees are node groups; options are sockets).
+IS_5X = VERSION >= (5, 0, 0)
+
+COMPOSITOR = "compositor"
+SHADER = "shader"
+TREE_TYPES = {COMPOSITOR: "CompositorNodeTree", SHADER: "ShaderNodeTree"}
+GROUP_NODE_TYPES = {COMPOSITOR: "CompositorNodeGroup", SHADER: "ShaderNodeGroup"}
+
+#: Canonical option key -> (4.5 property name, 5.x menu socket name).
+OPTIONS = {
+    "interpolation": ("interpolation", "Interpolation"),
+    "scale_type": ("space", "Type"),
+    "frame_type": ("frame_method", "Frame Type"),
+    "filter_type": ("filter_type", "Type"),
+    "glare_type": ("glare_type", "Type"),
+    "quality": ("quality", "Quality"),
+    "alpha_mode": ("mode", "Type"),
+}
+
+#: Upper-case identifiers whose 5.x menu item is not simply their title case.
+_MENU_NAMES = {"APPLY": "Apply Mask", "REPLACE_ALPHA": "Replace Alpha"}
+
+#: Socket names renamed between versions: name used in specs -> older names.
+SOCKET_ALIASES = {"Factor": ("Fac",)}
+
+#: Translate/Scale edge handling. 4.5 has no "extend": outside samples read zero.
+EXTENSIONS = ("CLIP", "EXTEND", "REPEAT")
+
+
+def menu_name(value):
+    """The 5.x menu item name for an upper-case option identifier."""
+    return _MENU_NAMES.get(value, value.replace("_", " ").title())
+
+
+def set_option(node, key, value):
+    """Set a node option given as canonical ``key`` and upper-case ``value``.
+
+    Works whether the running Blender keeps the option as a property (4.5) or as a
+    menu input socket (5.x). Raises ValueError for an unknown key.
+    """
+    if key in ("extension_x", "extension_y"):
+        return set_extension(node, **{key[len("extension_") :]: value})
+    if key not in OPTIONS:
+        raise ValueError(f"unknown node option {key!r} (known: {', '.join(OPTIONS)})")
+    prop, socket = OPTIONS[key]
+    if hasattr(node, prop) and not (IS_5X and socket in node.inputs):
+        setattr(node, prop, value)
+    else:
+        node.inputs[socket].default_value = menu_name(value)
+
+
+def set_extension(node, *, x=None, y=None):
+    """Edge handling of a Translate/Scale/Transform node per axis: ``"CLIP"``
+    (outside is zero), ``"EXTEND"`` (repeat the border texel; 5.x only, 4.5 falls
+    back to clip) or ``"REPEAT"`` (tile)."""
+    for value in (x, y):
+        if value is not None and value not in EXTENSIONS:
+            raise ValueError(f"extension: must be one of {EXTENSIONS}, got {value!r}")
+    if "Extension X" in node.inputs:
+        if x is not None:
+            node.inputs["Extension X"].default_value = menu_name(x)
+        if y is not None:
+            node.inputs["Extension Y"].default_value = menu_name(y)
+        return
+    if hasattr(node, "wrap_axis"):
+        wx = x == "REPEAT" if x is not None else node.wrap_axis in ("XAXIS", "BOTH")
+        wy = y == "REPEAT" if y is not None else node.wrap_axis in ("YAXIS", "BOTH")
+        node.wrap_axis = {(False, False): "NONE", (True, False): "XAXIS",
+                          (False, True): "YAXIS", (True, True): "BOTH"}[(wx, wy)]
+
+
+def has_extend():
+    """True when Translate can clamp to the border texel (5.x)."""
+    return IS_5X
+
+
+def find_socket(sockets, name, *, kind=None):
+    """The enabled socket called ``name`` (or an older alias) among ``sockets``.
+
+    kind: optional socket type (``"RGBA"``, ``"VALUE"``, ``"VECTOR"``...) to choose
+    between same-named sockets such as the Mix node's A/B per data type.
+    Raises KeyError naming the node when there is none.
+    """
+    names = (name, *SOCKET_ALIASES.get(name, ()))
+    for candidate in names:
+        for sock in sockets:
+            if sock.name != candidate or not getattr(sock, "enabled", True):
+                continue
+            if kind is None or sock.type == kind:
+                return sock
+    # A socket hidden by the node's mode is still a valid link target by index.
+    for candidate in names:
+        for sock in sockets:
+            if sock.name == candidate and (kind is None or sock.type == kind):
+                return sock
+    owner = sockets[0].node.name if len(sockets) else "?"
+    raise KeyError(f"node {owner!r} has no socket {name!r}")
+
+
+# --- node groups ---------------------------------------------------------------
+
+
+def new_tree(name, kind=COMPOSITOR):
+    """A new, empty node group of ``kind`` (``"compositor"`` or ``"shader"``)."""
+    return bpy.data.node_groups.new(name, TREE_TYPES[kind])
+
+
+def tree_kind(tree):
+    for kind, idname in TREE_TYPES.items():
+        if tree.bl_idname == idname:
+            return kind
+    raise ValueError(f"{tree.name!r}: not a compositor or shader tree ({tree.bl_idname})")
+
+
+def group_node_type(kind):
+    return GROUP_NODE_TYPES[kind]
+
+
+#: Interface socket kinds used by RTFX specs -> Blender socket types.
+SOCKET_TYPES = {
+    "RGBA": "NodeSocketColor",
+    "VALUE": "NodeSocketFloat",
+    "INT": "NodeSocketInt",
+    "BOOLEAN": "NodeSocketBool",
+    "VECTOR": "NodeSocketVector",
+    "SHADER": "NodeSocketShader",
+}
+
+
+def add_interface_socket(tree, name, in_out, kind, *, default=None, min_value=None,
+                         max_value=None, description="", hide_value=False):
+    """Add one input or output (``in_out`` ``"INPUT"``/``"OUTPUT"``) to a group's
+    interface, with its default, range and tooltip."""
+    item = tree.interface.new_socket(
+        name, description=description, in_out=in_out, socket_type=SOCKET_TYPES[kind]
+    )
+    if min_value is not None and hasattr(item, "min_value"):
+        item.min_value = min_value
+    if max_value is not None and hasattr(item, "max_value"):
+        item.max_value = max_value
+    if default is not None and hasattr(item, "default_value"):
+        if kind == "RGBA" and len(default) == 3:
+            default = (*default, 1.0)
+        item.default_value = default
+    if hide_value and hasattr(item, "hide_value"):
+        item.hide_value = True
+    return item
+
+
+def interface_sockets(tree, in_out):
+    """The group's interface sockets of one direction, in order."""
+    return [
+        item for item in tree.interface.items_tree
+        if item.item_type == "SOCKET" and item.in_out == in_out
+    ]
+
+
+# --- the scene's compositor tree -------------------------------------------------
+
+
+def compositor_tree(scene, *, create=True):
+    """The scene's compositor node tree (None when it has none and not ``create``).
+
+    A new tree is empty apart from its output (no Render Layers node)."""
+    if IS_5X:
+        tree = scene.compositing_node_group
+        if tree is None and create:
+            tree = new_tree(f"{scene.name} Compositing", COMPOSITOR)
+            scene.compositing_node_group = tree
+        if tree is not None:
+            output_socket(tree)
+        return tree
+    if not scene.use_nodes and not create:
+        return None
+    if not scene.use_nodes:
+        fresh = scene.node_tree is None
+        scene.use_nodes = True
+        if fresh:
+            # use_nodes adds Render Layers + Composite; start from the output only.
+            for node in list(scene.node_tree.nodes):
+                if node.bl_idname != "CompositorNodeComposite":
+                    scene.node_tree.nodes.remove(node)
+    output_socket(scene.node_tree)
+    return scene.node_tree
+
+
+def output_node(tree, *, create=True):
+    """The node that receives the final composite: Composite (4.5) or the active
+    Group Output with an Image socket (5.x)."""
+    if IS_5X:
+        if not any(s.name == "Image" for s in interface_sockets(tree, "OUTPUT")):
+            add_interface_socket(tree, "Image", "OUTPUT", "RGBA")
+        nodes = [n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"]
+        active = [n for n in nodes if getattr(n, "is_active_output", False)]
+        if active or nodes:
+            return (active or nodes)[0]
+        if not create:
+            return None
+        node = tree.nodes.new("NodeGroupOutput")
+        node.location = (600, 0)
+        return node
+    nodes = [n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"]
+    if nodes:
+        return nodes[0]
+    if not create:
+        return None
+    node = tree.nodes.new("CompositorNodeComposite")
+    node.location = (600, 0)
+    return node
+
+
+def output_socket(tree):
+    """The input socket whose image is the scene's composite."""
+    node = output_node(tree)
+    if IS_5X:
+        return find_socket(node.inputs, "Image")
+    return node.inputs["Image"]
+
+
+def render_layer_socket(node, name):
+    """A Render Layers output by pass name (``"Image"``, ``"Depth"``, an AOV name),
+    or None when that pass is not enabled."""
+    for sock in node.outputs:
+        if sock.name == name and getattr(sock, "enabled", True):
+            return sock
+    return None
+
+
+# --- render passes and output formats -------------------------------------------
+
+
+def enable_depth(view_layer, on=True):
+    view_layer.use_pass_z = on
+
+
+def depth_enabled(view_layer):
+    return bool(view_layer.use_pass_z)
+
+
+def find_aov(view_layer, name):
+    for aov in view_layer.aovs:
+        if aov.name == name:
+            return aov
+    return None
+
+
+def ensure_aov(view_layer, name, kind="VALUE"):
+    """The view layer's AOV called ``name``, added (``kind`` VALUE or COLOR) if missing."""
+    aov = find_aov(view_layer, name)
+    if aov is None:
+        aov = view_layer.aovs.add()
+        aov.name = name
+        aov.type = kind
+    return aov
+
+
+def remove_aov(view_layer, name):
+    aov = find_aov(view_layer, name)
+    if aov is not None:
+        view_layer.aovs.remove(aov)
+
+
+def set_exr(image_settings, *, multilayer=False, codec="NONE", depth="32"):
+    """Choose (multilayer) OpenEXR output with ``codec`` and ``depth`` bits."""
+    if IS_5X:
+        image_settings.media_type = "MULTI_LAYER_IMAGE" if multilayer else "IMAGE"
+        image_settings.file_format = "OPEN_EXR_MULTILAYER" if multilayer else "OPEN_EXR"
+    else:
+        image_settings.file_format = "OPEN_EXR_MULTILAYER" if multilayer else "OPEN_EXR"
+    image_settings.color_depth = depth
+    image_settings.exr_codec = codec
+    if hasattr(image_settings, "color_mode"):
+        image_settings.color_mode = "RGBA"
+
+
+def is_multilayer(image_settings):
+    if IS_5X:
+        return image_settings.media_type == "MULTI_LAYER_IMAGE"
+    return image_settings.file_format == "OPEN_EXR_MULTILAYER"
