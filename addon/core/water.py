@@ -1,0 +1,455 @@
+"""Water heightfield: the two-frame wave recurrence, drops, normals and normal mips
+(talk: "水面の表現", water simulation, normal map generation and mip mapping).
+
+The simulation is the megademo recurrence the talk runs in a pixel shader: the next
+height needs only the last two heightfields,
+
+    h' = (2 - 4k) h + k (h_up + h_down + h_left + h_right) - h_prev,   then h' *= d
+
+with ``k = (c dt / dx)^2`` (wave speed c, time step dt, texel size dx) and a damping
+factor d per step. It is the leapfrog discretisation of the 2-D wave equation.
+
+Stability (the 2-D CFL limit): a Fourier mode with wave numbers (kx, ky) (radians
+per texel) has Laplacian eigenvalue ``-lam``, ``lam = 4 sin^2(kx/2) + 4 sin^2(ky/2)``
+in [0, 8], so its amplitude obeys ``z^2 - d (2 - k lam) z + d = 0``. Both roots stay
+on (or, damped, inside) the unit circle only while ``|2 - k lam| <= 2`` for every
+mode, i.e. ``k <= 1/2``. The classic megademo form (sum of neighbours / 2 - h_prev)
+is exactly ``k = 1/2``: its checkerboard mode has a double root at -1 and grows
+linearly without damping. ``k > 1/2`` grows exponentially and is refused.
+
+Damping: ``half_life`` is the number of steps in which every wave's amplitude halves.
+Because the product of the two roots is d, every mode's amplitude decays by
+``sqrt(d)`` per step whatever its wave number; so ``d = 4 ** (-1 / half_life)``.
+
+Coordinates: arrays are ``(H, W)``, row index = +y, column index = +x (Blender's
+image pixel order, row 0 at the bottom), texel centres at whole numbers. Heights
+are in texel units (a height difference of 1 across 1 texel is a 45 degree slope).
+Edges: ``"wrap"`` repeats the field (seamlessly tileable, the talk's wrap texture
+address mode); ``"clamp"`` repeats the border texel, a closed basin whose walls
+reflect waves.
+"""
+
+import math
+
+import numpy as np
+
+from .image import CEILING, area_downsample, check_image, sanitize
+
+EDGES = ("wrap", "clamp")
+
+
+def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
+    """Validate a scalar option; return it as float."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    low_bad = lo is not None and (value <= lo if lo_open else value < lo)
+    if low_bad or (hi is not None and value > hi):
+        left = "(" if lo_open else "["
+        raise ValueError(f"{name}: must be in {left}{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _check_k(k):
+    k = _number("k", k)
+    if k > 0.5:
+        raise ValueError(
+            f"k: must be in (0, 0.5], got {k!r}. k = (c dt/dx)^2 and the 2-D wave "
+            "recurrence is stable only for k <= 1/2 (the CFL limit: the highest "
+            "mode, the checkerboard, grows without bound above it); lower the wave "
+            "speed or the time step"
+        )
+    if k <= 0:
+        raise ValueError(f"k: must be in (0, 0.5], got {k!r}")
+    return k
+
+
+def _check_edge(edge):
+    if edge not in EDGES:
+        raise ValueError(f"edge: must be one of {EDGES}, got {edge!r}")
+    return edge
+
+
+def damping_factor(half_life):
+    """The factor d applied to the new height each step for an amplitude half-life
+    of ``half_life`` steps: ``4 ** (-1 / half_life)`` (1 for ``math.inf``)."""
+    half_life = _number("half_life", half_life, lo=0.0, lo_open=True, allow_inf=True)
+    return 1.0 if math.isinf(half_life) else 0.25 ** (1.0 / half_life)
+
+
+def dispersion(k, half_life, kx, ky):
+    """Analytic dispersion relation of the damped discrete scheme.
+
+    k: (0, 0.5]. half_life: steps, > 0 or ``math.inf``. kx, ky: wave numbers in
+    radians per texel (scalars or broadcastable arrays; a mode ``cos(kx x + ky y)``).
+    Returns ``(omega, decay)`` as float64 arrays: the angular frequency in radians
+    per step in [0, pi], and the amplitude factor per step (``sqrt(d)``, i.e.
+    ``0.5 ** (1 / half_life)``, for every mode; 1 without damping).
+
+    Derivation: the mode's amplitude obeys ``z^2 - d a z + d = 0`` with
+    ``a = 2 - k (4 sin^2(kx/2) + 4 sin^2(ky/2))``; omega is the argument of the root
+    and decay its modulus (the larger one when the roots are real).
+    """
+    k = _check_k(k)
+    d = damping_factor(half_life)
+    kx = np.asarray(kx, dtype=np.float64)
+    ky = np.asarray(ky, dtype=np.float64)
+    if not (np.all(np.isfinite(kx)) and np.all(np.isfinite(ky))):
+        raise ValueError("kx, ky: wave numbers must be finite")
+    a = 2.0 - k * (4.0 * np.sin(kx / 2) ** 2 + 4.0 * np.sin(ky / 2) ** 2)
+    disc = (d * a) ** 2 - 4.0 * d
+    root = (d * a + np.sqrt(disc.astype(np.complex128))) / 2.0
+    other = (d * a - np.sqrt(disc.astype(np.complex128))) / 2.0
+    big = np.where(np.abs(root) >= np.abs(other), root, other)
+    return np.abs(np.angle(big)), np.abs(big)
+
+
+def _neighbour_sum_reference(h, edge, scale):
+    """``scale*h + left + right + up + down`` with np.roll / edge repeats, summed in
+    the same order as the fast path (so the two agree bit for bit)."""
+    if edge == "wrap":
+        left, right = np.roll(h, 1, axis=1), np.roll(h, -1, axis=1)
+        up, down = np.roll(h, 1, axis=0), np.roll(h, -1, axis=0)
+    else:
+        p = np.pad(h, 1, mode="edge")
+        left, right = p[1:-1, :-2], p[1:-1, 2:]
+        up, down = p[:-2, 1:-1], p[2:, 1:-1]
+    return (((h * scale + left) + right) + up) + down
+
+
+class Water:
+    """A damped 2-D wave heightfield (see the module docstring for the scheme).
+
+    height, width: grid size in texels, whole numbers >= 1.
+    k: ``(c dt/dx)^2`` in (0, 0.5]; above 0.5 the scheme is unstable (ValueError).
+    half_life: steps for a wave's amplitude to halve, > 0, or ``math.inf`` for none.
+    edge: ``"wrap"`` (tileable) or ``"clamp"`` (closed basin).
+    seed: seed of :attr:`rng`, the generator :meth:`rain` draws from.
+
+    Attributes: ``h`` and ``h_prev`` (current and previous heights, ``(H, W)``
+    float32; assigning to them copies into the simulation's buffers), ``frame``
+    (steps taken), ``rng`` (``np.random.Generator``).
+    """
+
+    def __init__(self, height, width, *, k=0.25, half_life=30.0, edge="wrap", seed=0):
+        for label, value in (("height", height), ("width", width)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{label}: must be a whole number >= 1, got {value!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed: must be a whole number >= 0, got {seed!r}")
+        self.k = _check_k(k)
+        self.half_life = _number("half_life", half_life, lo=0.0, lo_open=True, allow_inf=True)
+        self.edge = _check_edge(edge)
+        self.seed = int(seed)
+        self.damping = damping_factor(self.half_life)
+        shape = (int(height), int(width))
+        self._h = np.zeros(shape, np.float32)
+        self._p = np.zeros(shape, np.float32)
+        self._t = np.empty(shape, np.float32)
+        self.frame = 0
+        self.rng = np.random.default_rng(self.seed)
+
+    @property
+    def shape(self):
+        return self._h.shape
+
+    @property
+    def h(self):
+        return self._h
+
+    @h.setter
+    def h(self, value):
+        self._h[...] = self._field("h", value)
+
+    @property
+    def h_prev(self):
+        return self._p
+
+    @h_prev.setter
+    def h_prev(self, value):
+        self._p[...] = self._field("h_prev", value)
+
+    def _field(self, name, value):
+        arr = check_image(value, name, allow_2d=True)
+        if arr.shape != self.shape:
+            raise ValueError(f"{name}: expected shape {self.shape}, got {arr.shape}")
+        return sanitize(arr)
+
+    # -- simulation ---------------------------------------------------------------
+
+    def step(self, n=1):
+        """Advance ``n`` steps (whole number >= 0). In place; returns self."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"n: must be a whole number >= 0, got {n!r}")
+        height, width = self.shape
+        fast = height >= 3 and width >= 3
+        for _ in range(int(n)):
+            if fast:
+                self._neighbour_sum_fast()
+            else:
+                self._t[...] = _neighbour_sum_reference(self._h, self.edge, self._scale())
+            self._finish()
+        return self
+
+    def _scale(self):
+        return np.float32((2.0 - 4.0 * self.k) / self.k)
+
+    def _neighbour_sum_fast(self):
+        # t = (c/k) h + left + right + up + down on flat contiguous views (the fast
+        # numpy loops), then the edge columns and rows, which the flat shifts get
+        # wrong, are recomputed with the same summation order, so the result is
+        # bit-identical to the reference and a wrapped field is exactly translation
+        # invariant.
+        h2, t2 = self._h, self._t
+        height, width = h2.shape
+        h, t = h2.reshape(-1), t2.reshape(-1)
+        scale = self._scale()
+        wrap = self.edge == "wrap"
+        np.multiply(h, scale, out=t)
+        np.add(t[1:-1], h[:-2], out=t[1:-1])
+        np.add(t[1:-1], h[2:], out=t[1:-1])
+        left_of_first = h2[:, -1] if wrap else h2[:, 0]
+        right_of_last = h2[:, 0] if wrap else h2[:, -1]
+        t2[:, 0] = (h2[:, 0] * scale + left_of_first) + h2[:, 1]
+        t2[:, -1] = (h2[:, -1] * scale + h2[:, -2]) + right_of_last
+        inner = slice(width, height * width - width)
+        np.add(t[inner], h[: -2 * width], out=t[inner])
+        np.add(t[inner], h[2 * width :], out=t[inner])
+        t2[0] += h2[-1] if wrap else h2[0]
+        t2[0] += h2[1]
+        t2[-1] += h2[-2]
+        t2[-1] += h2[0] if wrap else h2[-1]
+
+    def _finish(self):
+        # h' = d (k t - h_prev), written over h_prev's buffer, then the buffers swap.
+        d = self.damping
+        t, p = self._t.reshape(-1), self._p.reshape(-1)
+        np.multiply(t, np.float32(d * self.k), out=t)
+        if d != 1.0:
+            np.multiply(p, np.float32(d), out=p)
+        np.subtract(t, p, out=p)
+        self._h, self._p = self._p, self._h
+        self.frame += 1
+
+    def energy(self):
+        """The scheme's discrete energy (float, computed in float64).
+
+        ``E = |h|^2 + d |h_prev|^2 - 2 d <h, h_prev> + d k sum_edges (h_i - h_j)(p_i - p_j)``
+        over neighbour pairs (i, j) of the grid (wrapping pairs included for
+        ``"wrap"``), p = h_prev. Without damping (d = 1) it is the conserved energy of
+        the leapfrog scheme, kinetic ``|h - h_prev|^2`` plus potential
+        ``k <A h, h_prev>`` (A = minus the discrete Laplacian). With damping it is the
+        quadratic form that one step multiplies by exactly d: it never grows
+        between disturbances. Positive definite for k < 1/2 (semi-definite at
+        k = 1/2 without damping, where the checkerboard mode has zero energy).
+        """
+        h = self._h.astype(np.float64)
+        p = self._p.astype(np.float64)
+        d = self.damping
+        pairs = 0.0
+        for axis in (0, 1):
+            if self.edge == "wrap":
+                dh = h - np.roll(h, -1, axis=axis)
+                dp = p - np.roll(p, -1, axis=axis)
+            else:
+                dh, dp = np.diff(h, axis=axis), np.diff(p, axis=axis)
+            pairs += float(np.sum(dh * dp))
+        return float(np.sum(h * h) + d * np.sum(p * p) - 2 * d * np.sum(h * p) + d * self.k * pairs)
+
+    # -- disturbances ---------------------------------------------------------------
+
+    def add_drop(self, y, x, *, radius, amount):
+        """Add a smooth raised-cosine bump ``amount * (1 + cos(pi r / radius)) / 2``
+        for ``r < radius`` centred at texel position (y, x) (row, column; texel
+        centres at whole numbers; the bump wraps around the edges for ``"wrap"``).
+
+        radius: texels, (0, 65504]. amount: height units, |amount| <= 65504.
+        Adding to ``h`` only gives the water an initial velocity (an impulse).
+        """
+        y = _number("y", y)
+        x = _number("x", x)
+        radius = _number("radius", radius, lo=0.0, lo_open=True, hi=CEILING)
+        amount = _number("amount", amount, lo=-CEILING, hi=CEILING)
+        rows, dy = self._axis_offsets(y, radius, 0)
+        cols, dx = self._axis_offsets(x, radius, 1)
+        if rows.size == 0 or cols.size == 0:
+            return self
+        r = np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2)
+        bump = np.where(r < radius, 0.5 + 0.5 * np.cos(np.pi * np.minimum(r / radius, 1.0)), 0.0)
+        self._h[np.ix_(rows, cols)] += (amount * bump).astype(np.float32)
+        return self
+
+    def _axis_offsets(self, centre, radius, axis):
+        """Texel indices within ``radius`` of ``centre`` on one axis and their signed
+        distances (nearest periodic image for ``"wrap"``)."""
+        n = self.shape[axis]
+        idx = np.arange(n)
+        dist = idx - centre
+        if self.edge == "wrap":
+            dist = (dist + n / 2.0) % n - n / 2.0
+        keep = np.abs(dist) < radius
+        return idx[keep], dist[keep]
+
+    def rain(self, rate, *, size, amount):
+        """Add one step's worth of rain: a Poisson number of drops (mean ``rate``,
+        [0, 1e4]) at uniform random positions, each :meth:`add_drop` with
+        ``radius=size`` (texels) and ``amount``. Deterministic for a given seed and
+        call sequence (draws from :attr:`rng`)."""
+        rate = _number("rate", rate, lo=0.0, hi=1e4)
+        size = _number("size", size, lo=0.0, lo_open=True, hi=CEILING)
+        amount = _number("amount", amount, lo=-CEILING, hi=CEILING)
+        count = int(self.rng.poisson(rate))
+        if count:
+            ys = self.rng.uniform(0, self.shape[0], count)
+            xs = self.rng.uniform(0, self.shape[1], count)
+            for y, x in zip(ys, xs, strict=True):
+                self.add_drop(y, x, radius=size, amount=amount)
+        return self
+
+    def add_height(self, delta):
+        """Add an ``(H, W)`` array to ``h`` (an object's footprint pushing the
+        water; NaN becomes 0, +-Inf and huge values are clamped to +-65504)."""
+        self._h += self._field("delta", delta)
+        return self
+
+    # -- state --------------------------------------------------------------------
+
+    def copy(self):
+        """An independent copy (same heights, frame and random state)."""
+        return Water.from_state(self.state())
+
+    def state(self):
+        """Everything needed to resume: arrays are copies, ``rng`` is the bit
+        generator's state dict."""
+        return {
+            "h": self._h.copy(),
+            "h_prev": self._p.copy(),
+            "frame": self.frame,
+            "k": self.k,
+            "half_life": self.half_life,
+            "edge": self.edge,
+            "seed": self.seed,
+            "rng": self.rng.bit_generator.state,
+        }
+
+    @classmethod
+    def from_state(cls, state):
+        """Rebuild a :class:`Water` from :meth:`state` (validated)."""
+        try:
+            h = np.asarray(state["h"])
+            water = cls(
+                *h.shape,
+                k=state["k"],
+                half_life=state["half_life"],
+                edge=state["edge"],
+                seed=int(state["seed"]),
+            )
+            water.h = h
+            water.h_prev = state["h_prev"]
+            frame = state["frame"]
+            rng_state = state["rng"]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"state: not a Water state ({exc})") from None
+        if isinstance(frame, bool) or int(frame) != frame or frame < 0:
+            raise ValueError(f"state: frame must be a whole number >= 0, got {frame!r}")
+        water.frame = int(frame)
+        water.rng.bit_generator.state = rng_state
+        return water
+
+
+# -- normal maps ----------------------------------------------------------------------
+
+
+def _central(h, axis, edge):
+    """``h[i+1] - h[i-1]`` along ``axis`` (wrapped or edge-repeated)."""
+    n = h.shape[axis]
+    moved = np.moveaxis(h, axis, 0)
+    out = np.empty_like(moved)
+    if n < 3:
+        if edge == "wrap":
+            out[...] = np.roll(moved, -1, axis=0) - np.roll(moved, 1, axis=0)
+        else:
+            out[...] = (
+                moved[np.minimum(np.arange(n) + 1, n - 1)] - moved[np.maximum(np.arange(n) - 1, 0)]
+            )
+        return np.moveaxis(out, 0, axis)
+    np.subtract(moved[2:], moved[:-2], out=out[1:-1])
+    np.subtract(moved[1], moved[-1] if edge == "wrap" else moved[0], out=out[0])
+    np.subtract(moved[0] if edge == "wrap" else moved[-1], moved[-2], out=out[-1])
+    return np.moveaxis(out, 0, axis)
+
+
+def normals(h, *, strength=1.0, edge="wrap"):
+    """Unit normals ``(H, W, 3)`` float32 of heightfield ``h`` ``(H, W)``.
+
+    Central differences (talk: heights of the up/down/left/right neighbours):
+    ``n = normalise(-strength dh/dx, -strength dh/dy, 1)`` with
+    ``dh/dx = (h[y, x+1] - h[y, x-1]) / 2`` (texel units, +y = row index). It is a
+    tangent-space (OpenGL-style, +y up) normal map for Blender's Normal Map node.
+
+    strength: slope multiplier, [0, 1e6]. edge: ``"wrap"`` or ``"clamp"`` (one-sided
+    neighbours at the border repeat the edge texel). NaN heights count as 0.
+    """
+    strength = _number("strength", strength, lo=0.0, hi=1e6)
+    edge = _check_edge(edge)
+    arr = np.asarray(h)
+    if arr.ndim != 2:
+        raise ValueError(f"h: expected a heightfield of shape (H, W), got {arr.shape}")
+    arr = check_image(arr, "h", allow_2d=True)
+    out = np.empty(arr.shape + (3,), np.float32)
+    if arr.size == 0:
+        return out
+    arr = sanitize(arr)
+    half = np.float32(-0.5 * strength)
+    gx = _central(arr, 1, edge)
+    gx *= half
+    gy = _central(arr, 0, edge)
+    gy *= half
+    inv = gx * gx
+    inv += gy * gy
+    inv += np.float32(1.0)
+    np.sqrt(inv, out=inv)
+    np.divide(np.float32(1.0), inv, out=inv)
+    np.multiply(gx, inv, out=out[..., 0])
+    np.multiply(gy, inv, out=out[..., 1])
+    out[..., 2] = inv
+    return out
+
+
+def _normalise(n):
+    length = np.sqrt(np.sum(n * n, axis=-1, keepdims=True))
+    safe = length > np.float32(1e-12)
+    flat = np.zeros_like(n)
+    flat[..., 2] = 1.0
+    return np.where(safe, n / np.where(safe, length, 1.0), flat).astype(np.float32)
+
+
+def normal_mips(normals):
+    """The mip chain of a normal map: a list of ``(h_i, w_i, 3)`` float32 arrays,
+    level 0 the input (renormalised), each next level the exact area average of
+    the one before at half size (``max(1, n // 2)`` per axis, odd sizes averaged
+    exactly) and then renormalised to unit length, down to 1x1.
+
+    The talk: a box-filtered normal map is no longer unit length (the average of
+    tilted normals is shorter), so every level must be renormalised. A level whose
+    normals cancel out exactly becomes (0, 0, 1).
+    """
+    arr = check_image(normals, "normals", channels=(3,))
+    if arr.size == 0:
+        return [arr.copy()]
+    level = _normalise(sanitize(arr, ceiling=1e6))
+    levels = [level]
+    while level.shape[0] > 1 or level.shape[1] > 1:
+        h, w = max(1, level.shape[0] // 2), max(1, level.shape[1] // 2)
+        level = _normalise(area_downsample(level, h, w))
+        levels.append(level)
+    return levels
+
+
+def encode_normals(n):
+    """Unit normals ``(H, W, 3)`` to normal-map colours in [0, 1]: ``n * 0.5 + 0.5``
+    (clipped; NaN becomes 0.5, a zero component). Store them as non-colour data."""
+    arr = sanitize(check_image(n, "n", channels=(3,)), ceiling=1.0)
+    return (arr * np.float32(0.5) + np.float32(0.5)).astype(np.float32)
