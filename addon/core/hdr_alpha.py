@@ -1,0 +1,206 @@
+"""HDR alpha: alpha as additional luminance (talk: "αチャネルを付加的な輝度に",
+"グレアの生成手法" step 1, "輝度付きテクスチャ").
+
+In 2002 the frame buffer was 8 bit, so the talk stored how much brighter than its
+RGB a pixel really is in the alpha channel, and the glare pass extracted brightness
+as ``RGB * alpha`` ("RGB値とα値を乗算した値を実際の明るさとみなす"; a bias on alpha
+"may be better"). Blender renders in float, so here the same idea is two things:
+
+1. The glare **bright pass**, with a per-pixel glare weight ``A`` that comes from an
+   AOV (``rtfx_luminance``, luminous textures and reflections as in the talk), from
+   the alpha of an encoded image, or, when neither exists, from the image's own HDR
+   excess (:func:`excess_weight`).
+2. A literal **RGBA8 luminance-in-alpha encoding** (the ancestor of RGBM) for 8-bit
+   outputs and game texture pipelines: :func:`encode` / :func:`decode`.
+
+Bright pass (every step is one compositor Math or Mix node)::
+
+    w      = max(alpha_scale * A + alpha_bias, 0)              per-pixel weight
+    b      = RGB * w                                           weighted colour
+    L      = 0.2126 b.r + 0.7152 b.g + 0.0722 b.b              Rec. 709 luminance
+    bright = b * max(L - threshold, 0) / max(L, EPS)           soft threshold
+
+The threshold is soft in the sense that matters for a glare: the result is
+continuous in the input (a pixel just above the threshold contributes almost
+nothing, instead of jumping from 0 to its full colour), it keeps the hue of ``b``,
+and ``lum(bright) = max(L - threshold, 0)`` exactly. ``EPS`` = 1e-6.
+
+Fallback weight when no weight pass exists (the image's own HDR excess over display
+white)::
+
+    A = max(1 - 1 / max(lum(RGB), EPS), 0)
+
+so that with ``alpha_scale = 1``, ``alpha_bias = 0`` the weighted colour ``RGB * A``
+has luminance ``max(lum(RGB) - 1, 0)``: exactly the part of the pixel brighter than
+white, in the pixel's own colour. Pixels at or below white give nothing.
+
+RGBA8 encoding, with ``scale`` E (default :data:`ENCODE_SCALE` = 7, range 0 to 255)::
+
+    m     = max(1, max(R, G, B))                  brightness factor above white (>= 1)
+    alpha = ceil(255 * min((m - 1) / E, 1)) / 255  the extra brightness, 8-bit
+    m'    = 1 + E * alpha                          the factor the decoder will use (>= m)
+    RGB8  = round(255 * clamp(RGB / m', 0, 1)) / 255
+    decode: RGB = RGB8 * (1 + E * alpha)
+
+Pixels within [0, 1] are stored as plain 8-bit colour with alpha 0; brighter pixels
+are divided by their (quantised) brightness factor, which keeps their hue, and alpha
+says how much brighter they are. The decoder is the bright-pass formula with
+``A = alpha``, ``alpha_scale = E``, ``alpha_bias = 1``, ``threshold = 0``, so an
+encoded image feeds the glare directly. Rounding alpha up (ceil) makes ``m' >= m``,
+so the stored colour never clips.
+
+Range: channel values in ``[0, 1 + E]`` round-trip; larger values are limited to
+a brightness factor of ``1 + E`` (hue kept, value clipped); negative values and
+NaN become 0.
+
+Round-trip error bound, per channel, for a pixel whose largest channel is
+``v <= 1 + E`` (see :func:`roundtrip_bound`)::
+
+    |decode(encode(x)) - x| <= (max(1, v) + E / 255) / 510
+
+i.e. half an 8-bit step (1/510) of the value range in use: 0.00196 absolute for
+pixels in [0, 1], and about 0.2 % of the brightest channel above white.
+"""
+
+import numpy as np
+
+from .image import check_image, luminance, sanitize
+
+#: Guard against division by zero in the threshold and fallback weight.
+EPS = 1e-6
+
+#: Default encoding scale: alpha = 1 means 1 + 7 = 8 times brighter than white
+#: (three stops of headroom, as RGBM commonly uses).
+ENCODE_SCALE = 7.0
+
+WEIGHT_SOURCES = ("image", "aov", "alpha")
+
+
+def _check_number(value, name, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    if not (np.isfinite(value) and lo <= value <= hi):
+        raise ValueError(f"{name}: must be in [{lo}, {hi}], got {value!r}")
+    return float(value)
+
+
+def excess_weight(image):
+    """Fallback glare weight ``A = max(1 - 1/max(lum, EPS), 0)``, shape ``(H, W)``.
+
+    ``RGB * A`` is the part of each pixel brighter than white (luminance 1), in the
+    pixel's own colour. Non-finite input is sanitised first.
+    """
+    arr = check_image(image, channels=(3, 4))
+    lum = luminance(sanitize(arr[..., :3]))
+    return np.maximum(1.0 - 1.0 / np.maximum(lum, np.float32(EPS)), 0.0).astype(np.float32)
+
+
+def bright_pass(
+    image,
+    *,
+    weight=None,
+    alpha_scale=1.0,
+    alpha_bias=0.0,
+    threshold=0.0,
+):
+    """The glare bright pass ``RGB * max(alpha_scale * A + alpha_bias, 0)`` with the
+    soft threshold of the module docstring; returns ``(H, W, 3)`` float32.
+
+    image: ``(H, W, 3|4)`` linear colour (alpha ignored here).
+    weight: ``(H, W)`` or ``(H, W, 1)`` glare weight A (AOV or encoded alpha); None
+      uses :func:`excess_weight`. Non-finite values are sanitised (NaN -> 0).
+    alpha_scale: multiplier on A, in [0, 1000]. alpha_bias: added to the weight,
+      in [-1000, 1000]. threshold: luminance subtracted softly, in [0, 65504].
+    """
+    arr = check_image(image, channels=(3, 4))
+    alpha_scale = _check_number(alpha_scale, "alpha_scale", 0.0, 1000.0)
+    alpha_bias = _check_number(alpha_bias, "alpha_bias", -1000.0, 1000.0)
+    threshold = _check_number(threshold, "threshold", 0.0, 65504.0)
+    rgb = sanitize(arr[..., :3])
+    if weight is None:
+        a = excess_weight(rgb)
+    else:
+        a = check_image(weight, "weight", channels=(1,), allow_2d=True)
+        a = a.reshape(a.shape[:2])
+        if a.shape != rgb.shape[:2]:
+            raise ValueError(
+                f"weight: expected shape {rgb.shape[:2]} to match the image, got {a.shape}"
+            )
+        a = sanitize(a)
+    w = a * np.float32(alpha_scale)
+    w += np.float32(alpha_bias)
+    np.maximum(w, 0.0, out=w)
+    b = rgb * w[..., None]
+    return soft_threshold(b, threshold=threshold)
+
+
+def soft_threshold(rgb, *, threshold):
+    """``rgb * max(lum - threshold, 0) / max(lum, EPS)``: continuous, hue-keeping,
+    and the output's luminance is exactly ``max(lum - threshold, 0)``."""
+    lum = luminance(rgb)
+    if threshold == 0.0:
+        gain = (lum > 0).astype(np.float32)
+    else:
+        gain = np.maximum(lum - np.float32(threshold), 0.0)
+        gain /= np.maximum(lum, np.float32(EPS))
+    out = rgb * gain[..., None]
+    # A huge b times a gain near 1 stays finite; clamp keeps 65504 the ceiling.
+    np.clip(out, 0.0, 65504.0, out=out)
+    return out
+
+
+def _check_scale(scale):
+    return _check_number(scale, "scale", 1e-3, 255.0)
+
+
+def encode(image, *, scale=ENCODE_SCALE):
+    """Encode HDR colour as RGB in [0, 1] plus luminance-in-alpha, 8-bit quantised.
+
+    Returns ``(H, W, 4)`` float32 with every value a multiple of 1/255 (what an
+    8-bit file stores; :func:`to_uint8` gives the bytes). The input's alpha, if
+    any, is replaced. scale: E in [0.001, 255], the extra brightness alpha = 1
+    stands for. Range, formula and error bound: see the module docstring.
+    """
+    arr = check_image(image, channels=(3, 4))
+    scale = _check_scale(scale)
+    rgb = np.maximum(sanitize(arr[..., :3]), 0.0)
+    m = np.maximum(rgb.max(axis=2) if rgb.size else rgb[..., 0], 1.0)
+    frac = np.minimum((m - 1.0) / np.float32(scale), 1.0)
+    alpha = np.ceil(frac * 255.0) / np.float32(255.0)
+    factor = 1.0 + np.float32(scale) * alpha
+    out = np.empty(rgb.shape[:2] + (4,), np.float32)
+    out[..., :3] = np.round(np.clip(rgb / factor[..., None], 0.0, 1.0) * 255.0) / 255.0
+    out[..., 3] = alpha
+    return out
+
+
+def decode(rgba, *, scale=ENCODE_SCALE):
+    """Decode :func:`encode`'s output: ``RGB * (1 + scale * alpha)``, ``(H, W, 3)``.
+
+    rgba: ``(H, W, 4)`` uint8 bytes or floats in [0, 1] (an 8-bit image loaded
+    as float). Floats outside [0, 1] and NaN are clamped/zeroed first.
+    """
+    arr = np.asarray(rgba)
+    scale = _check_scale(scale)
+    if arr.dtype == np.uint8:
+        arr = arr.astype(np.float32) / np.float32(255.0)
+    arr = check_image(arr, "rgba", channels=(4,))
+    arr = np.clip(sanitize(arr), 0.0, 1.0)
+    return arr[..., :3] * (1.0 + np.float32(scale) * arr[..., 3:4])
+
+
+def to_uint8(encoded):
+    """The bytes of :func:`encode`'s output (exact: its values are multiples of 1/255)."""
+    arr = check_image(encoded, "encoded", channels=(4,))
+    return np.round(np.clip(sanitize(arr), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def roundtrip_bound(image, *, scale=ENCODE_SCALE):
+    """Per-pixel bound on ``|decode(encode(x)) - x|`` per channel, ``(H, W)``:
+    ``(max(1, v) + scale / 255) / 510`` with v the largest channel (valid for
+    ``0 <= v <= 1 + scale``; beyond, the value is clipped to that range)."""
+    arr = check_image(image, channels=(3, 4))
+    scale = _check_scale(scale)
+    rgb = np.maximum(sanitize(arr[..., :3]), 0.0)
+    v = np.maximum(rgb.max(axis=2) if rgb.size else rgb[..., 0], 1.0)
+    return ((v + np.float32(scale / 255.0)) / np.float32(510.0)).astype(np.float32)
