@@ -1,0 +1,279 @@
+"""Apply an ordered chain of effects to a set of render passes.
+
+A *chain* is a list of items ``(effect_name, settings)`` or
+``(effect_name, settings, enabled)``, in the order the effects run. ``settings`` is a
+dict of the effect's parameters (see :mod:`addon.core.params`); it may be partial,
+missing values take their defaults. ``enabled`` defaults to True.
+
+*Passes* is a dict of arrays that share one ``(H, W)`` frame size:
+
+- ``"image"``: ``(H, W, 3|4)`` linear scene-referred colour (always needed);
+- ``"depth"``: ``(H, W)`` or ``(H, W, 1)`` camera distance in scene units (Blender's
+  Z pass; about 1e10 where nothing was hit);
+- ``"glare_weight"``: ``(H, W)`` or ``(H, W, 1)`` per-material glare weight (the
+  ``rtfx_luminance`` AOV: the talk's "alpha as additional luminance");
+- ``"normal"``: ``(H, W, 3|4)``.
+
+Only *active* effects run: enabled, and with a strength parameter that is not zero.
+Each gets the image as the previous effect left it plus only the passes its
+settings need (so a pass that is not needed can never change the result), and
+:func:`needed_passes` says which passes a chain needs and why, so a renderer can
+write just those.
+"""
+
+import inspect
+
+import numpy as np
+
+from . import params
+from .image import check_image, sanitize
+
+#: Passes with one value per pixel: given as (H, W) or (H, W, 1), handed on as (H, W).
+SCALAR_PASSES = ("depth", "glare_weight")
+
+#: Effect name -> callable ``fn(image, passes, **settings)`` returning the new image.
+#: Filled lazily from the effect modules (see :func:`runner`); an entry here wins, so
+#: an effect whose entry point has another shape is adapted in this one place.
+RUNNERS = {}
+
+
+def _items(chain):
+    """Yield ``(index, name, settings, enabled)`` for each chain item, checking shapes."""
+    if isinstance(chain, (str, bytes, dict)) or not hasattr(chain, "__iter__"):
+        raise ValueError(f"chain: expected a list of (effect, settings) items, got {chain!r}")
+    for i, item in enumerate(chain):
+        if isinstance(item, (str, bytes, dict)) or not isinstance(item, (tuple, list)):
+            raise ValueError(f"chain[{i}]: expected (effect, settings[, enabled]), got {item!r}")
+        if len(item) not in (2, 3):
+            raise ValueError(
+                f"chain[{i}]: expected (effect, settings[, enabled]), got {len(item)} values"
+            )
+        name, settings = item[0], item[1]
+        enabled = item[2] if len(item) == 3 else True
+        if not isinstance(name, str):
+            raise ValueError(f"chain[{i}]: effect name must be text, got {name!r}")
+        if settings is None:
+            settings = {}
+        if not isinstance(settings, dict):
+            raise ValueError(f"chain[{i}] ({name}): settings must be a dict, got {settings!r}")
+        if not isinstance(enabled, bool):
+            raise ValueError(f"chain[{i}] ({name}): enabled must be true or false, got {enabled!r}")
+        yield i, name, settings, enabled
+
+
+def _full_settings(i, name, settings):
+    try:
+        return params.effect(name).settings(settings)
+    except ValueError as exc:
+        raise ValueError(f"chain[{i}]: {exc}") from None
+
+
+def normalise(chain):
+    """Validate ``chain`` and return the enabled items as ``[(name, full_settings)]``.
+
+    Every item is checked, disabled ones included (a chain that is wrong is wrong even
+    where it is switched off); disabled items are then left out, since they do nothing.
+    Raises ValueError naming the item, the effect and the bad setting.
+    """
+    out = []
+    for i, name, settings, enabled in _items(chain):
+        full = _full_settings(i, name, settings)
+        if enabled:
+            out.append((name, full))
+    return out
+
+
+def active(chain):
+    """The items of ``chain`` that change the image: enabled, strength not zero,
+    as ``[(name, full_settings)]``."""
+    return [(n, s) for n, s in normalise(chain) if params.effect(n).is_active(s)]
+
+
+def needed_passes(chain):
+    """The passes ``chain`` needs, as an ordered dict ``pass -> [reasons]``.
+
+    ``"image"`` is always needed (and comes first); other passes only for active
+    effects (DOF: ``depth``; glare with the per-material weight: ``glare_weight``).
+    Effects that are disabled or at zero strength ask for nothing.
+    """
+    out = {"image": []}
+    for name, settings in active(chain):
+        for pass_name, reason in params.effect(name).needs(settings).items():
+            out.setdefault(pass_name, []).append(reason)
+    if not out["image"]:
+        out["image"].append("the rendered colour is always read")
+    return out
+
+
+def runner(name):
+    """The callable that applies effect ``name``: ``fn(image, passes, **settings)``."""
+    if name not in RUNNERS:
+        RUNNERS[name] = _find_runner(name)
+    return RUNNERS[name]
+
+
+def _find_runner(name):
+    # Each core effect module declares EFFECT (or EFFECTS) and an apply() entry point;
+    # a module holding several effects names them apply_<effect>.
+    from . import dof, filters, glare
+
+    for module in (dof, glare, filters):
+        declared = [getattr(module, "EFFECT", None), *getattr(module, "EFFECTS", ())]
+        if any(e is not None and e.name == name for e in declared):
+            fn = getattr(module, f"apply_{name}", None) or getattr(module, "apply", None)
+            if fn is None:
+                raise RuntimeError(f"{module.__name__} declares {name!r} but has no apply()")
+            return fn
+    raise ValueError(f"no entry point for effect {name!r}")
+
+
+def _takes_afterimage(fn):
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return "afterimage" in sig.parameters
+
+
+def _read_only(arr):
+    view = arr.view()
+    view.flags.writeable = False
+    return view
+
+
+def _check_passes(passes, needed):
+    """Return ``(image, others)``: the sanitised float32 image and read-only views
+    of the other needed passes, or raise ValueError naming the missing or bad pass."""
+    if not isinstance(passes, dict):
+        raise ValueError(f"passes: expected a dict of arrays, got {type(passes).__name__}")
+    for name, reasons in needed.items():
+        if passes.get(name) is None:
+            given = ", ".join(sorted(k for k, v in passes.items() if v is not None)) or "none"
+            why = "; ".join(reasons)
+            raise ValueError(f"passes: missing the {name!r} pass ({why}); given: {given}")
+    image = sanitize(check_image(passes["image"], "passes['image']", channels=(3, 4)))
+    height, width = image.shape[:2]
+    others = {}
+    for name in needed:
+        if name == "image":
+            continue
+        arr = check_image(passes[name], f"passes[{name!r}]", allow_2d=True)
+        if name in SCALAR_PASSES:
+            if arr.ndim == 3 and arr.shape[2] == 1:
+                arr = arr[..., 0]
+            if arr.ndim != 2:
+                raise ValueError(
+                    f"passes[{name!r}]: expected shape (H, W) or (H, W, 1), got {arr.shape}"
+                )
+        if arr.shape[:2] != (height, width):
+            raise ValueError(
+                f"passes[{name!r}]: size {arr.shape[0]}x{arr.shape[1]} (HxW) does not match "
+                f"the image, {height}x{width}"
+            )
+        others[name] = _read_only(arr)
+    return image, others
+
+
+def run(chain, passes, *, afterimage=None):
+    """Apply the active effects of ``chain`` in order and return the new image.
+
+    chain: see the module doc; validated first (:func:`normalise`).
+    passes: dict of arrays, ``"image"`` plus whatever :func:`needed_passes` lists;
+      extra passes are ignored. A needed pass that is absent raises ValueError
+      naming it and the effect that needs it.
+    afterimage: optional state carried across the frames of an animation (glare's
+      afterimage accumulator); handed to the effects that take it.
+
+    Returns a new ``(H, W, C)`` float32 array, C as the input image. The input image
+    is sanitised first (NaN and -Inf to 0, huge values clamped, see
+    :func:`addon.core.image.sanitize`), so the result is finite. Inputs are never
+    modified (the other passes reach the effects as read-only views).
+    """
+    items = active(chain)
+    image, others = _check_passes(passes, needed_passes(items))
+    if image.size == 0:
+        return image
+    shape = image.shape
+    for name, settings in items:
+        fn = runner(name)
+        effect = params.effect(name)
+        given = {p: others[p] for p in effect.needs(settings) if p != "image"}
+        kwargs = dict(settings)
+        if afterimage is not None and _takes_afterimage(fn):
+            kwargs["afterimage"] = afterimage
+        result = np.asarray(fn(image, given, **kwargs), dtype=np.float32)
+        if result.shape != shape:
+            raise RuntimeError(f"{name}: returned shape {result.shape}, expected {shape}")
+        image = result
+    return image
+
+
+def parse_effects(text):
+    """Parse ``--effects glare,dof`` into ``["glare", "dof"]``.
+
+    Names are separated by commas (spaces around them are ignored); empty text means
+    no effects. Raises ValueError for an unknown name (listing the known ones), an
+    empty name or a name given twice.
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"--effects: expected text, got {text!r}")
+    if not text.strip():
+        return []
+    names = [n.strip() for n in text.split(",")]
+    known = params.effects()
+    seen = set()
+    for n in names:
+        if not n:
+            raise ValueError(f"--effects: empty effect name in {text!r}")
+        if n not in known:
+            raise ValueError(f"--effects: unknown effect {n!r} (known: {', '.join(known)})")
+        if n in seen:
+            raise ValueError(f"--effects: {n!r} is listed twice")
+        seen.add(n)
+    return names
+
+
+def parse_set(items, chain):
+    """Apply ``--set effect.setting=value`` overrides to ``chain``; return a new chain.
+
+    items: list of ``"glare.strength=0.6"`` strings; values are parsed with
+    :meth:`Param.parse` (numbers, ``true``/``false``, enum names). The setting is
+    changed on every item of that effect in the chain. Raises ValueError naming the
+    bad item: malformed text, unknown effect, an effect not in the chain, unknown
+    setting or bad value. ``chain`` itself is not modified.
+    """
+    out = [(name, dict(settings), enabled) for _, name, settings, enabled in _items(chain)]
+    if isinstance(items, str):
+        items = [items]
+    for text in items:
+        if not isinstance(text, str) or "=" not in text:
+            raise ValueError(f"--set {text!r}: expected effect.setting=value")
+        key, value = text.split("=", 1)
+        if key.count(".") != 1:
+            raise ValueError(f"--set {text!r}: expected effect.setting=value")
+        effect_name, setting = (part.strip() for part in key.split("."))
+        try:
+            effect = params.effect(effect_name)
+            parsed = effect.param(setting).parse(value, effect=effect_name)
+        except ValueError as exc:
+            raise ValueError(f"--set {text!r}: {exc}") from None
+        targets = [item for item in out if item[0] == effect_name]
+        if not targets:
+            present = ", ".join(n for n, _, _ in out) or "empty"
+            raise ValueError(
+                f"--set {text!r}: effect {effect_name!r} is not in the chain ({present}); "
+                "add it with --effects or a preset"
+            )
+        for _, settings, _ in targets:
+            settings[setting] = parsed
+    return [(n, s) if e else (n, s, e) for n, s, e in out]
+
+
+def describe_passes(chain):
+    """Lines of text for ``passes``: each needed pass and why."""
+    return [f"{name}: {'; '.join(why)}" for name, why in needed_passes(chain).items()]
+
+
+def is_identity(chain):
+    """True when ``chain`` has no active effect (run() only sanitises the image)."""
+    return not active(chain)

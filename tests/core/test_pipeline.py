@@ -1,0 +1,360 @@
+"""The pipeline: chain validation, the passes a chain needs, running effects in order,
+and the --effects / --set parsers. Fake effects registered here keep these tests
+independent of the real effect modules; the last tests use the real table."""
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from addon.core import params, pipeline
+from addon.core.params import Effect, Param
+
+EXACT = 1e-6  # float32 arithmetic on values near 1
+
+TINT = Effect(
+    "tint",
+    "Tint",
+    (
+        Param("strength", "float", 1.0, 0.0, 10.0, doc="how much"),
+        Param("offset", "float", 0.1, -1.0, 1.0, doc="added value"),
+    ),
+    strength="strength",
+)
+SCALE = Effect("scale", "Scale", (Param("factor", "float", 2.0, 0.0, 100.0, doc="gain"),))
+DEPTHY = Effect(
+    "depthy",
+    "Depthy",
+    (Param("amount", "float", 1.0, 0.0, 5.0, doc="depth mix"),),
+    passes=("depth",),
+    strength="amount",
+)
+GLOW = Effect(
+    "glow",
+    "Glow",
+    (
+        Param("strength", "float", 0.5, 0.0, 10.0, doc="glow amount"),
+        Param("weight_source", "enum", "none", choices=("none", "aov"), doc="weight"),
+        Param("passes", "int", 3, 1, 8, doc="passes"),
+        Param("wrap", "bool", False, doc="tile"),
+    ),
+    optional_passes={"glare_weight": ("weight_source", "aov")},
+    strength="strength",
+)
+
+CALLS = []
+
+
+def run_tint(image, passes, *, strength, offset):
+    CALLS.append(("tint", sorted(passes)))
+    return image + np.float32(strength * offset)
+
+
+def run_scale(image, passes, *, factor):
+    CALLS.append(("scale", sorted(passes)))
+    return image * np.float32(factor)
+
+
+def run_depthy(image, passes, *, amount):
+    CALLS.append(("depthy", sorted(passes)))
+    return image + np.float32(amount) * passes["depth"][..., None]
+
+
+def run_glow(image, given, /, *, strength, weight_source, passes, wrap, afterimage=None):
+    # A setting may be called "passes" (blur pass count): the passes dict is positional.
+    assert isinstance(passes, int) and isinstance(wrap, bool)
+    CALLS.append(("glow", sorted(given), afterimage))
+    w = given["glare_weight"][..., None] if weight_source == "aov" else np.float32(1.0)
+    return image * (1 + np.float32(strength) * w)
+
+
+@pytest.fixture(autouse=True)
+def fake_effects(monkeypatch):
+    table = {e.name: e for e in (TINT, SCALE, DEPTHY, GLOW)}
+    monkeypatch.setattr(params, "_EFFECTS", table)
+    runners = {"tint": run_tint, "scale": run_scale, "depthy": run_depthy, "glow": run_glow}
+    monkeypatch.setattr(pipeline, "RUNNERS", runners)
+    CALLS.clear()
+    yield
+
+
+def frame(h=4, w=5, c=3, value=0.5):
+    return np.full((h, w, c), value, np.float32)
+
+
+# --- normalise -------------------------------------------------------------------
+
+
+def test_normalise_fills_defaults_and_keeps_order():
+    out = pipeline.normalise([("scale", {}), ("tint", {"offset": 0.25})])
+    assert out == [("scale", {"factor": 2.0}), ("tint", {"strength": 1.0, "offset": 0.25})]
+
+
+def test_normalise_drops_disabled_but_still_validates_them():
+    assert pipeline.normalise([("tint", {}, False), ("scale", {})]) == [("scale", {"factor": 2.0})]
+    with pytest.raises(ValueError, match=r"chain\[0\]: tint.strength: must be in \[0.0, 10.0\]"):
+        pipeline.normalise([("tint", {"strength": 11.0}, False)])
+
+
+@pytest.mark.parametrize(
+    "chain, message",
+    [
+        ("tint", r"chain: expected a list"),
+        ([{"effect": "tint"}], r"chain\[0\]: expected \(effect, settings"),
+        ([("tint", {}, True, 1)], r"chain\[0\]: .* got 4 values"),
+        ([("tint", {}, 1)], r"chain\[0\] \(tint\): enabled must be true or false"),
+        ([("tint", [1])], r"chain\[0\] \(tint\): settings must be a dict"),
+        ([(3, {})], r"chain\[0\]: effect name must be text"),
+        ([("scale", {}), ("nope", {})], r"chain\[1\]: unknown effect 'nope' \(known: tint"),
+        ([("tint", {"strenght": 1.0})], r"chain\[0\]: tint: unknown setting 'strenght'"),
+        ([("glow", {"passes": 2.5})], r"glow.passes: expected a whole number"),
+        ([("glow", {"weight_source": "alpha"})], r"glow.weight_source: must be one of"),
+        ([("tint", {"offset": float("nan")})], r"tint.offset: must be finite"),
+    ],
+)
+def test_normalise_rejects_bad_chains(chain, message):
+    with pytest.raises(ValueError, match=message):
+        pipeline.normalise(chain)
+
+
+def test_none_settings_mean_defaults():
+    assert pipeline.normalise([("scale", None)]) == [("scale", {"factor": 2.0})]
+
+
+# --- needed_passes ---------------------------------------------------------------
+
+
+def test_empty_chain_needs_only_the_image():
+    needed = pipeline.needed_passes([])
+    assert list(needed) == ["image"] and needed["image"]
+
+
+def test_needed_passes_follow_settings():
+    assert list(pipeline.needed_passes([("glow", {})])) == ["image"]
+    assert list(pipeline.needed_passes([("depthy", {})])) == ["image", "depth"]
+    aov = pipeline.needed_passes([("glow", {"weight_source": "aov"})])
+    assert list(aov) == ["image", "glare_weight"]
+    assert "weight_source" in aov["glare_weight"][0]
+    both = pipeline.needed_passes([("depthy", {}), ("glow", {"weight_source": "aov"})])
+    assert set(both) == {"image", "depth", "glare_weight"}
+    assert both["image"] == ["depthy: the rendered colour", "glow: the rendered colour"]
+
+
+def test_inactive_effects_need_nothing():
+    chain = [
+        ("depthy", {"amount": 0.0}),
+        ("glow", {"weight_source": "aov", "strength": 0.0}),
+        ("depthy", {}, False),
+    ]
+    assert list(pipeline.needed_passes(chain)) == ["image"]
+    assert pipeline.is_identity(chain)
+
+
+def test_describe_passes_lines():
+    lines = pipeline.describe_passes([("depthy", {})])
+    assert lines[0].startswith("image: ") and lines[1].startswith("depth: depthy")
+
+
+# --- run -------------------------------------------------------------------------
+
+
+def test_order_is_respected():
+    img = frame(value=0.5)
+    a = pipeline.run([("tint", {"offset": 0.25}), ("scale", {"factor": 2.0})], {"image": img})
+    b = pipeline.run([("scale", {"factor": 2.0}), ("tint", {"offset": 0.25})], {"image": img})
+    np.testing.assert_allclose(a, (0.5 + 0.25) * 2.0, atol=EXACT)
+    np.testing.assert_allclose(b, 0.5 * 2.0 + 0.25, atol=EXACT)
+    assert [c[0] for c in CALLS] == ["tint", "scale", "scale", "tint"]
+
+
+def test_zero_strength_and_disabled_effects_do_not_run(monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("an inactive effect ran")
+
+    monkeypatch.setitem(pipeline.RUNNERS, "tint", boom)
+    monkeypatch.setitem(pipeline.RUNNERS, "depthy", boom)
+    img = frame(value=0.3)
+    out = pipeline.run(
+        [("tint", {"strength": 0.0}), ("depthy", {}, False), ("scale", {"factor": 3.0})],
+        {"image": img},  # no depth: the disabled effect must not ask for it
+    )
+    np.testing.assert_allclose(out, 0.9, atol=EXACT)
+
+
+def test_missing_pass_is_named():
+    with pytest.raises(ValueError, match=r"missing the 'depth' pass \(depthy: always uses"):
+        pipeline.run([("depthy", {})], {"image": frame()})
+    with pytest.raises(ValueError, match=r"missing the 'glare_weight' pass .*given: depth, image"):
+        pipeline.run(
+            [("glow", {"weight_source": "aov"})], {"image": frame(), "depth": np.ones((4, 5))}
+        )
+    with pytest.raises(ValueError, match=r"missing the 'image' pass"):
+        pipeline.run([], {"depth": np.ones((4, 5))})
+    with pytest.raises(ValueError, match=r"missing the 'depth' pass"):
+        pipeline.run([("depthy", {})], {"image": frame(), "depth": None})
+
+
+def test_effects_get_only_the_passes_they_need():
+    weight = np.full((4, 5), 2.0, np.float32)
+    passes = {"image": frame(value=1.0), "glare_weight": weight, "depth": np.ones((4, 5))}
+    plain = pipeline.run([("glow", {"strength": 0.5})], passes)
+    np.testing.assert_allclose(plain, 1.5, atol=EXACT)  # the weight was not used
+    weighted = pipeline.run([("glow", {"strength": 0.5, "weight_source": "aov"})], passes)
+    np.testing.assert_allclose(weighted, 2.0, atol=EXACT)
+    assert CALLS[0][1] == [] and CALLS[1][1] == ["glare_weight"]
+
+
+def test_scalar_passes_accept_a_channel_axis_and_sizes_must_match():
+    depth = np.arange(20, dtype=np.float32).reshape(4, 5, 1)
+    out = pipeline.run([("depthy", {"amount": 1.0})], {"image": frame(value=0.0), "depth": depth})
+    np.testing.assert_allclose(out[..., 1], depth[..., 0], atol=EXACT)
+    with pytest.raises(
+        ValueError, match=r"passes\['depth'\]: size 5x4 \(HxW\) does not match the image, 4x5"
+    ):
+        pipeline.run([("depthy", {})], {"image": frame(), "depth": np.ones((5, 4))})
+    with pytest.raises(
+        ValueError, match=r"passes\['depth'\]: expected shape \(H, W\) or \(H, W, 1\)"
+    ):
+        pipeline.run([("depthy", {})], {"image": frame(), "depth": np.ones((4, 5, 3))})
+    with pytest.raises(
+        ValueError, match=r"passes\['image'\]: expected shape \(H, W, C\) with C = 3 or 4"
+    ):
+        pipeline.run([], {"image": np.ones((4, 5))})
+    with pytest.raises(ValueError, match=r"passes: expected a dict"):
+        pipeline.run([], [frame()])
+
+
+def test_inputs_are_never_modified(monkeypatch):
+    img = frame(value=0.5)
+    img[0, 0, 0] = np.nan
+    depth = np.ones((4, 5), np.float32)
+    before_img, before_depth = img.copy(), depth.copy()
+
+    def scribbler(image, passes, *, amount):
+        passes["depth"][0, 0] = 99.0  # must fail: passes reach effects read-only
+        return image
+
+    out = pipeline.run([("depthy", {}), ("scale", {})], {"image": img, "depth": depth})
+    assert out is not img
+    np.testing.assert_array_equal(img, before_img)
+    np.testing.assert_array_equal(depth, before_depth)
+    monkeypatch.setitem(pipeline.RUNNERS, "depthy", scribbler)
+    with pytest.raises(ValueError, match="read-only"):
+        pipeline.run([("depthy", {})], {"image": img, "depth": depth})
+    np.testing.assert_array_equal(depth, before_depth)
+
+
+def test_identity_chain_returns_a_sanitised_copy():
+    img = frame(value=0.25)
+    img[1, 1] = [np.nan, np.inf, -np.inf]
+    img[2, 2] = [1e30, -1e30, 7.0]
+    out = pipeline.run([], {"image": img})
+    assert out.dtype == np.float32 and out.shape == img.shape
+    np.testing.assert_array_equal(out[1, 1], [0.0, 65504.0, 0.0])
+    np.testing.assert_array_equal(out[2, 2], [65504.0, -65504.0, 7.0])
+    assert np.all(out[0] == 0.25)
+
+
+@pytest.mark.parametrize(
+    "shape", [(1, 1, 3), (1, 7, 4), (7, 1, 3), (3, 5, 4), (0, 5, 3), (4, 0, 4)]
+)
+def test_hard_sizes(shape):
+    img = np.full(shape, 0.5, np.float32)
+    depth = np.full(shape[:2], 1e10, np.float32)
+    chain = [("tint", {}), ("depthy", {"amount": 0.0}), ("glow", {}), ("scale", {})]
+    out = pipeline.run(chain, {"image": img, "depth": depth})
+    assert out.shape == shape and out.dtype == np.float32
+    assert np.all(np.isfinite(out))
+    if out.size:
+        np.testing.assert_allclose(out, (0.5 + 0.1) * 1.5 * 2.0, rtol=EXACT)
+
+
+def test_nan_and_inf_never_reach_the_output():
+    img = frame(value=0.5)
+    img[0, 0] = np.nan
+    img[3, 4] = np.inf
+    img[2, 2] = 1e30
+    out = pipeline.run([("glow", {"strength": 10.0}), ("scale", {"factor": 100.0})], {"image": img})
+    # sanitised to 65504, then x11 x100: still finite in float32
+    assert np.all(np.isfinite(out))
+    np.testing.assert_allclose(out[0, 0], 0.0)
+    np.testing.assert_allclose(out[1, 1], 0.5 * 11 * 100, rtol=EXACT)
+
+
+def test_rgba_keeps_its_channels():
+    img = frame(c=4, value=0.5)
+    out = pipeline.run([("scale", {"factor": 3.0})], {"image": img})
+    assert out.shape == (4, 5, 4)
+
+
+def test_wrong_shape_from_an_effect_is_reported(monkeypatch):
+    monkeypatch.setitem(pipeline.RUNNERS, "scale", lambda image, passes, **k: image[:1])
+    with pytest.raises(RuntimeError, match=r"scale: returned shape \(1, 5, 3\)"):
+        pipeline.run([("scale", {})], {"image": frame()})
+
+
+def test_afterimage_goes_only_to_effects_that_take_it():
+    state = object()
+    pipeline.run([("glow", {}), ("scale", {})], {"image": frame()}, afterimage=state)
+    assert CALLS[0] == ("glow", [], state)
+    pipeline.run([("glow", {})], {"image": frame()})
+    assert CALLS[-1] == ("glow", [], None)
+
+
+# --- parse_effects / parse_set ----------------------------------------------------
+
+
+def test_parse_effects():
+    assert pipeline.parse_effects("tint, glow,depthy") == ["tint", "glow", "depthy"]
+    assert pipeline.parse_effects("  ") == []
+    with pytest.raises(ValueError, match=r"--effects: unknown effect 'blom' \(known: tint"):
+        pipeline.parse_effects("tint,blom")
+    with pytest.raises(ValueError, match="empty effect name"):
+        pipeline.parse_effects("tint,,glow")
+    with pytest.raises(ValueError, match="'tint' is listed twice"):
+        pipeline.parse_effects("tint,tint")
+
+
+def test_parse_set_parses_with_the_table_and_leaves_the_chain_alone():
+    chain = [("glow", {"strength": 1.0}), ("tint", {}, False), ("glow", {})]
+    out = pipeline.parse_set(
+        ["glow.strength=0.6", "glow.wrap=true", "glow.weight_source=aov", "tint.offset=-0.5"], chain
+    )
+    assert chain == [("glow", {"strength": 1.0}), ("tint", {}, False), ("glow", {})]
+    expected_glow = {"strength": 0.6, "wrap": True, "weight_source": "aov"}
+    assert out == [
+        ("glow", expected_glow),
+        ("tint", {"offset": -0.5}, False),
+        ("glow", expected_glow),
+    ]
+    assert pipeline.parse_set("glow.passes=4", chain)[0][1]["passes"] == 4
+
+
+@pytest.mark.parametrize(
+    "item, message",
+    [
+        ("glow.strength", r"expected effect.setting=value"),
+        ("strength=1", r"expected effect.setting=value"),
+        ("glow.a.b=1", r"expected effect.setting=value"),
+        ("blom.strength=1", r"unknown effect 'blom'"),
+        ("glow.strenght=1", r"glow: unknown setting 'strenght' \(known: strength, weight_source"),
+        ("glow.strength=abc", r"glow.strength: expected a number, got 'abc'"),
+        ("glow.strength=11", r"glow.strength: must be in \[0.0, 10.0\], got 11.0"),
+        ("glow.strength=nan", r"glow.strength: must be finite"),
+        ("glow.passes=2.5", r"glow.passes: expected a whole number"),
+        ("glow.wrap=maybe", r"glow.wrap: expected true or false"),
+        ("glow.weight_source=alpha", r"glow.weight_source: must be one of \['none', 'aov'\]"),
+        ("depthy.amount=1", r"effect 'depthy' is not in the chain \(glow\)"),
+    ],
+)
+def test_parse_set_rejects(item, message):
+    with pytest.raises(ValueError, match=message) as info:
+        pipeline.parse_set([item], [("glow", {})])
+    assert str(info.value).startswith(f"--set {item!r}: ")
+
+
+# --- the real effect table ----------------------------------------------------------
+
+HAVE_EFFECTS = all(
+    importlib.util.find_spec(f"addon.core.{m}") is not None for m in ("dof", "glare", "filters")
+)
