@@ -1,0 +1,180 @@
+"""A small writer for node-group specs (see :mod:`builder` for the format).
+
+Spec modules describe their nodes with these calls; the result of
+:meth:`Graph.spec` is plain data (dicts, lists, strings and numbers) that the
+builder turns into nodes and that hashes stably. A socket argument is either a
+reference string (``"in.Image"``, ``"math3.Value"``) or a number / tuple, which
+becomes the input's unlinked value.
+"""
+
+from ..core.params import Param
+
+
+def _is_ref(value):
+    return isinstance(value, str)
+
+
+class Graph:
+    def __init__(self, kind="compositor"):
+        self.kind = kind
+        self.nodes = []
+        self.links = []
+        self.count = {}
+
+    # --- generic ----------------------------------------------------------------
+    def node(self, idname, inputs=None, *, props=None, options=None, label="", key=None):
+        """Add a node; ``inputs`` maps socket references (``"Image"``, ``"A:RGBA"``,
+        ``"#1"``) to a reference or a value. Returns the node key."""
+        if key is None:
+            stem = idname.replace("CompositorNode", "").replace("ShaderNode", "").lower()
+            self.count[stem] = self.count.get(stem, 0) + 1
+            key = f"{stem}{self.count[stem]}"
+        settings = {}
+        if props:
+            settings["props"] = dict(props)
+        if options:
+            settings["options"] = dict(options)
+        if label:
+            settings["label"] = label
+        values = {}
+        for sock, src in (inputs or {}).items():
+            if src is None:
+                continue
+            if _is_ref(src):
+                self.links.append((src, f"{key}.{sock}"))
+            else:
+                values[sock] = list(src) if isinstance(src, tuple) else src
+        if values:
+            settings["values"] = values
+        self.nodes.append((key, idname, settings))
+        return key
+
+    def link(self, src, dst):
+        self.links.append((src, dst))
+
+    # --- maths ------------------------------------------------------------------
+    def math(self, op, a, b=None, c=None, *, clamp=False, label=""):
+        inputs = {"#0": a}
+        if b is not None:
+            inputs["#1"] = b
+        if c is not None:
+            inputs["#2"] = c
+        props = {"operation": op}
+        if clamp:
+            props["use_clamp"] = True
+        key = self.node("ShaderNodeMath", inputs, props=props, label=label)
+        return f"{key}.Value"
+
+    def add(self, a, b):
+        return self.math("ADD", a, b)
+
+    def mul(self, a, b):
+        return self.math("MULTIPLY", a, b)
+
+    def sub(self, a, b):
+        return self.math("SUBTRACT", a, b)
+
+    def div(self, a, b):
+        return self.math("DIVIDE", a, b)
+
+    def max(self, a, b):
+        return self.math("MAXIMUM", a, b)
+
+    def min(self, a, b):
+        return self.math("MINIMUM", a, b)
+
+    def sum(self, refs):
+        refs = list(refs)
+        out = refs[0]
+        for ref in refs[1:]:
+            out = self.add(out, ref)
+        return out
+
+    # --- colour -----------------------------------------------------------------
+    def separate(self, image):
+        if self.kind == "shader":
+            key = self.node("ShaderNodeSeparateColor", {"Color": image})
+        else:
+            key = self.node("CompositorNodeSeparateColor", {"Image": image})
+        return tuple(f"{key}.{c}" for c in ("Red", "Green", "Blue", "Alpha"))[
+            : 3 if self.kind == "shader" else 4
+        ]
+
+    def combine(self, r, g, b, a=1.0):
+        if self.kind == "shader":
+            key = self.node("ShaderNodeCombineColor", {"Red": r, "Green": g, "Blue": b})
+            return f"{key}.Color"
+        key = self.node("CompositorNodeCombineColor",
+                        {"Red": r, "Green": g, "Blue": b, "Alpha": a})
+        return f"{key}.Image"
+
+    def mix(self, a, b, fac=1.0, *, blend="MIX", clamp=False):
+        """Colour Mix (``ShaderNodeMix`` in RGBA mode, in both tree kinds)."""
+        props = {"data_type": "RGBA", "blend_type": blend}
+        if clamp:
+            props["clamp_result"] = True
+        key = self.node("ShaderNodeMix", {"Factor:VALUE": fac, "A:RGBA": a, "B:RGBA": b},
+                        props=props)
+        return f"{key}.Result:RGBA"
+
+    def value(self, v, label=""):
+        key = self.node("ShaderNodeValue", label=label)
+        # A Value node's number is its output's default value.
+        self.nodes[-1][2]["outputs"] = {"Value": v}
+        return f"{key}.Value"
+
+    # --- images (compositor) ----------------------------------------------------
+    def translate(self, image, x, y, *, extension="EXTEND", interpolation="BILINEAR"):
+        key = self.node(
+            "CompositorNodeTranslate", {"Image": image, "X": x, "Y": y},
+            options={"interpolation": interpolation, "extension_x": extension,
+                     "extension_y": extension},
+        )
+        return f"{key}.Image"
+
+    def scale(self, image, x=1.0, y=1.0, *, mode="RELATIVE", interpolation="BILINEAR"):
+        key = self.node(
+            "CompositorNodeScale", {"Image": image, "X": x, "Y": y},
+            options={"scale_type": mode, "interpolation": interpolation},
+        )
+        return f"{key}.Image"
+
+    # --- the spec ---------------------------------------------------------------
+    def spec(self, name, *, version, inputs, outputs, meta=None):
+        return {
+            "name": name,
+            "kind": self.kind,
+            "version": version,
+            "inputs": list(inputs),
+            "outputs": list(outputs),
+            "nodes": list(self.nodes),
+            "links": list(self.links),
+            "meta": dict(meta or {}),
+        }
+
+
+def socket(name, kind="VALUE", *, default=None, min=None, max=None, doc="", hide_value=False):
+    """One interface socket entry of a spec."""
+    out = {"name": name, "kind": kind}
+    for k, v in (("default", default), ("min", min), ("max", max)):
+        if v is not None:
+            out[k] = v
+    if doc:
+        out["doc"] = doc
+    if hide_value:
+        out["hide_value"] = True
+    return out
+
+
+def param_socket(param: Param, *, default=None):
+    """An interface input made from a parameter-table row: its label, range, default
+    and tooltip. Booleans and enums become int/bool sockets."""
+    kind = {"float": "VALUE", "int": "INT", "bool": "BOOLEAN"}.get(param.kind, "INT")
+    value = param.default if default is None else default
+    if param.kind == "bool":
+        value = bool(value)
+    lo = param.min
+    hi = param.max
+    if param.choices and param.kind == "int":
+        lo, hi = min(param.choices), max(param.choices)
+    return socket(param.label, kind, default=value, min=lo, max=hi, doc=param.describe())
