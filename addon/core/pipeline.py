@@ -37,8 +37,10 @@ SCALAR_PASSES = ("depth", "glare_weight")
 RUNNERS = {}
 
 
-def _items(chain):
-    """Yield ``(index, name, settings, enabled)`` for each chain item, checking shapes."""
+def chain_items(chain):
+    """Yield ``(index, name, settings, enabled)`` for each item of ``chain``, checking
+    the item's shape (not its settings; see :func:`normalise`). ``settings`` None
+    counts as ``{}``, a missing ``enabled`` as True."""
     if isinstance(chain, (str, bytes, dict)) or not hasattr(chain, "__iter__"):
         raise ValueError(f"chain: expected a list of (effect, settings) items, got {chain!r}")
     for i, item in enumerate(chain):
@@ -76,7 +78,7 @@ def normalise(chain):
     Raises ValueError naming the item, the effect and the bad setting.
     """
     out = []
-    for i, name, settings, enabled in _items(chain):
+    for i, name, settings, enabled in chain_items(chain):
         full = _full_settings(i, name, settings)
         if enabled:
             out.append((name, full))
@@ -127,12 +129,14 @@ def _find_runner(name):
     raise ValueError(f"no entry point for effect {name!r}")
 
 
-def _takes_afterimage(fn):
+def _takes_state(fn):
+    # Effects that carry state across frames (glare's afterimage) take it as
+    # ``state=``; "afterimage" itself is a glare setting (the decay), not the state.
     try:
         sig = inspect.signature(fn)
     except (TypeError, ValueError):
         return False
-    return "afterimage" in sig.parameters
+    return "state" in sig.parameters
 
 
 def _read_only(arr):
@@ -181,8 +185,9 @@ def run(chain, passes, *, afterimage=None):
     passes: dict of arrays, ``"image"`` plus whatever :func:`needed_passes` lists;
       extra passes are ignored. A needed pass that is absent raises ValueError
       naming it and the effect that needs it.
-    afterimage: optional state carried across the frames of an animation (glare's
-      afterimage accumulator); handed to the effects that take it.
+    afterimage: optional state carried across the frames of an animation (a
+      :class:`addon.core.glare.Afterimage`); handed as ``state=`` to the effects
+      whose entry point takes it. Use one object per shot, frames in order.
 
     Returns a new ``(H, W, C)`` float32 array, C as the input image. The input image
     is sanitised first (NaN and -Inf to 0, huge values clamped, see
@@ -199,8 +204,8 @@ def run(chain, passes, *, afterimage=None):
         effect = params.effect(name)
         given = {p: others[p] for p in effect.needs(settings) if p != "image"}
         kwargs = dict(settings)
-        if afterimage is not None and _takes_afterimage(fn):
-            kwargs["afterimage"] = afterimage
+        if afterimage is not None and _takes_state(fn):
+            kwargs["state"] = afterimage
         result = np.asarray(fn(image, given, **kwargs), dtype=np.float32)
         if result.shape != shape:
             raise RuntimeError(f"{name}: returned shape {result.shape}, expected {shape}")
@@ -242,7 +247,7 @@ def parse_set(items, chain):
     bad item: malformed text, unknown effect, an effect not in the chain, unknown
     setting or bad value. ``chain`` itself is not modified.
     """
-    out = [(name, dict(settings), enabled) for _, name, settings, enabled in _items(chain)]
+    out = [(name, dict(settings), enabled) for _, name, settings, enabled in chain_items(chain)]
     if isinstance(items, str):
         items = [items]
     for text in items:

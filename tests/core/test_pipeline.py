@@ -60,10 +60,10 @@ def run_depthy(image, passes, *, amount):
     return image + np.float32(amount) * passes["depth"][..., None]
 
 
-def run_glow(image, given, /, *, strength, weight_source, passes, wrap, afterimage=None):
+def run_glow(image, given, /, *, strength, weight_source, passes, wrap, state=None):
     # A setting may be called "passes" (blur pass count): the passes dict is positional.
     assert isinstance(passes, int) and isinstance(wrap, bool)
-    CALLS.append(("glow", sorted(given), afterimage))
+    CALLS.append(("glow", sorted(given), state))
     w = given["glare_weight"][..., None] if weight_source == "aov" else np.float32(1.0)
     return image * (1 + np.float32(strength) * w)
 
@@ -355,6 +355,23 @@ def test_parse_set_rejects(item, message):
 
 # --- the real effect table ----------------------------------------------------------
 
-HAVE_EFFECTS = all(
-    importlib.util.find_spec(f"addon.core.{m}") is not None for m in ("dof", "glare", "filters")
-)
+REAL = all(importlib.util.find_spec(f"addon.core.{m}") for m in ("dof", "glare", "filters"))
+real_table = pytest.mark.skipif(not REAL, reason="the effect modules are not all present yet")
+
+
+@pytest.fixture
+def real(monkeypatch):
+    monkeypatch.setattr(params, "_EFFECTS", None)
+    monkeypatch.setattr(pipeline, "RUNNERS", {})
+
+
+@real_table
+def test_needed_passes_of_the_real_effects(real):
+    assert list(pipeline.needed_passes([("glare", {"weight_source": "image"})])) == ["image"]
+    assert list(pipeline.needed_passes([("dof", {})])) == ["image", "depth"]
+    weighted = pipeline.needed_passes([("glare", {"weight_source": "aov"})])
+    assert list(weighted) == ["image", "glare_weight"]
+    assert list(pipeline.needed_passes([("dof", {"max_blur": 0.0})])) == ["image"]
+    assert list(pipeline.needed_passes([("glare", {"weight_source": "aov", "strength": 0.0})])) == [
+        "image"
+    ]

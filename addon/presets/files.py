@@ -1,0 +1,116 @@
+"""Reading and writing preset files, and the presets shipped with RTFX.
+
+Reading never runs anything: the file is size-limited UTF-8 JSON, parsed with the
+standard ``json`` module (no NaN/Infinity, no duplicate keys), then checked by
+:func:`addon.presets.schema.validate`. Writing is atomic (a temporary file beside
+the target, then a rename), so a failed save never leaves half a preset.
+"""
+
+import json
+import os
+
+from ..atomic import write_text
+from . import schema
+
+#: Largest preset file read or written, in bytes (a full chain is a few kilobytes).
+MAX_BYTES = 256 * 1024
+
+LIBRARY = os.path.join(os.path.dirname(__file__), "library")
+SUFFIX = ".json"
+
+
+def _no_duplicates(pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} is not allowed (numbers must be finite)")
+
+
+def parse(text):
+    """Parse preset JSON text and validate it; ValueError on any problem."""
+    if len(text.encode("utf-8")) > MAX_BYTES:
+        raise ValueError(f"larger than {MAX_BYTES} bytes")
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ValueError("not a preset: nested too deeply") from None
+    return schema.validate(data)
+
+
+def dumps(preset):
+    """The JSON text of ``preset`` (validated first): UTF-8, indented, one final newline."""
+    preset = schema.validate(preset)
+    text = json.dumps(preset, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    if len(text.encode("utf-8")) > MAX_BYTES:
+        raise ValueError(f"preset: larger than {MAX_BYTES} bytes")
+    return text
+
+
+def load_preset(path):
+    """Read and validate the preset file at ``path``.
+
+    Returns the canonical preset dict (see :func:`addon.presets.schema.validate`).
+    Raises ValueError starting with the path for a missing, unreadable, oversized,
+    malformed or invalid file.
+    """
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the preset ({exc.strerror or exc})") from None
+    if len(raw) > MAX_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_BYTES} bytes, not a preset")
+    try:
+        text = raw.decode("utf-8")
+        return parse(text)
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not UTF-8 text, not a preset") from None
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def save_preset(path, preset):
+    """Validate ``preset`` and write it to ``path`` atomically (nothing is written
+    when it is invalid). Returns the path."""
+    text = dumps(preset)
+    try:
+        write_text(path, text)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot write the preset ({exc.strerror or exc})") from None
+    return path
+
+
+def export_chain(path, chain, *, name, description=""):
+    """Write ``chain`` as a preset file with every setting in full."""
+    return save_preset(path, schema.from_chain(chain, name=name, description=description))
+
+
+def import_chain(path, *, include_disabled=False):
+    """Read a preset file and return its chain (see :func:`schema.to_chain`)."""
+    return schema.to_chain(load_preset(path), include_disabled=include_disabled)
+
+
+def library():
+    """The shipped presets: sorted list of names (file names without ``.json``)."""
+    return sorted(f[: -len(SUFFIX)] for f in os.listdir(LIBRARY) if f.endswith(SUFFIX))
+
+
+def library_path(name):
+    """Path of the shipped preset ``name``; ValueError listing the names otherwise."""
+    names = library()
+    if name not in names:
+        raise ValueError(f"unknown shipped preset {name!r} (known: {', '.join(names)})")
+    return os.path.join(LIBRARY, name + SUFFIX)
+
+
+def load_library(name):
+    """Load the shipped preset ``name``."""
+    return load_preset(library_path(name))
