@@ -20,6 +20,11 @@ linearly without damping. ``k > 1/2`` grows exponentially and is refused.
 Damping: ``half_life`` is the number of steps in which every wave's amplitude halves.
 Because the product of the two roots is d, every mode's amplitude decays by
 ``sqrt(d)`` per step whatever its wave number; so ``d = 4 ** (-1 / half_life)``.
+Damping the height itself (not only its velocity) pulls the water back to level 0
+(rain and object footprints cannot raise it for ever) and slightly raises the
+frequency of long waves: ``cos(omega) = sqrt(d) (2 - k lam) / 2`` (see
+:func:`dispersion`); the mean level returns to rest as a slow decaying oscillation.
+A drop added to ``h`` only is an impulse (it gives the water a velocity).
 
 Coordinates: arrays are ``(H, W)``, row index = +y, column index = +x (Blender's
 image pixel order, row 0 at the bottom), texel centres at whole numbers. Heights
