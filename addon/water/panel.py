@@ -1,0 +1,79 @@
+"""Physics properties panel of a water plane."""
+
+import bpy
+
+from . import sim
+
+
+class RTFX_PT_water(bpy.types.Panel):
+    bl_label = "RTFX Water"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "physics"
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and context.object.type == "MESH"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        s = obj.rtfx_water
+        if not s.enabled:
+            layout.operator("rtfx.water_add", icon="MOD_OCEAN")
+            return
+        layout.use_property_split = True
+        message = sim.status(obj)
+        if message:
+            box = layout.box()
+            box.alert = True
+            for line in _wrap(message, 60):
+                box.label(text=line)
+        col = layout.column()
+        col.prop(s, "resolution")
+        col.prop(s, "wave_speed")
+        col.prop(s, "half_life")
+        col.prop(s, "edge")
+        col.prop(s, "start_frame")
+        col = layout.column(heading="Rain")
+        col.prop(s, "rain_rate")
+        col.prop(s, "drop_size")
+        col.prop(s, "drop_amount")
+        col.prop(s, "seed")
+        col = layout.column(heading="Colliders")
+        col.prop(s, "collider_collection")
+        col.prop(s, "collider_shape")
+        col.prop(s, "collider_strength")
+        col = layout.column()
+        col.prop(s, "normal_strength")
+        col.prop(s, "cache_interval")
+        layout.separator()
+        col = layout.column()
+        col.prop(s, "bake_directory")
+        row = col.row()
+        row.operator("rtfx.water_bake", icon="RENDER_ANIMATION")
+        if s.baked:
+            row.operator("rtfx.water_free_bake", icon="FILE_REFRESH")
+        col.prop(s, "export_directory")
+        col.prop(s, "export_format")
+        col.operator("rtfx.water_export", icon="EXPORT")
+        layout.operator("rtfx.water_remove", icon="X")
+
+
+def _wrap(text, width):
+    words, lines, line = text.split(), [], ""
+    for word in words:
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}".strip()
+    return lines + ([line] if line else [])
+
+
+def register():
+    bpy.utils.register_class(RTFX_PT_water)
+
+
+def unregister():
+    bpy.utils.unregister_class(RTFX_PT_water)

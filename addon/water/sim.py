@@ -1,0 +1,205 @@
+"""Per-frame water simulation driven by the frame-change handler.
+
+Each water plane has a cache: the full simulation state kept every
+``cache_interval`` frames plus the state of the last frame shown. The field at a
+frame is always the result of stepping from the flat start frame, through the
+same sequence of rain draws and collider pushes, so it does not depend on how the
+frame was reached: playing, jumping ahead (the missing frames are simulated) or
+scrubbing back (replayed from the nearest kept state) give the bitwise same
+heights. Any setting change drops the cache.
+"""
+
+import bpy
+import numpy as np
+from bpy.app.handlers import persistent
+
+from ..core import water as core
+from . import colliders, image, props
+
+#: object name -> _Cache
+_CACHES = {}
+#: object name -> last error message (shown in the panel, empty when fine)
+_STATUS = {}
+
+EDGES = {"WRAP": "wrap", "CLOSED": "clamp"}
+
+
+def grid_shape(obj, resolution):
+    """(rows, cols) of the grid on ``obj``: ``resolution`` cells along the plane's
+    longer side, square cells."""
+    lo, hi = plane_bounds(obj)
+    sx, sy = max(hi[0] - lo[0], 1e-12), max(hi[1] - lo[1], 1e-12)
+    if sx >= sy:
+        return max(1, round(resolution * sy / sx)), resolution
+    return resolution, max(1, round(resolution * sx / sy))
+
+
+def plane_bounds(obj):
+    corners = np.array([tuple(c) for c in obj.bound_box], np.float64)
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def _signature(obj, s):
+    members = ()
+    if s.collider_collection is not None:
+        members = tuple(sorted(o.name for o in s.collider_collection.all_objects))
+    lo, hi = plane_bounds(obj)
+    return (
+        s.resolution, round(s.wave_speed, 9), s.half_life, s.edge, s.rain_rate, s.drop_size,
+        s.drop_amount, s.seed, s.collider_collection.name if s.collider_collection else "",
+        members, s.collider_shape, s.collider_strength, s.start_frame, s.cache_interval,
+        tuple(lo[:2]), tuple(hi[:2]),
+    )
+
+
+class _Cache:
+    def __init__(self, obj, s, depsgraph):
+        rows, cols = grid_shape(obj, s.resolution)
+        self.signature = _signature(obj, s)
+        self.settings = dict(
+            rain_rate=s.rain_rate, drop_radius=s.drop_size * max(rows, cols),
+            drop_amount=-s.drop_amount, strength=s.collider_strength,
+            start=s.start_frame, interval=s.cache_interval,
+        )
+        self.water = core.Water(rows, cols, k=s.wave_speed, half_life=s.half_life,
+                                edge=EDGES[s.edge], seed=s.seed)
+        lo, hi = plane_bounds(obj)
+        self.grid = colliders.Grid(lo, hi, rows, cols)
+        self.shapes = colliders.shapes(s.collider_collection, obj, depsgraph, s.collider_shape)
+        self.plane_name = obj.name
+        self.depth = self._depth(s.start_frame)
+        self.keyframes = {0: (self.water.state(), self.depth)}
+
+    def _depth(self, frame):
+        if not self.shapes:
+            return None
+        objs = bpy.data.objects
+        plane_m = colliders.matrix_at(objs[self.plane_name], frame)
+        mats = [colliders.matrix_at(objs[sh.name], frame) for sh in self.shapes if sh.name in objs]
+        live = [sh for sh in self.shapes if sh.name in objs]
+        return colliders.submerged(self.grid, live, plane_m, mats)
+
+    def _advance(self):
+        """One frame: step the waves, then this frame's rain and collider pushes."""
+        w, st = self.water, self.settings
+        w.step(1)
+        if st["rain_rate"] > 0:
+            w.rain(st["rain_rate"], size=st["drop_radius"], amount=st["drop_amount"])
+        if self.depth is not None:
+            depth = self._depth(st["start"] + w.frame)
+            push = (self.depth - depth) * (st["strength"] / self.grid.texel)
+            w.add_height(push.astype(np.float32))
+            self.depth = depth
+        if w.frame % st["interval"] == 0:
+            self.keyframes[w.frame] = (w.state(), self.depth)
+
+    def field(self, frame, *, cancel=None):
+        """The Water at scene ``frame`` (frames before the start are flat)."""
+        target = max(0, int(frame) - self.settings["start"])
+        if target != self.water.frame:
+            base = max(f for f in self.keyframes if f <= target)
+            if not base <= self.water.frame <= target:
+                # Behind us, or a kept state is closer: replay from the kept state.
+                state, depth = self.keyframes[base]
+                self.water = core.Water.from_state(state)
+                self.depth = None if depth is None else depth.copy()
+            while self.water.frame < target:
+                if cancel is not None and cancel():
+                    return None
+                self._advance()
+        return self.water
+
+
+def invalidate(obj):
+    _CACHES.pop(obj.name, None)
+    _STATUS.pop(obj.name, None)
+
+
+def clear():
+    _CACHES.clear()
+    _STATUS.clear()
+
+
+def status(obj):
+    return _STATUS.get(obj.name, "")
+
+
+def cache(obj, depsgraph=None):
+    """The object's simulation cache, rebuilt when its settings changed.
+    Raises ValueError with a readable message for settings the core refuses."""
+    s = obj.rtfx_water
+    if s.wave_speed > props.K_LIMIT:
+        raise ValueError(
+            f"Wave speed k = {s.wave_speed:.3g} is refused: above 1/2 the wave recurrence is "
+            "unstable and the waves grow without bound. Use k <= 0.5"
+        )
+    current = _CACHES.get(obj.name)
+    if current is not None and current.signature == _signature(obj, s):
+        return current
+    if depsgraph is None:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+    current = _Cache(obj, s, depsgraph)
+    _CACHES[obj.name] = current
+    return current
+
+
+def simulate(obj, frame, depsgraph=None):
+    """The water field of ``obj`` at ``frame`` (a core Water; do not modify it)."""
+    return cache(obj, depsgraph).field(frame)
+
+
+def update_object(obj, frame, depsgraph=None):
+    """Simulate ``obj`` to ``frame`` and write its height and normal images.
+    Returns True on success; on refused settings records the message and
+    leaves the images as they were."""
+    s = obj.rtfx_water
+    try:
+        w = simulate(obj, frame, depsgraph)
+    except ValueError as exc:
+        _STATUS[obj.name] = str(exc)
+        _CACHES.pop(obj.name, None)
+        return False
+    _STATUS.pop(obj.name, None)
+    image.write_field(s, w.h, core.normals(w.h, strength=s.normal_strength, edge=w.edge))
+    return True
+
+
+def water_objects(scene):
+    return [o for o in scene.objects if o.type == "MESH" and o.rtfx_water.enabled]
+
+
+def update_scene(scene, depsgraph=None):
+    for obj in water_objects(scene):
+        if not obj.rtfx_water.baked:
+            update_object(obj, scene.frame_current, depsgraph)
+
+
+@persistent
+def _on_frame_change(scene, depsgraph=None):
+    update_scene(scene, depsgraph)
+
+
+@persistent
+def _on_load(_filepath=None, *_args):
+    clear()
+    for scene in bpy.data.scenes:
+        update_scene(scene)
+
+
+_HANDLERS = (
+    (bpy.app.handlers.frame_change_pre, _on_frame_change),
+    (bpy.app.handlers.load_post, _on_load),
+)
+
+
+def register():
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def unregister():
+    for handlers, fn in _HANDLERS:
+        while fn in handlers:
+            handlers.remove(fn)
+    clear()
