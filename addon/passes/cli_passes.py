@@ -1,0 +1,30 @@
+"""``passes SCENE.blend [--effects ...] [--preset FILE] [--set ...]``: print which
+render passes the chain needs and why, one line per pass (``pass: reason``), the
+Blender pass it maps to, and nothing else. SCENE may be ``-`` (or omitted) for the
+file open in Blender; without a scene only the command-line chain is used."""
+
+from ..cli import UsageError
+from . import chain_args
+from .enable import PASSES
+
+
+def add_arguments(parser):
+    parser.add_argument("scene", nargs="?", default="-", metavar="SCENE.blend",
+                        help="the .blend whose chain to use; - for the open file")
+    chain_args.add_arguments(parser)
+
+
+def run(args):
+    from ..core import pipeline
+    from .job import scene_chain
+    from .scene_file import open_scene
+
+    try:
+        base = scene_chain(open_scene(args.scene))
+        chain = chain_args.build_chain(args, base)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for name, reasons in pipeline.needed_passes(chain).items():
+        blender = PASSES[name].socket if name in PASSES else "?"
+        print(f"{name} ({blender}): {'; '.join(reasons)}")
+    return 0

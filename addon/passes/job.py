@@ -1,0 +1,130 @@
+"""A render job: frames rendered with only the needed passes, the effect chain
+applied with the numpy core in frame order (afterimages carry across frames), and
+each result written atomically. Shared by the ``rtfx.render_passes`` operator and
+the ``render`` subcommand.
+
+:func:`frames` is a generator yielding one :class:`FrameResult` per frame, so a
+modal operator can run one frame per event and stop between frames. A frame that
+fails is reported in its result (``error``) and the job goes on with the next.
+"""
+
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+
+from ..atomic import atomic_path
+from ..core import pipeline
+from .render import render_frame
+from .write import write_image
+
+
+@dataclass
+class FrameResult:
+    frame: int
+    path: str
+    render_seconds: float = 0.0
+    post_seconds: float = 0.0
+    write_seconds: float = 0.0
+    error: str = ""
+    skipped: bool = False
+
+    def line(self):
+        """One line for logs: frame, render time, post time."""
+        if self.skipped:
+            return f"frame {self.frame}: skipped, {self.path} exists"
+        if self.error:
+            return f"frame {self.frame}: FAILED: {self.error}"
+        return (
+            f"frame {self.frame}: render {self.render_seconds:.2f} s, "
+            f"post {self.post_seconds:.3f} s, write {self.write_seconds:.3f} s -> {self.path}"
+        )
+
+
+def new_afterimage(chain):
+    """Afterimage state for ``chain`` (None when no active glare keeps one)."""
+    if not any(n == "glare" and s.get("afterimage", 0) > 0 for n, s in pipeline.active(chain)):
+        return None
+    from ..core.glare import Afterimage
+
+    return Afterimage()
+
+
+def output_path(scene, frame, folder=""):
+    """Where ``frame`` goes: the scene's output path with ``#`` expanded and the
+    format's extension, or ``folder/<file name>_####.<ext>`` when ``folder`` is given."""
+    import bpy
+
+    if not folder:
+        return scene.render.frame_path(frame=frame)
+    stem = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or scene.name
+    keep = scene.render.filepath
+    try:
+        scene.render.filepath = os.path.join(os.path.abspath(folder), f"{stem}_####")
+        return scene.render.frame_path(frame=frame)
+    finally:
+        scene.render.filepath = keep
+
+
+def passes_path(path):
+    """Where the passes of the frame written to ``path`` are kept, when asked."""
+    folder, name = os.path.split(path)
+    return os.path.join(folder, "passes", os.path.splitext(name)[0] + ".exr")
+
+
+def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=False,
+           skip_existing=False):
+    """Render, post-process and write each frame of ``frame_list`` in order.
+
+    path_of(frame) -> output path. With ``skip_existing`` a frame whose output
+    exists is not rendered (outputs are only ever renamed into place complete).
+    Restores the scene's current frame at the end."""
+    import bpy
+
+    view_layer = view_layer or bpy.context.view_layer
+    names = list(pipeline.needed_passes(chain))
+    afterimage = new_afterimage(chain)
+    start_frame = scene.frame_current
+    try:
+        for frame in frame_list:
+            path = path_of(frame)
+            if skip_existing and os.path.isfile(path):
+                yield FrameResult(frame, path, skipped=True)
+                continue
+            yield _one(scene, chain, frame, path, names, view_layer, afterimage, keep_passes)
+    finally:
+        scene.frame_set(start_frame)
+
+
+def _one(scene, chain, frame, path, names, view_layer, afterimage, keep_passes):
+    result = FrameResult(frame, path)
+    try:
+        with tempfile.TemporaryDirectory(prefix="rtfx-frame-") as folder:
+            passes, exr, result.render_seconds = render_frame(
+                scene, frame, names, folder, view_layer=view_layer
+            )
+            started = time.perf_counter()
+            image = pipeline.run(chain, passes, afterimage=afterimage)
+            result.post_seconds = time.perf_counter() - started
+            started = time.perf_counter()
+            write_image(image, path, scene)
+            if keep_passes:
+                with atomic_path(passes_path(path)) as tmp:
+                    shutil.copyfile(exr, tmp)
+            result.write_seconds = time.perf_counter() - started
+    except Exception as exc:  # one failed frame must not stop the others
+        result.error = f"{type(exc).__name__}: {exc}"
+    return result
+
+
+def scene_chain(scene):
+    """The effect chain stored in ``scene`` ([] when the scene has none or the
+    chain module is not part of this build, or RTFX is not registered)."""
+    try:
+        from ..chain import CHAIN, chain_from_scene
+    except ImportError:
+        return []
+    if not hasattr(scene, CHAIN):  # the add-on is not registered in this Blender
+        return []
+    return list(chain_from_scene(scene) or [])

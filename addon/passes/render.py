@@ -1,0 +1,69 @@
+"""Render one frame with only the passes the chain needs and read them back.
+
+The frame is rendered with the scene's own engine and camera into a multilayer
+EXR in a temporary folder (compositing and the sequencer off, so the file holds
+the raw passes), then split into arrays (:func:`addon.passes.read.split_exr`).
+Everything changed on the scene (output path and format, pass switches, the
+current frame) is restored afterwards.
+"""
+
+import contextlib
+import os
+import time
+
+from .. import compat
+from .enable import only_passes
+from .read import split_exr
+
+_IMAGE_SETTINGS = (
+    "media_type",  # before file_format: it decides which formats are allowed
+    "file_format",
+    "color_mode",
+    "color_depth",
+    "exr_codec",
+    "compression",
+    "quality",
+    "use_preview",
+)
+
+
+@contextlib.contextmanager
+def saved_output(scene):
+    """Restore the scene's output path, format and post-processing switches on exit."""
+    render = scene.render
+    settings = render.image_settings
+    keep_render = {
+        k: getattr(render, k) for k in ("filepath", "use_compositing", "use_sequencer")
+    }
+    keep_image = [(k, getattr(settings, k)) for k in _IMAGE_SETTINGS if hasattr(settings, k)]
+    try:
+        yield
+    finally:
+        for key, value in keep_image:
+            with contextlib.suppress(TypeError, ValueError, AttributeError):
+                setattr(settings, key, value)
+        for key, value in keep_render.items():
+            setattr(render, key, value)
+
+
+def render_frame(scene, frame, names, folder, *, view_layer=None):
+    """Render ``frame`` of ``scene`` with exactly the chain passes ``names`` and
+    return ``(passes, exr_path, seconds)``: the arrays by pass name, the
+    multilayer EXR they came from (inside ``folder``) and the render time in s."""
+    import bpy
+
+    view_layer = view_layer or bpy.context.view_layer
+    path = os.path.join(folder, f"passes_{frame:06d}.exr")
+    with saved_output(scene), only_passes(scene, view_layer, names):
+        render = scene.render
+        compat.set_exr(render.image_settings, multilayer=True, codec="NONE", depth="32")
+        render.use_compositing = False
+        render.use_sequencer = False
+        render.filepath = path
+        scene.frame_set(frame)
+        started = time.perf_counter()
+        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+        seconds = time.perf_counter() - started
+    if not os.path.isfile(path):
+        raise RuntimeError(f"frame {frame}: the render wrote no file")
+    return split_exr(path, list(names)), path, seconds

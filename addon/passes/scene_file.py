@@ -1,0 +1,37 @@
+"""Open the .blend a subcommand names, after checking it is one.
+
+``SCENE`` ``-`` means the file already open: inside Blender
+(``blender -b shot.blend --python-expr ... -- render -``) that is ``shot.blend``;
+with ``python -m addon`` it is Blender's empty start-up file.
+"""
+
+import os
+
+# .blend files start with "BLENDER"; compressed ones are gzip (older) or zstd.
+_MAGICS = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+
+
+def check_blend(path):
+    """Raise ValueError naming ``path`` unless it is an existing .blend file."""
+    if path == "-":
+        return
+    if not os.path.isfile(path):
+        raise ValueError(f"SCENE {path!r}: no such file")
+    with open(path, "rb") as f:
+        head = f.read(8)
+    if not any(head.startswith(m) for m in _MAGICS):
+        raise ValueError(f"SCENE {path!r}: not a .blend file")
+
+
+def open_scene(path):
+    """Open ``path`` (unless ``-``) and return its active scene."""
+    import bpy
+
+    check_blend(path)
+    if path != "-":
+        try:
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+        except RuntimeError as exc:
+            raise ValueError(f"SCENE {path!r}: Blender cannot open it ({exc})") from None
+    return bpy.context.scene
+

@@ -1,0 +1,77 @@
+"""Write finished frames: a temporary Blender image saved with a scene's output
+settings (format, colour depth, colour management), under a temporary name in the
+target folder and then renamed, so a failed or interrupted write never leaves a
+partial file under the final name."""
+
+import os
+
+import numpy as np
+
+from .. import compat
+from ..atomic import atomic_path
+
+#: Output file extension -> (file format, colour depth, colour mode) for ``apply``.
+FORMATS = {
+    ".exr": ("OPEN_EXR", "32", "RGBA"),
+    ".png": ("PNG", "8", "RGBA"),
+    ".tif": ("TIFF", "16", "RGBA"),
+    ".tiff": ("TIFF", "16", "RGBA"),
+    ".jpg": ("JPEG", "8", "RGB"),
+    ".jpeg": ("JPEG", "8", "RGB"),
+}
+
+
+def write_image(pixels, path, scene):
+    """Save ``pixels`` (``(H, W, 3|4)`` linear float, top row first) to ``path``
+    with ``scene``'s output settings. Non-float formats get the scene's view
+    transform, as a render would. Returns ``path``."""
+    import bpy
+
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] not in (3, 4) or pixels.size == 0:
+        raise ValueError(f"write: expected (H, W, 3|4) pixels, got shape {pixels.shape}")
+    height, width = pixels.shape[:2]
+    if pixels.shape[2] == 3:
+        pixels = np.concatenate([pixels, np.ones((height, width, 1), np.float32)], axis=2)
+    image = bpy.data.images.new(".rtfx-write", width, height, alpha=True, float_buffer=True)
+    try:
+        image.pixels.foreach_set(np.ascontiguousarray(pixels[::-1]).ravel())
+        with atomic_path(path) as tmp:
+            image.save_render(tmp, scene=scene)
+    finally:
+        bpy.data.images.remove(image)
+    return path
+
+
+def output_scene(path):
+    """A temporary scene whose output settings fit ``path``'s extension, with the
+    Standard view transform (a plain sRGB encode, so an sRGB image read and written
+    again comes back unchanged). Remove it with :func:`remove_scene`."""
+    import bpy
+
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        raise ValueError(f"{path}: unknown output type {ext!r} (use {', '.join(FORMATS)})")
+    file_format, depth, mode = FORMATS[ext]
+    scene = bpy.data.scenes.new(".rtfx-output")
+    settings = scene.render.image_settings
+    if file_format == "OPEN_EXR":
+        compat.set_exr(settings, multilayer=False, codec="ZIP", depth=depth)
+    else:
+        if compat.is_multilayer(settings):
+            compat.set_exr(settings, multilayer=False)
+        settings.file_format = file_format
+        settings.color_mode = mode
+        settings.color_depth = depth
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.display_settings.display_device = "sRGB"
+    return scene
+
+
+def remove_scene(scene):
+    import bpy
+
+    bpy.data.scenes.remove(scene)
