@@ -1,0 +1,194 @@
+"""The scene's RTFX effect chain, stored as Blender properties derived from the
+parameter table.
+
+``scene.rtfx_chain`` is an ordered collection of items; each item has an effect
+type, an enabled switch and one settings group per effect type (only the group of
+its own type is used, so switching the type back keeps what was set). Each settings
+group is generated from that effect's :class:`~addon.core.params.Param` rows: the
+property names are the parameter names, the UI names their labels, the tooltips
+``Param.describe()``, and numbers keep the table's hard ranges. Adding a row to the
+table adds the property here.
+
+:func:`chain_from_scene` and :func:`chain_to_scene` convert to and from the plain
+chain the pipeline, the presets and the CLI use: ``[(effect, settings)]``.
+"""
+
+import bpy
+import numpy as np
+
+from .core import params, pipeline
+
+CHAIN = "rtfx_chain"
+INDEX = "rtfx_chain_index"
+
+#: Names PropertyGroup already uses; a parameter cannot take them.
+_RESERVED = {"name", "rna_type", "effect", "enabled"}
+_ACRONYMS = {"aov": "AOV", "rgb": "RGB", "rgba": "RGBA", "hdr": "HDR"}
+
+_classes = []
+
+
+def _settings_attr(effect_name):
+    return f"settings_{effect_name}"
+
+
+def _choice_label(choice):
+    text = str(choice)
+    return _ACRONYMS.get(text.lower(), text.replace("_", " ").capitalize())
+
+
+def _property(param):
+    """The bpy property for one parameter row."""
+    common = {"name": param.label, "description": param.describe()}
+    if param.choices:
+        # Ints with a few allowed values (streak directions) are menus too.
+        items = [(str(c), _choice_label(c), param.doc) for c in param.choices]
+        return bpy.props.EnumProperty(items=items, default=str(param.default), **common)
+    if param.kind == "bool":
+        return bpy.props.BoolProperty(default=param.default, **common)
+    bounds = {k: v for k, v in (("min", param.min), ("max", param.max)) if v is not None}
+    if param.kind == "int":
+        return bpy.props.IntProperty(default=param.default, **bounds, **common)
+    return bpy.props.FloatProperty(default=param.default, precision=3, **bounds, **common)
+
+
+def _settings_class(effect):
+    for p in effect.params:
+        if p.name in _RESERVED or p.name.startswith(("bl_", "settings_")):
+            raise ValueError(f"{effect.name}.{p.name}: a name Blender properties cannot use")
+    annotations = {p.name: _property(p) for p in effect.params}
+    return type(
+        f"RTFX_PG_{effect.name}",
+        (bpy.types.PropertyGroup,),
+        {"__annotations__": annotations, "__doc__": effect.doc or effect.label},
+    )
+
+
+def _item_class(table, settings_classes):
+    items = [(e.name, e.label, e.doc) for e in table.values()]
+    annotations = {
+        "effect": bpy.props.EnumProperty(
+            name="Effect", description="Which effect this step of the chain applies", items=items
+        ),
+        "enabled": bpy.props.BoolProperty(
+            name="Enabled", description="Apply this effect (off: skipped)", default=True
+        ),
+    }
+    for name, cls in settings_classes.items():
+        annotations[_settings_attr(name)] = bpy.props.PointerProperty(type=cls)
+    return type(
+        "RTFX_PG_chain_item",
+        (bpy.types.PropertyGroup,),
+        {"__annotations__": annotations, "__doc__": "One effect of the RTFX chain"},
+    )
+
+
+# --------------------------------------------------------------------------- values
+
+
+def _from_blender(param, value):
+    if param.choices:
+        value = value if param.kind == "enum" else int(value)
+    elif param.kind == "float":
+        # Blender stores floats in single precision: give back the shortest decimal
+        # that the stored value stands for (0.6, not 0.6000000238).
+        value = float(str(np.float32(value)))
+    elif param.kind == "int":
+        value = int(value)
+    else:
+        value = bool(value)
+    return param.check(value)
+
+
+def _to_blender(param, value):
+    return str(value) if param.choices else value
+
+
+def settings_group(item):
+    """The property group holding the settings of ``item``'s own effect type."""
+    return getattr(item, _settings_attr(item.effect))
+
+
+def item_settings(item):
+    """The full settings dict of one chain item."""
+    group = settings_group(item)
+    effect = params.effect(item.effect)
+    return {p.name: _from_blender(p, getattr(group, p.name)) for p in effect.params}
+
+
+def set_item(item, name, settings=None, enabled=True):
+    """Make ``item`` effect ``name`` with ``settings`` (partial: the rest default)."""
+    full = params.effect(name).settings(settings)
+    item.effect = name
+    item.enabled = enabled
+    item.name = params.effect(name).label
+    group = settings_group(item)
+    for p in params.effect(name).params:
+        setattr(group, p.name, _to_blender(p, full[p.name]))
+
+
+def chain_from_scene(scene, *, include_disabled=False):
+    """The scene's chain as ``[(effect, settings)]`` of the enabled items, in order;
+    with ``include_disabled`` every item as ``(effect, settings, enabled)``."""
+    out = []
+    for item in getattr(scene, CHAIN):
+        settings = item_settings(item)
+        if include_disabled:
+            out.append((item.effect, settings, item.enabled))
+        elif item.enabled:
+            out.append((item.effect, settings))
+    return out
+
+
+def chain_to_scene(scene, chain):
+    """Replace the scene's chain with ``chain`` (items ``(effect, settings[,
+    enabled])``). The whole chain is checked first: on a ValueError the scene's
+    chain is left as it was."""
+    pipeline.normalise(chain)
+    items = [(n, s, e) for _, n, s, e in pipeline.chain_items(chain)]
+    collection = getattr(scene, CHAIN)
+    collection.clear()
+    for name, settings, enabled in items:
+        set_item(collection.add(), name, settings, enabled)
+    setattr(scene, INDEX, min(getattr(scene, INDEX), max(len(items) - 1, 0)))
+
+
+def add_effect(scene, name, settings=None):
+    """Append effect ``name`` to the scene's chain, make it active, return the item."""
+    params.effect(name).settings(settings)  # check before adding anything
+    collection = getattr(scene, CHAIN)
+    item = collection.add()
+    set_item(item, name, settings)
+    setattr(scene, INDEX, len(collection) - 1)
+    return item
+
+
+# --------------------------------------------------------------------------- register
+
+
+def register():
+    table = params.effects()
+    settings_classes = {name: _settings_class(e) for name, e in table.items()}
+    _classes[:] = [*settings_classes.values(), _item_class(table, settings_classes)]
+    for cls in _classes:
+        bpy.utils.register_class(cls)
+    setattr(
+        bpy.types.Scene,
+        CHAIN,
+        bpy.props.CollectionProperty(type=_classes[-1], name="RTFX Effects"),
+    )
+    setattr(
+        bpy.types.Scene,
+        INDEX,
+        bpy.props.IntProperty(name="Active Effect", default=0, min=0),
+    )
+
+
+def unregister():
+    for attr in (INDEX, CHAIN):
+        if hasattr(bpy.types.Scene, attr):
+            delattr(bpy.types.Scene, attr)
+    for cls in reversed(_classes):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)
+    _classes.clear()
