@@ -33,7 +33,8 @@ def create(obj):
     s = obj.rtfx_water
     group = ensure_group()
     mat = bpy.data.materials.new(f"{obj.name} RTFX Water")
-    mat.use_nodes = True
+    if mat.node_tree is None:  # older Blenders make node trees on request only
+        mat.use_nodes = True
     tree = mat.node_tree
     nodes = tree.nodes
     for node in list(nodes):

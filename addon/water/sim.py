@@ -130,7 +130,7 @@ def cache(obj, depsgraph=None):
     s = obj.rtfx_water
     if s.wave_speed > props.K_LIMIT:
         raise ValueError(
-            f"Wave speed k = {s.wave_speed:.3g} is refused: above 1/2 the wave recurrence is "
+            f"Wave speed k = {s.wave_speed:.7g} is refused: above 1/2 the wave recurrence is "
             "unstable and the waves grow without bound. Use k <= 0.5"
         )
     current = _CACHES.get(obj.name)
