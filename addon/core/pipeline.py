@@ -178,7 +178,25 @@ def _check_passes(passes, needed):
     return image, others
 
 
-def run(chain, passes, *, afterimage=None):
+def _check_extra(extra):
+    """Validate ``extra``: effect name -> keyword arguments that are not settings."""
+    if extra is None:
+        return {}
+    if not isinstance(extra, dict):
+        raise ValueError(f"extra: expected a dict effect -> keyword arguments, got {extra!r}")
+    for name, kwargs in extra.items():
+        effect = params.effect(name)
+        if not isinstance(kwargs, dict):
+            raise ValueError(f"extra[{name!r}]: expected a dict of keyword arguments")
+        clash = [k for k in kwargs if k in effect.defaults() or k == "state"]
+        if clash:
+            raise ValueError(
+                f"extra[{name!r}]: {clash[0]!r} is a setting of the chain, not an extra argument"
+            )
+    return extra
+
+
+def run(chain, passes, *, afterimage=None, extra=None):
     """Apply the active effects of ``chain`` in order and return the new image.
 
     chain: see the module doc; validated first (:func:`normalise`).
@@ -188,6 +206,9 @@ def run(chain, passes, *, afterimage=None):
     afterimage: optional state carried across the frames of an animation (a
       :class:`addon.core.glare.Afterimage`); handed as ``state=`` to the effects
       whose entry point takes it. Use one object per shot, frames in order.
+    extra: optional ``{effect: {keyword: value}}`` of entry-point arguments that are
+      scene data rather than settings (DOF: ``sensor_fit``, ``ortho``, ``curve``
+      from the camera); given to every item of that effect, checked by the effect.
 
     Returns a new ``(H, W, C)`` float32 array, C as the input image. The input image
     is sanitised first (NaN and -Inf to 0, huge values clamped, see
@@ -195,6 +216,7 @@ def run(chain, passes, *, afterimage=None):
     modified (the other passes reach the effects as read-only views).
     """
     items = active(chain)
+    extra = _check_extra(extra)
     image, others = _check_passes(passes, needed_passes(items))
     if image.size == 0:
         return image
@@ -203,7 +225,7 @@ def run(chain, passes, *, afterimage=None):
         fn = runner(name)
         effect = params.effect(name)
         given = {p: others[p] for p in effect.needs(settings) if p != "image"}
-        kwargs = dict(settings)
+        kwargs = {**settings, **extra.get(name, {})}
         if afterimage is not None and _takes_state(fn):
             kwargs["state"] = afterimage
         result = np.asarray(fn(image, given, **kwargs), dtype=np.float32)

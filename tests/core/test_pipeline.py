@@ -375,3 +375,82 @@ def test_needed_passes_of_the_real_effects(real):
     assert list(pipeline.needed_passes([("glare", {"weight_source": "aov", "strength": 0.0})])) == [
         "image"
     ]
+
+
+def test_extra_arguments_reach_their_effect(monkeypatch):
+    seen = []
+
+    def scale_with_bias(image, passes, *, factor, bias=0.0):
+        seen.append(bias)
+        return image * np.float32(factor) + np.float32(bias)
+
+    monkeypatch.setitem(pipeline.RUNNERS, "scale", scale_with_bias)
+    chain = [("scale", {"factor": 1.0}), ("tint", {}), ("scale", {"factor": 1.0})]
+    out = pipeline.run(chain, {"image": frame(value=0.0)}, extra={"scale": {"bias": 1.0}})
+    np.testing.assert_allclose(out, 2.1, atol=EXACT)
+    assert seen == [1.0, 1.0]
+    with pytest.raises(ValueError, match=r"extra\['scale'\]: 'factor' is a setting of the chain"):
+        pipeline.run(chain, {"image": frame()}, extra={"scale": {"factor": 3.0}})
+    with pytest.raises(ValueError, match=r"unknown effect 'nope'"):
+        pipeline.run(chain, {"image": frame()}, extra={"nope": {}})
+    with pytest.raises(ValueError, match=r"extra: expected a dict"):
+        pipeline.run(chain, {"image": frame()}, extra=[1])
+
+
+def scene(h=27, w=48):
+    """A small synthetic frame: grey ramp, one very bright lamp, depth from 1 m to the
+    1e10 background, and a glare-weight mask on the lamp."""
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    img = np.repeat((0.2 + 0.3 * x / w)[..., None], 3, axis=2)
+    img[h // 2 - 1 : h // 2 + 2, w // 3 - 1 : w // 3 + 2] = 40.0
+    depth = 1.0 + 30.0 * x / w
+    depth[:, -5:] = 1e10
+    weight = np.zeros((h, w), np.float32)
+    weight[h // 2 - 1 : h // 2 + 2, w // 3 - 1 : w // 3 + 2] = 1.0
+    return {"image": img, "depth": depth.astype(np.float32), "glare_weight": weight}
+
+
+def all_effects():
+    return [(name, {}) for name in params.effects()]
+
+
+@real_table
+def test_shipped_presets_run(real):
+    from addon import presets
+
+    passes = scene()
+    for name in presets.library():
+        chain = presets.to_chain(presets.load_library(name))
+        out = pipeline.run(chain, passes)
+        assert out.shape == passes["image"].shape and np.all(np.isfinite(out)), name
+        assert np.abs(out - passes["image"]).max() > 0.01, f"{name} changed nothing"
+
+
+@real_table
+def test_dispatch_reaches_the_real_entry_points(real):
+    from addon.core import glare
+
+    passes = scene()
+    chain = [("glare", {"weight_source": "aov", "strength": 1.0})]
+    direct = glare.apply(
+        passes["image"], {"glare_weight": passes["glare_weight"]}, strength=1.0, weight_source="aov"
+    )
+    np.testing.assert_array_equal(pipeline.run(chain, passes), direct)
+    # DOF with an orthographic camera has no depth blur: the frame comes back as it was.
+    out = pipeline.run([("dof", {"max_blur": 0.05})], passes, extra={"dof": {"ortho": True}})
+    np.testing.assert_allclose(out, passes["image"], atol=1e-5)
+
+
+@real_table
+@pytest.mark.parametrize("shape", [(1, 1), (1, 9), (9, 1), (5, 7), (0, 4)])
+def test_every_real_effect_on_hard_input(real, shape):
+    img = np.full(shape + (4,), 0.5, np.float32)
+    if img.size:
+        img.reshape(-1, 4)[0] = [np.nan, np.inf, -np.inf, 1.0]
+        img.reshape(-1, 4)[-1] = [1e30, 0.0, 2.0, 0.0]
+    depth = np.zeros(shape, np.float32)  # z = 0 everywhere but the background
+    if depth.size:
+        depth.reshape(-1)[-1] = 1e10
+    passes = {"image": img, "depth": depth, "glare_weight": np.ones(shape, np.float32)}
+    out = pipeline.run(all_effects(), passes)
+    assert out.shape == img.shape and np.all(np.isfinite(out))
