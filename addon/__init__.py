@@ -7,7 +7,7 @@ order of ``_MODULES``; unregister runs in reverse.
 import importlib
 
 # Submodules with register()/unregister(), in registration order.
-_MODULES = ("preferences", "water")
+_MODULES = ("preferences", "chain", "chain_ui", "water")
 
 
 def _modules():
