@@ -81,8 +81,20 @@ full-resolution bright pass with the ideal kernel (the sum of Gaussians of sigma
 ideal line kernel ``a_c^(t / T)`` (T = H / h0 pixels per buffer texel).
 """
 
-import numpy as np  # noqa: F401  (the implementation follows)
+import math
 
+import numpy as np
+
+from . import hdr_alpha
+from .image import (
+    CEILING,
+    LUMA,
+    area_downsample,
+    bilinear_upsample,
+    buffer_size,
+    check_image,
+    sanitize,
+)
 from .params import Effect, Param
 
 #: Pass series of the 4-tap glow: the first ``glow_passes`` entries are used
@@ -166,3 +178,439 @@ EFFECT = Effect(
     strength="strength",
     doc="Kawase's HDR-alpha glare: glow and star streaks from a small buffer",
 )
+
+
+# --------------------------------------------------------------------------- settings
+
+
+def _settings(settings):
+    """Defaults overridden by ``settings``, each checked against :data:`PARAMS`."""
+    return EFFECT.settings(settings)
+
+
+def glow_variance(passes, u=1.0):
+    """Exact per-axis variance, in texels^2, of the 4-tap passes with offsets
+    ``d = (k + 0.5) * u``: bilinear taps at +-d contribute ``d^2 + f (1 - f)``
+    (f = frac(d)) each; for u = 1 this is ``sum(k^2 + k + 1/2)``."""
+    total = 0.0
+    for k in passes:
+        d = (k + 0.5) * u
+        f = d - math.floor(d)
+        total += d * d + f * (1.0 - f)
+    return total
+
+
+def glow_offsets(height, h0, level, glow_size, glow_passes):
+    """Tap offset scale u of glow level ``level`` (see the module docstring).
+
+    height: frame height H in pixels; h0: glare buffer height in texels.
+    Returns ``(u, h_r)``: the scale of the offsets ``(k + 0.5) * u`` in level
+    texels, and the level's height in texels. The target standard deviation is
+    ``glow_size * H * 2^level`` pixels; the area downsample and the bilinear
+    upsample already blur by about ``(T^2 - 1) / 4`` pixels^2 (T = pixels per
+    level texel), which is subtracted.
+    """
+    h_r = max(1, round(h0 / 2**level))
+    t = height / h_r
+    series = GLOW_SERIES[:glow_passes]
+    target = (glow_size * height * 2**level) ** 2 - (t * t - 1.0) / 4.0
+    u = math.sqrt(max(target, 0.0) / (sum(k * k + k + 0.5 for k in series) * t * t))
+    return u, h_r
+
+
+def streak_weights(a, passes=STREAK_PASSES):
+    """Per-pass tap weights of one streak: array ``(passes, 4)``, row n-1 holds
+    ``a^(b s) / sum_s a^(b s)`` for s = 0..3, b = 4^(n-1). a: [0, 1]."""
+    if not 0.0 <= a <= 1.0:
+        raise ValueError(f"a: must be in [0, 1], got {a!r}")
+    if int(passes) != passes or passes < 1:
+        raise ValueError(f"passes: must be a whole number >= 1, got {passes!r}")
+    rows = []
+    for n in range(1, int(passes) + 1):
+        b = 4 ** (n - 1)
+        w = np.array([a ** (b * s) for s in range(4)], dtype=np.float64)
+        rows.append(w / w.sum())
+    return np.array(rows)
+
+
+def streak_composed(a, passes=STREAK_PASSES):
+    """The 1-D kernel the streak passes compose to, length ``4^passes``: entry x is
+    the product of pass n's weight for the n-th base-4 digit of x (it equals
+    ``a^x / sum_{x' < 4^passes} a^x'``)."""
+    rows = streak_weights(a, passes)
+    kernel = np.ones(1)
+    for n, w in enumerate(rows):
+        # Pass n+1 shifts by 4^n: the kernel so far occupies [0, 4^n).
+        kernel = (w[:, None] * kernel[None, :]).reshape(-1)
+        assert kernel.size == 4 ** (n + 1)
+    return kernel
+
+
+def channel_attenuation(a, color_shift):
+    """Per-channel attenuation ``a ^ (1 + color_shift * SHIFT_c)`` for R, G, B."""
+    return tuple(a ** (1.0 + color_shift * s) if a > 0 else 0.0 for s in STREAK_SHIFT)
+
+
+def streak_directions(streaks, streak_angle):
+    """Unit vectors ``(dx, dy)`` (y up) of the streak directions, degrees in."""
+    return [
+        (math.cos(t), math.sin(t))
+        for t in (math.radians(streak_angle + j * 360.0 / streaks) for j in range(streaks))
+    ]
+
+
+# --------------------------------------------------------------------------- passes
+# The small buffers are kept channel-first, (3, h, w): per-channel weights then
+# broadcast over whole planes, which numpy does much faster than over a last axis
+# of length 3.
+
+
+def _glow_axis(arr, d, axis):
+    # Bilinear taps at +-d along one axis (clamp to edge): with d = n + f the tap at
+    # +d weighs texel n by (1 - f) and n + 1 by f, mirrored for -d; 1/2 per tap.
+    n = int(math.floor(d))
+    f = d - n
+    taps = {}
+    for o, w in ((-n - 1, f), (-n, 1.0 - f), (n, 1.0 - f), (n + 1, f)):
+        if w > 1e-7:
+            taps[o] = taps.get(o, 0.0) + 0.5 * w
+    size = arr.shape[axis]
+    widths = [(0, 0)] * arr.ndim
+    widths[axis] = (n + 1, n + 1)
+    p = np.pad(arr, widths, mode="edge")
+    out = tmp = None
+    for o, w in taps.items():
+        start = n + 1 + o
+        sl = p[(slice(None),) * axis + (slice(start, start + size),)]
+        if out is None:
+            out = sl * np.float32(w)
+            tmp = np.empty_like(out)
+        else:
+            np.multiply(sl, np.float32(w), out=tmp)
+            out += tmp
+    return out
+
+
+def glow_pass(buf, d):
+    """One 4-tap jittered pass of a channel-first buffer ``(C, h, w)``: the mean
+    of bilinear taps at ``(+-d, +-d)`` texels, clamp to edge. d >= 0, any real;
+    ``d = k + 0.5`` is the talk's pass k (variance ``k^2 + k + 1/2`` per axis)."""
+    return _glow_axis(_glow_axis(buf, d, 1), d, 2)
+
+
+def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
+    # canvas: (C, h + 2 margin, w + 2 margin), zero outside the buffer (light from
+    # outside the frame is black). Output pixel p gathers p - s*b*direction.
+    _, h, w = acc.shape
+    dx, dy = direction
+    acc[...] = 0.0
+    for s in range(4):
+        # Rows grow upwards (row 0 is the bottom), columns to the right.
+        oy, ox = -s * b * dy, -s * b * dx
+        iy, ix = math.floor(oy), math.floor(ox)
+        fy, fx = oy - iy, ox - ix
+        for cy, wy in ((iy, 1.0 - fy), (iy + 1, fy)):
+            for cx, wx in ((ix, 1.0 - fx), (ix + 1, fx)):
+                if wy * wx < 1e-7:
+                    continue
+                sl = canvas[:, margin + cy : margin + cy + h, margin + cx : margin + cx + w]
+                np.multiply(sl, (weights[:, s] * (wy * wx)).astype(np.float32), out=tmp)
+                acc += tmp
+    return acc
+
+
+def streak(buf, *, direction, attenuation, passes=STREAK_PASSES):
+    """One streak of a channel-first buffer ``(C, h, w)``: ``passes`` passes of
+    four bilinear taps along ``direction`` (unit ``(dx, dy)``, y up), spaced
+    ``4^(n-1)`` texels, weighted per channel by ``attenuation`` (one a per
+    channel) and normalised per pass. Outside the buffer counts as black."""
+    c, h, w = buf.shape
+    if len(attenuation) != c:
+        raise ValueError(f"attenuation: expected {c} values (one per channel), got {attenuation!r}")
+    direction = tuple(0.0 if abs(v) < 1e-12 else float(v) for v in direction)
+    rows = np.stack([streak_weights(a, passes) for a in attenuation], axis=1)  # (N, C, 4)
+    rows = rows[:, :, :, None, None]
+    margin = 3 * 4 ** (passes - 1) + 2
+    canvas = np.zeros((c, h + 2 * margin, w + 2 * margin), np.float32)
+    acc, tmp = np.empty((c, h, w), np.float32), np.empty((c, h, w), np.float32)
+    cur = buf
+    for n in range(passes):
+        canvas[:, margin : margin + h, margin : margin + w] = cur
+        cur = _streak_pass(canvas, margin, rows[n], 4**n, direction, acc, tmp)
+    return cur.copy()
+
+
+def _glow_buffer(buf, height, s):
+    _, h0, w0 = buf.shape
+    series = GLOW_SERIES[: s["glow_passes"]]
+    glow = np.zeros_like(buf)
+    for level in range(GLOW_LEVELS):
+        u, h_r = glow_offsets(height, h0, level, s["glow_size"], s["glow_passes"])
+        w_r = max(1, round(w0 / 2**level))
+        lev = buf if level == 0 else _chw(area_downsample(_hwc(buf), h_r, w_r))
+        for k in series:
+            lev = glow_pass(lev, (k + 0.5) * u)
+        if lev.shape[1:] != (h0, w0):
+            lev = _chw(bilinear_upsample(_hwc(lev), h0, w0))
+        glow += np.float32(GLOW_WEIGHTS[level]) * lev
+    return glow
+
+
+def _star_buffer(buf, s):
+    dirs = streak_directions(s["streaks"], s["streak_angle"])
+    att = channel_attenuation(s["streak_length"], s["color_shift"])
+    star = np.zeros_like(buf)
+    for direction in dirs:
+        star += streak(buf, direction=direction, attenuation=att)
+    star *= np.float32(1.0 / len(dirs))
+    return star
+
+
+def _chw(arr):
+    return np.ascontiguousarray(np.moveaxis(arr, 2, 0))
+
+
+def _hwc(arr):
+    return np.ascontiguousarray(np.moveaxis(arr, 0, 2))
+
+
+# --------------------------------------------------------------------------- glare
+
+
+class Afterimage:
+    """Afterimage state carried across frames (render-pass operator).
+
+    ``accumulate(bright, decay)`` returns ``bright + decay * previous`` and keeps it,
+    so frame t sees ``sum_i decay^i bright_{t-i}``: earlier frames' bright pass,
+    fading by ``decay`` per frame. It works on the small glare buffer, so it costs
+    little and does not depend on the resolution; a change of buffer shape (another
+    resolution) starts afresh, and :meth:`reset` forgets.
+    """
+
+    def __init__(self):
+        self.buffer = None
+
+    def reset(self):
+        self.buffer = None
+
+    def accumulate(self, bright, decay):
+        if not 0.0 <= decay < 1.0:
+            raise ValueError(f"decay: must be in [0, 1), got {decay!r}")
+        bright = np.asarray(bright, dtype=np.float32)
+        if self.buffer is None or self.buffer.shape != bright.shape or decay == 0.0:
+            acc = bright.copy()
+        else:
+            acc = bright + np.float32(decay) * self.buffer
+        self.buffer = acc
+        return acc.copy()
+
+
+def _weight_from(image, glare_weight, source):
+    if source == "aov":
+        if glare_weight is None:
+            raise ValueError(
+                "glare_weight: weight_source is 'aov' but no glare_weight pass was given "
+                "(render the rtfx_luminance AOV or use weight_source='image')"
+            )
+        return glare_weight
+    if source == "alpha":
+        if image.shape[2] != 4:
+            raise ValueError(
+                f"image: weight_source is 'alpha' but the image has {image.shape[2]} "
+                "channels (need RGBA)"
+            )
+        return image[..., 3]
+    return None
+
+
+def bright(image, *, glare_weight=None, **settings):
+    """Full-resolution bright pass of ``image`` with the glare ``settings`` (weight
+    source, Alpha Scale, Alpha Bias, Threshold), ``(H, W, 3)``: the exact formula of
+    :func:`addon.core.hdr_alpha.bright_pass`, used by the references."""
+    arr = check_image(image, channels=(3, 4))
+    s = _settings(settings)
+    weight = _weight_from(arr, glare_weight, s["weight_source"])
+    return hdr_alpha.bright_pass(
+        arr,
+        weight=weight,
+        alpha_scale=s["alpha_scale"],
+        alpha_bias=s["alpha_bias"],
+        threshold=s["threshold"],
+    )
+
+
+def _finite(arr):
+    """``arr`` itself when all of it is finite and within the ceiling (two cheap
+    reductions), else a sanitised copy."""
+    if arr.size and -CEILING <= float(arr.min()) and float(arr.max()) <= CEILING:
+        return arr
+    return sanitize(arr)
+
+
+#: Rows processed at a time at full resolution: the intermediates of a band stay
+#: in cache, and no full-frame temporary is ever allocated.
+BAND = 64
+
+
+def _gain(lum, a, s, clamp):
+    # b = RGB * w and lum(b) = w * lum(RGB) because w is a scalar per pixel, so the
+    # whole bright pass is one per-pixel gain on RGB.
+    gain = a * np.float32(s["alpha_scale"]) if s["alpha_scale"] != 1.0 else a.copy()
+    if s["alpha_bias"] != 0.0:
+        gain += np.float32(s["alpha_bias"])
+    if clamp or s["alpha_bias"] < 0.0:
+        np.maximum(gain, 0.0, out=gain)
+    lum_b = lum * gain
+    threshold = np.float32(s["threshold"])
+    if threshold:
+        soft = np.maximum(lum_b - threshold, 0.0)
+        soft /= np.maximum(lum_b, np.float32(hdr_alpha.EPS))
+    else:
+        soft = (lum_b > 0).astype(np.float32)
+    gain *= soft
+    return gain
+
+
+def _excess(lum):
+    a = np.maximum(lum, np.float32(hdr_alpha.EPS))
+    np.divide(np.float32(1.0), a, out=a)
+    np.subtract(np.float32(1.0), a, out=a)
+    return np.maximum(a, 0.0, out=a)
+
+
+def _shrink(arr, n_out, axis):
+    # Area average along one axis; whole factors as a sum of strided slices (much
+    # faster than a mean over a short middle axis), other ratios exactly by
+    # area_downsample.
+    n_in = arr.shape[axis]
+    if n_in % n_out:
+        size = [arr.shape[0], arr.shape[1]]
+        size[axis] = n_out
+        return area_downsample(arr, *size)
+    f = n_in // n_out
+    if f == 1:
+        return arr
+    view = arr.reshape(arr.shape[:axis] + (n_out, f) + arr.shape[axis + 1 :])
+    lead = (slice(None),) * (axis + 1)
+    out = view[lead + (0,)] + view[lead + (1,)]
+    for j in range(2, f):
+        out += view[lead + (j,)]
+    out *= np.float32(1.0 / f)
+    return out
+
+
+def _bright_buffer(arr, weight, s, h0, w0):
+    """The bright pass, computed band by band at full resolution and area-averaged
+    to the ``(3, h0, w0)`` glare buffer. Negative channels are clamped to 0 in the
+    small buffer (the exact pass clamps them per pixel)."""
+    height, width = arr.shape[:2]
+    if weight is not None:
+        weight = check_image(weight, "glare_weight", channels=(1,), allow_2d=True)
+        weight = _finite(weight.reshape(weight.shape[:2]))
+        if weight.shape != (height, width):
+            raise ValueError(
+                f"glare_weight: expected shape {(height, width)} to match the image, "
+                f"got {weight.shape}"
+            )
+    luma = LUMA if arr.shape[2] == 3 else np.append(LUMA, np.float32(0.0))
+    rows = np.empty((height, w0, 3), np.float32)
+    for r0 in range(0, height, BAND):
+        band = arr[r0 : r0 + BAND]
+        lum = band @ luma
+        a = _excess(lum) if weight is None else weight[r0 : r0 + BAND]
+        gain = _gain(lum, a, s, clamp=weight is not None)
+        b = band[..., :3] * np.repeat(gain[..., None], 3, axis=2)
+        rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
+    small = _shrink(rows, h0, 0)
+    np.clip(small, 0.0, CEILING, out=small)
+    return _chw(small)
+
+
+def _upsample(small, height, width, base=None, scale=1.0, out=None):
+    """``base + scale * up(small)``: bilinear upsample of a channel-first
+    ``(3, h, w)`` buffer to ``(H, W, 3)``, written band by band into ``out`` (a
+    new array when None). This and the bright pass are the only full-resolution
+    work of the glare."""
+    a = _hwc(small) * np.float32(scale)
+    a = bilinear_upsample(a, a.shape[0], width)
+    h = a.shape[0]
+    pos = np.clip((np.arange(height) + 0.5) * (h / height) - 0.5, 0.0, h - 1)
+    i0 = np.floor(pos).astype(np.intp)
+    frac = (pos - i0).astype(np.float32)[:, None, None]
+    diff = np.zeros_like(a)
+    diff[:-1] = a[1:] - a[:-1]
+    if out is None:
+        out = np.empty((height, width, 3), np.float32)
+    for r0 in range(0, height, BAND):
+        idx = i0[r0 : r0 + BAND]
+        band = a[idx]
+        step = diff[idx]
+        step *= frac[r0 : r0 + BAND]
+        band += step
+        if base is not None:
+            band += base[r0 : r0 + BAND]
+        out[r0 : r0 + BAND] = band
+    return out
+
+
+def glare(image, *, glare_weight=None, state=None, composite=True, **settings):
+    """The fast path: returns ``(composite, glare_only)``.
+
+    image: ``(H, W, 3|4)`` linear colour; alpha, if any, is passed through.
+    glare_weight: ``(H, W)`` weight pass, used when ``weight_source = "aov"``.
+    state: an :class:`Afterimage`, used when ``afterimage > 0``.
+    composite: False skips the composite (returns ``None`` for it).
+    settings: the parameters of :data:`PARAMS` (keyword-only, validated).
+    ``composite = image + strength * glare_only`` on RGB; ``glare_only`` is
+    ``(H, W, 3)`` float32. Non-finite input is sanitised (NaN and -Inf -> 0,
+    +Inf and huge values -> 65504), so the output is always finite.
+    """
+    arr = check_image(image, channels=(3, 4))
+    s = _settings(settings)
+    height, width = arr.shape[:2]
+    if arr.size == 0:
+        return arr.copy() if composite else None, np.zeros((height, width, 3), np.float32)
+    arr = _finite(arr)
+    weight = _weight_from(arr, glare_weight, s["weight_source"])
+    buf = _glare_buffer(arr, weight, s, state)
+    glare_only = _upsample(buf, height, width)
+    return (_composite(arr, buf, s) if composite else None), glare_only
+
+
+def _glare_buffer(arr, weight, s, state):
+    height, width = arr.shape[:2]
+    h0, w0 = buffer_size(height, width, s["buffer_size"])
+    buf = _bright_buffer(arr, weight, s, h0, w0)
+    if s["afterimage"] > 0 and state is not None:
+        buf = state.accumulate(buf, s["afterimage"])
+    out = _glow_buffer(buf, height, s)
+    if s["streaks"]:
+        out += _star_buffer(buf, s)
+    return out
+
+
+def _composite(arr, buf, s):
+    height, width = arr.shape[:2]
+    if arr.shape[2] == 3:
+        return _upsample(buf, height, width, base=arr, scale=s["strength"])
+    out = np.empty_like(arr)
+    _upsample(buf, height, width, base=arr[..., :3], scale=s["strength"], out=out[..., :3])
+    out[..., 3] = arr[..., 3]
+    return out
+
+
+def apply(image, passes=None, *, state=None, **settings):
+    """Pipeline entry point: ``image + strength * glare``, same shape as ``image``,
+    float32 (alpha passed through; non-finite input sanitised).
+
+    passes: dict of render passes; ``"glare_weight"`` (``(H, W)``) is used when
+    ``weight_source = "aov"``. state: optional :class:`Afterimage` for animations.
+    settings: the glare parameters (:data:`PARAMS`), keyword-only.
+    """
+    arr = check_image(image, channels=(3, 4))
+    s = _settings(settings)
+    if arr.size == 0 or s["strength"] == 0:
+        return sanitize(arr)
+    arr = _finite(arr)
+    weight = _weight_from(arr, (passes or {}).get("glare_weight"), s["weight_source"])
+    return _composite(arr, _glare_buffer(arr, weight, s, state), s)
