@@ -169,3 +169,84 @@ def test_register_twice_leaves_nothing_behind(bpy, monkeypatch):
         for name in ("RTFX_PG_chain_item", "RTFX_PG_spark", "RTFX_PT_chain", "RTFX_UL_chain"):
             assert not hasattr(bpy.types, name), name
         assert "rtfx_chain" not in bpy.types.Scene.bl_rna.properties
+
+
+class FakeLayout:
+    """Stands in for a UI layout: records what the panel draws and checks that every
+    property and operator it names exists (the panel cannot be drawn headless)."""
+
+    def __init__(self, bpy, log):
+        self.bpy, self.log = bpy, log
+
+    def _child(self, *args, **kwargs):
+        return FakeLayout(self.bpy, self.log)
+
+    row = column = box = _child
+
+    def separator(self, **kwargs):
+        pass
+
+    def label(self, *, text="", icon="NONE"):
+        self.log.append(("label", text))
+
+    def prop(self, data, name, **kwargs):
+        assert name in data.bl_rna.properties, name
+        self.log.append(("prop", name))
+
+    def _operator(self, idname):
+        group, name = idname.split(".")
+        assert hasattr(getattr(self.bpy.ops, group), name), idname
+        self.log.append(("operator", idname))
+
+    def operator(self, idname, **kwargs):
+        self._operator(idname)
+        return type("Props", (), {})()
+
+    def operator_menu_enum(self, idname, prop, **kwargs):
+        self._operator(idname)
+
+    def template_list(self, list_type, list_id, data, prop, active_data, active_prop, **kw):
+        assert hasattr(self.bpy.types, list_type), list_type
+        assert prop in data.bl_rna.properties and active_prop in active_data.bl_rna.properties
+        self.log.append(("list", prop))
+
+
+def test_panel_draws_the_active_effects_settings(registered, bpy):
+    from types import SimpleNamespace
+
+    from addon import chain, chain_ui
+
+    chain.chain_to_scene(registered, [("blur", {}), ("spark", {"count": 2})])
+    registered.rtfx_chain_index = 1
+    log = []
+    panel = SimpleNamespace(layout=FakeLayout(bpy, log))
+    context = SimpleNamespace(scene=registered)
+    assert chain_ui.RTFX_PT_chain.poll(context)
+    chain_ui.RTFX_PT_chain.draw(panel, context)
+    drawn = [name for kind, name in log if kind == "prop"]
+    assert drawn == [p.name for p in SPARK.params]
+    assert ("list", "rtfx_chain") in log and ("label", "Spark") in log
+    assert ("operator", "rtfx.chain_export_preset") in log
+    registered.rtfx_chain_index = 5  # out of range: the list only
+    log.clear()
+    chain_ui.RTFX_PT_chain.draw(panel, context)
+    assert not [entry for entry in log if entry[0] == "prop"]
+
+
+def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene, monkeypatch):
+    from addon import chain, chain_ui, presets
+
+    monkeypatch.setattr(params, "_EFFECTS", None)  # the real table
+    chain.register()
+    chain_ui.register()
+    try:
+        for name in presets.library():
+            assert bpy.ops.rtfx.chain_load_preset(preset=name) == {"FINISHED"}
+            want = presets.to_chain(presets.load_library(name), include_disabled=True)
+            got = chain.chain_from_scene(empty_scene, include_disabled=True)
+            assert [(n, e) for n, _, e in got] == [(n, e) for n, _, e in want]
+            for (n, full, _), (_, partial, _) in zip(got, want, strict=True):
+                assert full == params.effect(n).settings(partial), (name, n)
+    finally:
+        chain_ui.unregister()
+        chain.unregister()
