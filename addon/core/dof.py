@@ -24,39 +24,42 @@ Blender's Defocus node calls Max Blur.
 
 Fast path (Kawase's blend of blur images, generalised to as many levels as needed)
 ----------------------------------------------------------------------------------
-Level ``i`` (``i = 1 .. n``) is the frame scaled to ``2**-i`` of its size on both axes
-(``max(1, round(H / 2**i)) x max(1, round(W / 2**i))``; area average; node: Scale,
-Relative, X = Y = ``2**-i``), blurred with two 4-tap jittered passes ``k = 0`` then
-``k = 1`` (each pass: the mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))``
-texels of that buffer; node: four Translate nodes with bilinear interpolation, offsets
-in buffer pixels, averaged). Each level is built from the previous level's scaled (not
-blurred) buffer, so level ``i`` costs a quarter of level ``i - 1``.
+Octave ``o >= 1`` is the frame area-scaled to half the size of octave ``o - 1`` (octave 0
+is the frame): ``max(1, round(h / 2)) x max(1, round(w / 2))`` of the previous size (node:
+Scale, Relative, X = Y = 0.5, chained). Blur level ``i`` is octave ``o(i)`` blurred with
+4-tap jittered passes (each pass ``k``: the mean of four bilinear taps at
+``(+-(k + 0.5), +-(k + 0.5))`` texels of that buffer; node: four Translate nodes with
+bilinear interpolation, offsets in buffer pixels, averaged):
 
-Level ``i`` stands for a disc of radius ``R_i = 2 * sigma_i`` (a uniform disc of
-radius R has standard deviation R/2 per axis) with
-``sigma_i**2 = 4**i * (3 + 1/12 + 1/6) - 1/12`` pixels^2: 3 from the passes
-(``kawase_variance((0, 1))``), 1/12 from the area average and 1/6 from the bilinear
-magnification, both in buffer texels. ``R_1 = 7.19``, ``R_2 = 14.4``, ``R_3 = 28.8`` px,
-doubling: fixed in pixels, so a frame twice as wide, whose CoC is twice as many pixels,
-simply uses one more level. The levels built are ``1 .. n`` with ``n`` the smallest
-level whose ``R_n`` reaches the largest ``r`` in the image (at least 1, only when the
-largest ``r`` is above zero): only what the image needs is built.
+    level 1:       octave 1, passes 0
+    level 2m:      octave m, passes 0, 1          (m >= 1)
+    level 2m + 1:  octave m, passes 0, 1, 0, 1    (level 2m blurred again with 0, 1)
 
-Per pixel, with ``R_0 = 0`` standing for the sharp frame, the weights are the piecewise
-linear "hat" functions of ``r`` over the knots ``R_0, R_1, .., R_n`` (node: one Map Range
-per knot interval, clamped): for ``R_j <= r <= R_(j+1)``, level ``j`` gets
-``(R_(j+1) - r) / (R_(j+1) - R_j)`` and level ``j + 1`` the rest. The blend is evaluated
-coarse to fine (node: a chain of Mix nodes): ``B_n = L_n``,
-``B_j = mix(L_j, up(B_(j+1)), t_j)`` with ``t_j = clamp((r_j - R_j) / (R_(j+1) - R_j), 0, 1)``,
-where ``r_j`` is the radius map area-scaled to level ``j`` and ``up`` a bilinear scale to
-the next finer size; at full size ``B_0 = mix(sharp, up(B_1), clamp(r / R_1, 0, 1))``.
-Finally ``out = mix(B_0, sharp, SHARP_FLOOR)``: the talk keeps a little of the sharp frame
-at every blur amount because a 100% weight on a low-resolution image aliases.
+Level ``i`` stands for a disc of radius ``R_i = 2 sigma_i`` (a uniform disc of radius R
+has standard deviation R/2 per axis), ``sigma_i^2 = 4^o (V + 1/12 + 1/6) - 1/12`` px^2
+with ``V`` = ``kawase_variance(passes)`` (0.5 for 0; 3 for 0, 1; 6 for 0, 1, 0, 1), 1/12
+from the area average and 1/6 from the bilinear magnification, in buffer texels.
+``R_1..R_8 = 3.42, 7.19, 9.98, 14.4, 20.0, 28.8, 40.0, 57.7`` px (:func:`level_radius`):
+fixed in pixels, so a frame twice as wide, whose CoC is twice as many pixels, simply uses
+two more levels. The levels built are ``1 .. n``, ``n`` the first level whose ``R_n``
+reaches the largest ``r`` in the image (none when no pixel is blurred): only what the
+image needs is built; a 32 px largest radius needs n = 7 (octaves 1-3).
+
+Per pixel the weights are piecewise linear "hat" functions of ``r`` over the knots
+``R_0 = 0`` (the sharp frame), ``R_1 .. R_n`` (beyond ``R_n``: level n alone). They are
+evaluated coarse to fine as a chain of mixes (node: Map Range, clamped, into the Factor
+of a Mix): ``B = L_n``; for ``j = n - 1 .. 1``: ``B = mix(L_j, B, t_j)``,
+``t_j = clamp((r_o - R_j) / (R_(j+1) - R_j), 0, 1)``, where ``B`` is first bilinearly
+scaled to octave ``o = o(j)`` when it is coarser and ``r_o`` is the radius map
+area-scaled to octave ``o``. At full size: ``t_0 = clamp(r / R_1, 0, 1)`` and
+``out = mix(sharp, up(B), t_0 * (1 - SHARP_FLOOR))``: the talk keeps a little of the sharp
+frame at every blur amount because a 100% weight on a low-resolution image aliases.
 
 Near blur (beyond the talk; ``near_blur`` = 0 adds nothing): the near mask
 ``m = clamp(r_near / R_1, 0, 1)`` (``r_near`` the radius of pixels in front of the focus
-plane, 0 elsewhere) and the frame premultiplied by it are scaled and blurred like level
-``k``, the level whose radius reaches the largest near radius; where the blurred mask
+plane, 0 elsewhere) and the frame premultiplied by it are scaled and blurred
+with level ``k``'s octave and passes, ``k`` the first level whose radius reaches the
+largest near radius, and scaled back to full size; where the blurred mask
 ``M`` exceeds ``m`` the foreground is spread over what lies behind it:
 ``out = mix(out, blur(frame * m) / M, near_blur * clamp(2 (M - m), 0, 1))``.
 
@@ -77,22 +80,34 @@ the far background too much (at depth ``w`` by a factor ``w / zf``).
 Exact reference
 ---------------
 :func:`reference`: per-pixel scatter, written as a gather over disc offsets: pixel ``p``
-receives sample ``q`` when ``|p - q| <= r_q`` (q's disc covers p) and ``q`` is not hidden
-behind ``p`` (``z_q <= z_p`` or ``r_q`` at least the distance), weight ``1 / (pi r_q^2)``,
-normalised by the total weight. Slow (one array pass per offset), obviously right.
+receives sample ``q`` with the anti-aliased coverage ``clamp(r_q + 1/2 - |p - q|, 0, 1)`` of
+q's disc, divided by that disc's total coverage (each pixel scatters unit energy), unless
+``q`` is hidden behind ``p``: ``z_q > z_p`` and ``r_q > r_p + |p - q|`` (a jump in blur larger
+than the distance is a depth discontinuity, not a smooth surface; a sharp foreground is not
+overdrawn by the blurred background behind it). Normalised by the total weight received.
+Slow (one array pass per disc offset), obviously right.
 """
 
 import math
 
 import numpy as np
 
+from .image import (
+    area_downsample,
+    bilinear_upsample,
+    check_image,
+    kawase_pass,
+    kawase_variance,
+    sanitize,
+)
 from .params import Effect, Param
 
 #: Weight the sharp frame always keeps (talk: a 100% weight on a blur image aliases).
 SHARP_FLOOR = 1.0 / 32.0
 
-#: Kawase passes of every blur level.
-LEVEL_PASSES = (0, 1)
+#: Ratio of a blur level's disc radius to its standard deviation per axis (a uniform
+#: disc of radius R has R / 2).
+DISC_PER_SIGMA = 2.0
 
 #: Focus distances below this many focal lengths are clamped (a lens cannot focus there).
 MIN_FOCUS_FACTOR = 1.001
@@ -125,8 +140,528 @@ EFFECT = Effect(
 )
 
 
+def level_spec(i):
+    """``(octave, passes)`` of blur level ``i >= 1``: its buffer is the frame scaled by
+    ``2**-octave`` and blurred with :func:`kawase_pass` for each k in ``passes``.
+    Level 1: octave 1, (0,); level 2m: octave m, (0, 1); level 2m + 1: octave m,
+    (0, 1, 0, 1) (level 2m blurred once more with 0, 1)."""
+    if i == 1:
+        return 1, (0,)
+    return i // 2, ((0, 1) if i % 2 == 0 else (0, 1, 0, 1))
+
+
 def level_radius(i):
-    """Disc radius in pixels that blur level ``i`` (0 = the sharp frame) stands for."""
+    """Disc radius in pixels that blur level ``i`` (0 = the sharp frame) stands for:
+    ``DISC_PER_SIGMA * sqrt(4**octave * (V + 1/12 + 1/6) - 1/12)``."""
     if i == 0:
         return 0.0
-    return 2.0 * math.sqrt(4.0**i * (3.0 + 1.0 / 12.0 + 1.0 / 6.0) - 1.0 / 12.0)
+    octave, passes = level_spec(i)
+    var = 4.0**octave * (kawase_variance(passes) + 1.0 / 12.0 + 1.0 / 6.0) - 1.0 / 12.0
+    return DISC_PER_SIGMA * math.sqrt(var)
+
+
+def levels_needed(largest_radius):
+    """How many blur levels the fast path builds for a largest blur radius in pixels
+    (0 when nothing is blurred)."""
+    if not largest_radius > 0:
+        return 0
+    n = 1
+    while level_radius(n) < largest_radius:
+        n += 1
+    return n
+
+
+# ---------------------------------------------------------------------------------------
+# Circle of confusion
+
+
+def _number(value, name, *, low, high=math.inf, low_open=False, allow_inf=False):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    bad = math.isnan(x) or (math.isinf(x) and not allow_inf)
+    bad = bad or x < low or (low_open and x == low) or x > high
+    if bad:
+        lo = "(" if low_open else "["
+        raise ValueError(f"{name}: must be in {lo}{low}, {high}], got {value!r}")
+    return x
+
+
+def _pixels_per_mm(sensor_width_mm, sensor_fit, image_width, image_height):
+    if sensor_fit not in SENSOR_FITS:
+        raise ValueError(f"sensor_fit: must be one of {SENSOR_FITS}, got {sensor_fit!r}")
+    for name, v in (("image_width", image_width), ("image_height", image_height)):
+        if isinstance(v, bool) or int(v) != v or v < 0:
+            raise ValueError(f"{name}: must be a whole number >= 0, got {v!r}")
+    if sensor_fit == "HORIZONTAL":
+        span = image_width
+    elif sensor_fit == "VERTICAL":
+        span = image_height
+    else:
+        span = max(image_width, image_height)
+    return span / sensor_width_mm
+
+
+def coc_coefficients(*, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", image_width,
+                     image_height, f_stop, focus_distance_m, ortho=False):
+    """``(a, b, f)`` such that the signed CoC diameter in pixels is ``a + b / z`` for a
+    depth ``z`` in mm, ``z`` clamped to at least ``f`` (the focal length in mm).
+
+    focal_length_mm: (0, inf). sensor_width_mm: (0, inf), the sensor size along the
+    fitted axis. sensor_fit: "AUTO", "HORIZONTAL" or "VERTICAL". image_width,
+    image_height: pixels, >= 0. f_stop: (0, inf). focus_distance_m: [0, inf] (+Inf
+    allowed). ortho: orthographic camera, no depth blur (a = b = 0).
+    """
+    f = _number(focal_length_mm, "focal_length_mm", low=0.0, low_open=True)
+    sensor = _number(sensor_width_mm, "sensor_width_mm", low=0.0, low_open=True)
+    n = _number(f_stop, "f_stop", low=0.0, low_open=True)
+    zf = _number(focus_distance_m, "focus_distance_m", low=0.0, allow_inf=True) * 1000.0
+    ppm = _pixels_per_mm(sensor, sensor_fit, image_width, image_height)
+    if ortho:
+        return 0.0, 0.0, f
+    aperture = f / n
+    inv_zf = 1.0 / max(zf, MIN_FOCUS_FACTOR * f)
+    denom = 1.0 - f * inv_zf
+    scale = aperture * f / denom * ppm
+    return scale * inv_zf, -scale, f
+
+
+def signed_coc_px(depth, **camera):
+    """Signed circle of confusion DIAMETER in pixels: negative in front of the focus
+    plane, positive behind it, zero on it. Same shape as ``depth``, float32.
+
+    depth: view depth in metres (Blender's Z pass), any shape. NaN counts as background
+    (+Inf), depth below the focal length (z <= 0, -Inf included) as the focal length.
+    camera: the keyword arguments of :func:`coc_coefficients` (focal_length_mm,
+    sensor_width_mm, sensor_fit, image_width, image_height, f_stop, focus_distance_m,
+    ortho). Thin lens: ``c = A f (z - zf) / (z (zf - f))``, ``A = f / N``.
+    """
+    a, b, f = coc_coefficients(**camera)
+    z = np.asarray(depth, dtype=np.float32)
+    if z.dtype.kind not in "f":
+        z = z.astype(np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z_mm = np.where(np.isnan(z), np.float32(np.inf), z * np.float32(1000.0))
+        inv = np.float32(1.0) / np.maximum(z_mm, np.float32(f))
+    return (np.float32(a) + np.float32(b) * inv).astype(np.float32)
+
+
+def coc_px(depth, **camera):
+    """Circle of confusion DIAMETER in pixels, ``>= 0``: ``abs(signed_coc_px(...))``.
+    See :func:`signed_coc_px` for the arguments."""
+    return np.abs(signed_coc_px(depth, **camera))
+
+
+def _camera(settings, height, width, sensor_fit, ortho):
+    return dict(
+        focal_length_mm=settings["focal_length"],
+        sensor_width_mm=settings["sensor_width"],
+        sensor_fit=sensor_fit,
+        image_width=width,
+        image_height=height,
+        f_stop=settings["f_stop"],
+        focus_distance_m=settings["focus_distance"],
+        ortho=ortho,
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Depth-to-blur tables and the artist curve
+
+PARAMETERISATIONS = ("z", "w")
+
+
+def _check_range(near_m, far_m):
+    near = _number(near_m, "near_m", low=0.0, low_open=True)
+    far = _number(far_m, "far_m", low=near, low_open=True)
+    return near, far
+
+
+def table_depths(parameterisation, *, near_m, far_m, entries=256):
+    """Depths in metres of the table's entries: even in the z-buffer value
+    ``d = far (1 - near / z) / (far - near)`` (``"z"``) or in view depth ``w`` (``"w"``)."""
+    near, far = _check_range(near_m, far_m)
+    if parameterisation not in PARAMETERISATIONS:
+        raise ValueError(f"parameterisation: must be one of {PARAMETERISATIONS}, "
+                         f"got {parameterisation!r}")
+    if isinstance(entries, bool) or int(entries) != entries or entries < 2:
+        raise ValueError(f"entries: must be a whole number >= 2, got {entries!r}")
+    d = np.linspace(0.0, 1.0, int(entries))
+    if parameterisation == "w":
+        return near + d * (far - near)
+    return near / (1.0 - d * (far - near) / far)
+
+
+def _table_code(parameterisation, depth, near, far):
+    z = np.clip(np.nan_to_num(np.asarray(depth, np.float64), nan=far), near, far)
+    if parameterisation == "w":
+        return (z - near) / (far - near)
+    return far * (1.0 - near / z) / (far - near)
+
+
+def blur_table(parameterisation, *, near_m, far_m, entries=256, **camera):
+    """The talk's depth-to-blur lookup table: ``entries`` CoC diameters in pixels.
+
+    ``"z"``: the exact CoC at depths even in the z-buffer value (screen space, where the
+    CoC is affine). ``"w"``: the talk's mistake, a blur linear in view depth ``w`` (the
+    exact CoC's slope at the focus plane), even in ``w``; it over-blurs far depths by
+    ``w / zf``. near_m < far_m: the depth range the table covers, metres. camera: the
+    arguments of :func:`coc_coefficients`.
+    """
+    z = table_depths(parameterisation, near_m=near_m, far_m=far_m, entries=entries)
+    if parameterisation == "z":
+        return coc_px(z, **camera).astype(np.float64)
+    a, b, f = coc_coefficients(**camera)
+    zf = max(-b / a, MIN_FOCUS_FACTOR * f) if a > 0 else math.inf  # mm
+    if not math.isfinite(zf):
+        return np.abs(a + b / np.maximum(z * 1000.0, f))  # slope 0 at infinity: exact
+    slope = -b / (zf * zf)  # d c / d z at the focus plane, px per mm
+    return slope * np.abs(z * 1000.0 - zf)
+
+
+def table_lookup(table, parameterisation, depth, *, near_m, far_m):
+    """Look ``depth`` (metres) up in ``table`` with linear interpolation between
+    entries (a filtered 1-D texture fetch); depths outside [near, far] clamp."""
+    near, far = _check_range(near_m, far_m)
+    table = np.asarray(table, dtype=np.float64)
+    code = _table_code(parameterisation, depth, near, far)
+    grid = np.linspace(0.0, 1.0, table.size)
+    return np.interp(code, grid, table).astype(np.float32)
+
+
+def table_error(parameterisation, *, near_m, far_m, entries=256, samples=4096, **camera):
+    """Error of :func:`blur_table` against the exact :func:`coc_px`, in pixels, over
+    ``samples`` depths spaced evenly in ``log(z)`` over [near, far].
+
+    Returns ``{"max_px", "rms_px", "far_max_px", "near_max_px"}``; "far" is depth beyond
+    twice the focus distance, "near" is depth in front of the focus distance.
+    """
+    near, far = _check_range(near_m, far_m)
+    table = blur_table(parameterisation, near_m=near, far_m=far, entries=entries, **camera)
+    z = np.geomspace(near, far, int(samples))
+    err = np.abs(table_lookup(table, parameterisation, z, near_m=near, far_m=far)
+                 - coc_px(z, **camera))
+    zf = float(camera["focus_distance_m"])
+    far_err = err[z > 2.0 * zf]
+    near_err = err[z < zf]
+    return {
+        "max_px": float(err.max()),
+        "rms_px": float(np.sqrt(np.mean(err.astype(np.float64) ** 2))),
+        "far_max_px": float(far_err.max()) if far_err.size else 0.0,
+        "near_max_px": float(near_err.max()) if near_err.size else 0.0,
+    }
+
+
+def check_curve(points):
+    """Validate an artist depth-to-blur curve: at least two ``(depth_m, amount)`` pairs,
+    depths > 0 strictly increasing (``inf`` allowed last), amount in [-1, 1] (signed
+    fraction of Max Blur: negative blurs as near field, positive as far field)."""
+    try:
+        arr = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"curve: expected (depth_m, amount) pairs, got {points!r}") from None
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 2:
+        raise ValueError(f"curve: expected at least two (depth_m, amount) pairs, got {points!r}")
+    depth, amount = arr[:, 0], arr[:, 1]
+    if np.isnan(depth).any() or not (depth > 0).all() or not (np.diff(depth) > 0).all():
+        raise ValueError("curve: depths must be > 0 and strictly increasing")
+    if not np.isfinite(amount).all() or (np.abs(amount) > 1).any():
+        raise ValueError("curve: amounts must be in [-1, 1]")
+    return arr
+
+
+def curve_amount(depth, points):
+    """Signed blur amount in [-1, 1] of the artist curve at ``depth`` (metres),
+    interpolated linearly in ``1/z`` between control points (so a curve through two
+    points of the thin-lens CoC is exact between them), constant beyond the ends."""
+    arr = check_curve(points)
+    inv_pts = 1.0 / arr[::-1, 0]
+    amt = arr[::-1, 1]
+    z = np.nan_to_num(np.asarray(depth, np.float64), nan=np.inf)
+    with np.errstate(divide="ignore"):
+        inv = 1.0 / np.maximum(z, 1e-9)
+    return np.interp(inv, inv_pts, amt).astype(np.float32)
+
+
+# ---------------------------------------------------------------------------------------
+# Fast path
+
+
+def _half_size(height, width):
+    return max(1, round(height / 2)), max(1, round(width / 2))
+
+
+def _downsample(arr, height, width):
+    """Area downsample; the exact halving of even sizes takes a faster path."""
+    h, w = arr.shape[:2]
+    if (h, w) == (2 * height, 2 * width):
+        out = arr[0::2, 0::2] + arr[1::2, 0::2]
+        out += arr[0::2, 1::2]
+        out += arr[1::2, 1::2]
+        out *= np.float32(0.25)
+        return out
+    return area_downsample(arr, height, width)
+
+
+def _double_axis(arr, axis):
+    # Bilinear x2 with GPU pixel centres: output 2i samples 0.75 a[i] + 0.25 a[i-1],
+    # output 2i+1 samples 0.75 a[i] + 0.25 a[i+1] (edges clamp).
+    n = arr.shape[axis]
+    pair = np.empty(arr.shape[:axis] + (n, 2) + arr.shape[axis + 1 :], np.float32)
+    a, p = np.moveaxis(arr, axis, 0), np.moveaxis(pair, (axis, axis + 1), (0, 1))
+    even, odd = p[:, 0], p[:, 1]
+    np.multiply(a, np.float32(0.75), out=even)
+    odd[...] = even
+    quarter = a * np.float32(0.25)
+    even[1:] += quarter[:-1]
+    even[:1] += quarter[:1]
+    odd[:-1] += quarter[1:]
+    odd[-1:] += quarter[-1:]
+    return pair.reshape(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :])
+
+
+def _upsample(arr, height, width):
+    """Bilinear upsample; exact doubling takes a faster path with the same result."""
+    h, w = arr.shape[:2]
+    if (2 * h, 2 * w) == (height, width):
+        return np.ascontiguousarray(_double_axis(_double_axis(arr, 1), 0))
+    return bilinear_upsample(arr, height, width)
+
+
+def _pyramid(image, octaves):
+    """Sizes and area-scaled buffers of octaves 0 (the input) .. ``octaves``."""
+    sizes, scaled = [image.shape[:2]], [image]
+    for _ in range(octaves):
+        sizes.append(_half_size(*sizes[-1]))
+        scaled.append(_downsample(scaled[-1], *sizes[-1]))
+    return sizes, scaled
+
+
+def _passes(image, passes):
+    for k in passes:
+        image = kawase_pass(image, k)
+    return image
+
+
+class _Levels:
+    """Blur level images, each built once, from its octave's buffer or from the level
+    below it in the same octave (which is the same blur with fewer passes)."""
+
+    def __init__(self, scaled):
+        self.scaled, self.cache = scaled, {}
+
+    def __getitem__(self, i):
+        if i not in self.cache:
+            octave, passes = level_spec(i)
+            below = i - 1 if i > 1 and level_spec(i - 1)[0] == octave else 0
+            start = self[below] if below else self.scaled[octave]
+            done = level_spec(below)[1] if below else ()
+            self.cache[i] = _passes(start, passes[len(done):])
+        return self.cache[i]
+
+
+def _expand(t):
+    return t[..., None] if t.ndim == 2 else t
+
+
+def _mix_into(b, a, t):
+    """``a + (b - a) * t`` computed in ``b``'s memory."""
+    b -= a
+    b *= _expand(t)
+    b += a
+    return b
+
+
+def blend_levels(sharp, radius):
+    """The fast path's blend (module docstring): ``sharp`` (H, W, C) float32 finite,
+    ``radius`` (H, W) blur radius in pixels, >= 0. Builds only the levels the largest
+    radius needs. Returns a new (H, W, C) float32 image."""
+    n = levels_needed(float(radius.max()) if radius.size else 0.0)
+    if n == 0:
+        return sharp.copy()
+    top = level_spec(n)[0]
+    sizes, scaled = _pyramid(sharp, top)
+    _, radii = _pyramid(radius, top)
+    levels = _Levels(scaled)
+    blend, octave = levels[n].copy(), top
+    for j in range(n - 1, 0, -1):
+        while octave > level_spec(j)[0]:
+            octave -= 1
+            blend = _upsample(blend, *sizes[octave])
+        lo, hi = level_radius(j), level_radius(j + 1)
+        t = np.clip((radii[octave] - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
+        blend = _mix_into(blend, levels[j], t)
+    up = _upsample(blend, *sizes[0])
+    t = np.clip(radius * np.float32((1.0 - SHARP_FLOOR) / level_radius(1)), 0.0,
+                1.0 - SHARP_FLOOR)
+    return _mix_into(up, sharp, t)
+
+
+def _blurred_at(image, level):
+    """``image`` blurred like level ``level`` and scaled back to its size."""
+    octave, passes = level_spec(level)
+    sizes, scaled = _pyramid(image, octave)
+    arr = _passes(scaled[-1], passes)
+    for size in reversed(sizes[:-1]):
+        arr = _upsample(arr, *size)
+    return arr
+
+
+def near_spread(out, sharp, signed_radius, strength):
+    """Spread foreground (near-field) blur over what lies behind it (module docstring).
+    Returns ``out`` changed in place."""
+    near = np.maximum(-signed_radius, 0.0)
+    largest = float(near.max()) if near.size else 0.0
+    if strength <= 0 or largest <= 0:
+        return out
+    m = np.clip(near * np.float32(1.0 / level_radius(1)), 0.0, 1.0)
+    pre = np.concatenate([sharp * m[..., None], m[..., None]], axis=2)
+    blurred = _blurred_at(pre, levels_needed(largest))
+    mask = blurred[..., -1]
+    colour = blurred[..., :-1] / np.maximum(mask, np.float32(1e-6))[..., None]
+    a = np.clip(np.float32(2.0) * (mask - m), 0.0, 1.0) * np.float32(strength)
+    out += (colour - out) * a[..., None]
+    return out
+
+
+def debug_tint(out, signed_radius, limit):
+    """The talk's debug view: ``mix(out, tint, 0.5 u)``, ``u = |r| / limit``; purple in
+    front of the focus plane, green behind. Returns ``out`` changed in place."""
+    if limit <= 0 or out.shape[2] < 3:
+        return out
+    u = np.clip(np.abs(signed_radius) / np.float32(limit), 0.0, 1.0) * np.float32(0.5)
+    near = signed_radius < 0
+    tint = np.where(near[..., None], np.float32([1, 0, 1]), np.float32([0, 1, 0]))
+    out[..., :3] += (tint - out[..., :3]) * u[..., None]
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Entry point
+
+
+def _finite_image(image):
+    arr = check_image(image)
+    if arr.size and np.isfinite(arr).all() and float(np.abs(arr).max()) <= 65504.0:
+        return arr
+    return sanitize(arr)
+
+
+def _depth_pass(passes, shape):
+    if not isinstance(passes, dict) or "depth" not in passes:
+        raise ValueError("passes: needs a 'depth' entry (the Z pass in metres, (H, W))")
+    depth = check_image(passes["depth"], "passes['depth']", channels=(1,), allow_2d=True)
+    if depth.ndim == 3:
+        depth = depth[..., 0]
+    if depth.shape != shape:
+        raise ValueError(f"passes['depth']: shape {depth.shape} does not match the image "
+                         f"{shape}")
+    return depth
+
+
+def signed_radius(depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None):
+    """Signed blur radius in pixels, clamped to Max Blur (``max_blur * W``): from the
+    artist ``curve`` when given, else from the thin-lens CoC (half its diameter)."""
+    h, w = depth.shape
+    limit = np.float32(settings["max_blur"] * w)
+    if curve is not None:
+        return curve_amount(depth, curve) * limit
+    c = signed_coc_px(depth, **_camera(settings, h, w, sensor_fit, ortho))
+    return np.clip(c * np.float32(0.5), -limit, limit)
+
+
+def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
+    """Depth of field, fast path: the talk's blend of Kawase blur levels.
+
+    image: (H, W, C) linear float image, C = 1, 3 or 4 (NaN/Inf sanitised).
+    passes: ``{"depth": (H, W) metres}`` (Blender's Z pass; 1e10 where nothing was hit).
+    settings: :data:`PARAMS` names (focal_length mm, sensor_width mm, f_stop,
+    focus_distance m, max_blur fraction of the frame width, near_blur 0..1,
+    debug_view). sensor_fit: "AUTO", "HORIZONTAL" or "VERTICAL" (with VERTICAL,
+    sensor_width is the sensor height). ortho: orthographic camera (no depth blur).
+    curve: optional artist depth-to-blur curve, see :func:`check_curve`.
+    Returns a new (H, W, C) float32 image.
+    """
+    s = EFFECT.settings(settings)
+    arr = _finite_image(image)
+    depth = _depth_pass(passes, arr.shape[:2])
+    if sensor_fit not in SENSOR_FITS:
+        raise ValueError(f"sensor_fit: must be one of {SENSOR_FITS}, got {sensor_fit!r}")
+    if curve is not None:
+        check_curve(curve)
+    if arr.size == 0:
+        return arr.copy()
+    r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
+    out = blend_levels(arr, np.abs(r))
+    near_spread(out, arr, r, s["near_blur"])
+    if s["debug_view"]:
+        debug_tint(out, r, s["max_blur"] * arr.shape[1])
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Exact reference
+
+
+def _coverage_norm(radius):
+    """Total anti-aliased coverage of a disc of ``radius`` pixels on the pixel grid
+    (so that each pixel scatters exactly unit energy)."""
+    top = int(math.ceil(float(radius.max()) + 0.5)) if radius.size else 0
+    grid = np.arange(-top, top + 1, dtype=np.float64)
+    dist = np.hypot(grid[:, None], grid[None, :]).ravel()
+    r = np.linspace(0.0, top + 0.5, 64 * (top + 1) + 1)
+    norm = np.clip(r[:, None] + 0.5 - dist[None, :], 0.0, 1.0).sum(axis=1)
+    return np.interp(radius, r, norm).astype(np.float32)
+
+
+def reference_gather(image, depth, radius):
+    """Scatter of anti-aliased discs of ``radius`` (H, W) pixels, written as a gather
+    over disc offsets, with the occlusion rule of the module docstring. ``image``
+    (H, W, C) finite float32, ``depth`` (H, W) metres (finite or +Inf)."""
+    h, w, c = image.shape
+    if image.size == 0:
+        return image.copy()
+    top = int(math.ceil(float(radius.max()) + 0.5))
+    inv_norm = np.float32(1.0) / _coverage_norm(radius)
+    pad = ((top, top), (top, top))
+    img_p = np.pad(image, pad + ((0, 0),))
+    r_p = np.pad(radius, pad, constant_values=-1.0)  # outside the frame covers nothing
+    z_p = np.pad(depth, pad)
+    inv_p = np.pad(inv_norm, pad)
+    row_max = r_p.max(axis=1)
+    acc = np.zeros_like(image)
+    total = np.zeros((h, w), np.float32)
+    for dy in range(-top, top + 1):
+        for dx in range(-top, top + 1):
+            dist = math.hypot(dx, dy)
+            if dist > top:
+                continue
+            # Only rows whose samples reach this far can receive anything.
+            rows = np.flatnonzero(row_max[top + dy : top + dy + h] + 0.5 > dist)
+            if rows.size == 0:
+                continue
+            p0, p1 = int(rows[0]), int(rows[-1]) + 1
+            sl = (slice(top + dy + p0, top + dy + p1), slice(top + dx, top + dx + w))
+            wgt = np.clip(r_p[sl] + np.float32(0.5 - dist), 0.0, 1.0)
+            hidden = (z_p[sl] > depth[p0:p1]) & (r_p[sl] > radius[p0:p1] + np.float32(dist))
+            wgt[hidden] = 0.0
+            wgt *= inv_p[sl]
+            acc[p0:p1] += img_p[sl] * wgt[..., None]
+            total[p0:p1] += wgt
+    return acc / np.maximum(total, np.float32(1e-30))[..., None]
+
+
+def reference(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
+    """Depth of field, exact reference: the same blur radius per pixel as :func:`apply`
+    (thin-lens CoC clamped to Max Blur) rendered as a scatter of disc kernels
+    (:func:`reference_gather`). Same arguments as :func:`apply`; near_blur and
+    debug_view are ignored (the reference is the physical blur only). Slow."""
+    s = EFFECT.settings(settings)
+    arr = _finite_image(image)
+    depth = _depth_pass(passes, arr.shape[:2])
+    if arr.size == 0:
+        return arr.copy()
+    r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
+    z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
+    return reference_gather(arr, z, np.abs(r))
