@@ -83,6 +83,16 @@ class Graph:
     def min(self, a, b):
         return self.math("MINIMUM", a, b)
 
+    def sanitize(self, value, *, low=-65504.0, high=65504.0):
+        """NaN to max(low, 0), -Inf to ``low``, +Inf and huge values to ``high``.
+
+        The constant goes first: Blender's Maximum/Minimum return their first operand
+        when a comparison with NaN fails, so ``max(0, NaN)`` is 0."""
+        if low < 0.0:
+            # max(0, x) + min(0, x) is x, and 0 for NaN.
+            value = self.add(self.max(0.0, value), self.min(0.0, value))
+        return self.min(high, self.max(low, value))
+
     def sum(self, refs):
         refs = list(refs)
         out = refs[0]

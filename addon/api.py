@@ -1,0 +1,170 @@
+"""Python API for scripts and other add-ons; works in a plain ``bpy`` session
+without the extension being registered (batch scripts)::
+
+    from addon import api
+    group = api.ensure_node_group("RTFX Glare", streaks=4)
+    node = api.add_effect(bpy.context.scene, "RTFX Glare", strength=0.8)
+    api.remove_effect(bpy.context.scene, node)
+
+:func:`add_effect` wires the effect into the scene's compositor tree after the
+Render Layers node and before the output, and enables only the render passes the
+effect needs (the Z pass for defocus; the ``rtfx_luminance`` AOV when the glare
+weight is used). It records what it changed on the node, so :func:`remove_effect`
+restores the tree and the view layer as they were.
+"""
+
+import json
+
+from . import compat
+from .nodes import builder
+from .nodes.specs import SPECS, VARIANTS
+
+GLARE_AOV = "rtfx_luminance"
+RECORD_KEY = "rtfx_effect"
+
+
+def group_names():
+    """Names of the node groups RTFX can build."""
+    return tuple(SPECS)
+
+
+def _check_name(name):
+    if name not in SPECS:
+        raise ValueError(f"unknown RTFX node group {name!r} (known: {', '.join(SPECS)})")
+
+
+def ensure_node_group(name, **settings):
+    """The node group ``name`` built for ``settings`` (the parameters that set its
+    structure, e.g. ``streaks=0`` builds no streak branch; others are ignored).
+    Idempotent: a current group is returned as is, a stale one rebuilt in place."""
+    _check_name(name)
+    variant = VARIANTS[name](**settings)
+    return builder.ensure(SPECS[name](**variant), variant=variant)
+
+
+def _socket_name(group, key):
+    """Map a parameter name (``glow_size``) or socket label to the group's input."""
+    names = [s.name for s in compat.interface_sockets(group, "INPUT")]
+    if key in names:
+        return key
+    for name in names:
+        if name.lower().replace(" ", "_").replace("-", "_") == key.lower():
+            return name
+    raise ValueError(f"{group.name}: no input {key!r} (inputs: {', '.join(names)})")
+
+
+def _render_layers(tree):
+    for node in tree.nodes:
+        if node.bl_idname == "CompositorNodeRLayers":
+            return node, False
+    node = tree.nodes.new("CompositorNodeRLayers")
+    node.location = (-400, 0)
+    return node, True
+
+
+def _needs(name, settings):
+    """Passes the effect needs with these settings: {"depth"|"aov": group input}."""
+    if name == "RTFX Z Defocus":
+        return {"depth": "Depth"}
+    if name == "RTFX Glare" and settings.get("weight_source") in ("aov", True):
+        return {"aov": "Glare Weight"}
+    return {}
+
+
+def _pass_socket(scene, rl, kind):
+    view_layer = scene.view_layers[rl.layer] if rl.layer else scene.view_layers[0]
+    changed = []
+    if kind == "depth":
+        if not compat.depth_enabled(view_layer):
+            compat.enable_depth(view_layer, True)
+            changed.append(["depth", view_layer.name])
+        name = "Depth"
+    else:
+        if compat.find_aov(view_layer, GLARE_AOV) is None:
+            compat.ensure_aov(view_layer, GLARE_AOV, "VALUE")
+            changed.append(["aov", view_layer.name])
+        name = GLARE_AOV
+    return compat.render_layer_socket(rl, name), changed
+
+
+def add_effect(scene, name, **inputs):
+    """Add the RTFX group ``name`` to ``scene``'s compositor between what feeds the
+    output (the Render Layers image in a fresh tree) and the output.
+
+    inputs: socket values by parameter name or label (``strength=0.8``); structural
+    settings (``streaks``, ``weight_source="aov"``) choose the variant. Returns the
+    group node. Raises ValueError for an unknown group or input.
+    """
+    _check_name(name)
+    group = ensure_node_group(name, **inputs)
+    values = {}
+    for key, value in inputs.items():
+        if key == "weight_source":
+            continue
+        values[_socket_name(group, key)] = value
+    tree = compat.compositor_tree(scene)
+    out = compat.output_socket(tree)
+    rl, made_rl = _render_layers(tree)
+    record = {"made_render_layers": rl.name if made_rl else "", "passes": [], "source": None}
+    source = out.links[0].from_socket if out.is_linked else rl.outputs["Image"]
+    if out.is_linked:
+        record["source"] = [source.node.name, source.identifier]
+    node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
+    node.node_tree = group
+    node.location = (source.node.location.x + 250, source.node.location.y)
+    tree.links.new(source, node.inputs["Image"])
+    tree.links.new(node.outputs["Image"], out)
+    for kind, socket_name in _needs(name, inputs).items():
+        sock, changed = _pass_socket(scene, rl, kind)
+        record["passes"] += changed
+        if sock is not None:
+            tree.links.new(sock, node.inputs[socket_name])
+    for socket_name, value in values.items():
+        node.inputs[socket_name].default_value = value
+    node[RECORD_KEY] = json.dumps(record)
+    return node
+
+
+def remove_effect(scene, node):
+    """Undo :func:`add_effect`: relink what fed the effect to what it fed, remove the
+    node, disable the passes and AOVs it enabled, remove a Render Layers node it
+    added. ``node`` may be the node or its name."""
+    tree = compat.compositor_tree(scene, create=False)
+    if tree is None:
+        raise ValueError(f"scene {scene.name!r} has no compositor tree")
+    if isinstance(node, str):
+        node = tree.nodes[node]
+    record = json.loads(node.get(RECORD_KEY, "{}"))
+    inp = node.inputs["Image"]
+    source = inp.links[0].from_socket if inp.is_linked else None
+    targets = [link.to_socket for link in node.outputs["Image"].links]
+    tree.nodes.remove(node)
+    if record.get("source") is not None and source is not None:
+        for target in targets:
+            tree.links.new(source, target)
+    for kind, layer in record.get("passes", []):
+        view_layer = scene.view_layers[layer]
+        if kind == "depth":
+            compat.enable_depth(view_layer, False)
+        else:
+            compat.remove_aov(view_layer, GLARE_AOV)
+    made = record.get("made_render_layers")
+    if made and made in tree.nodes:
+        tree.nodes.remove(tree.nodes[made])
+
+
+def effect_passes(scene):
+    """Which passes RTFX effects in the scene's compositor use, and why:
+    a list of ``(pass, node name, group input)``."""
+    tree = compat.compositor_tree(scene, create=False)
+    rows = []
+    if tree is None:
+        return rows
+    for node in tree.nodes:
+        group = getattr(node, "node_tree", None)
+        if group is None or not group.name.startswith("RTFX"):
+            continue
+        for sock in node.inputs:
+            if sock.is_linked and sock.links[0].from_node.bl_idname == "CompositorNodeRLayers":
+                rows.append((sock.links[0].from_socket.name, node.name, sock.name))
+    return rows

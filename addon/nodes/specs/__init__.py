@@ -1,0 +1,23 @@
+"""One spec per node group. ``SPECS`` maps each group name to a function that takes
+the group's variant (the settings that change its structure, as keyword arguments)
+and returns the spec data; ``VARIANTS`` maps it to the function that derives that
+variant from effect settings (unknown settings are ignored)."""
+
+from . import glare, hdr_alpha
+
+
+def _no_variant(**settings):
+    return {}
+
+
+SPECS = {
+    glare.NAME: glare.spec,
+    hdr_alpha.ENCODE: lambda **variant: hdr_alpha.encode_spec(),
+    hdr_alpha.DECODE: lambda **variant: hdr_alpha.decode_spec(),
+}
+
+VARIANTS = {
+    glare.NAME: glare.variant,
+    hdr_alpha.ENCODE: _no_variant,
+    hdr_alpha.DECODE: _no_variant,
+}

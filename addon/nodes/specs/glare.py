@@ -1,0 +1,156 @@
+"""RTFX Glare: the step-by-step recipe of :mod:`addon.core.glare` as nodes.
+
+Structure that depends on settings (the variant): how many streak branches are
+built (``streaks``; 0 builds none), how many glow passes (``glow_passes``) and how
+many exact halvings shrink the frame to the glare buffer (``halvings``, from
+``buffer_size``: a Buffer Size below 1/2^halvings is finished with one bilinear
+scale). The sockets keep working within the built structure: Streaks selects how
+many of the built branches are lit and spreads them evenly.
+"""
+
+import math
+
+from ...core import glare as core
+from ..graph import Graph, param_socket, socket
+from . import common
+
+NAME = "RTFX Glare"
+VERSION = 1
+SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
+           "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
+           "buffer_size")
+
+
+def variant(*, streaks=4, glow_passes=5, buffer_size=0.25, **_):
+    halvings = max(0, int(math.floor(math.log2(1.0 / max(buffer_size, 1e-3)) + 1e-9)))
+    return {"streaks": int(streaks), "glow_passes": int(glow_passes),
+            "halvings": min(halvings, 6)}
+
+
+def _bright_pass(g):
+    r, gr, b, _ = common.clean_rgb(g, "in.Image")
+    lum = common.luminance(g, r, gr, b)
+    excess = g.max(0.0, g.sub(1.0, g.div(1.0, g.max(common.EPS, lum))))
+    # Glare Weight defaults to -1 (unconnected): then the image's own excess is used.
+    weight = g.sanitize("in.Glare Weight", low=-1.0)
+    use = g.math("GREATER_THAN", weight, -0.5)
+    a = g.add(g.mul(use, weight), g.mul(g.sub(1.0, use), excess))
+    w = g.max(0.0, g.add(g.mul("in.Alpha Scale", a), "in.Alpha Bias"))
+    rgb = [g.mul(c, w) for c in (r, gr, b)]
+    lb = common.luminance(g, *rgb)
+    gain = g.div(g.max(0.0, g.sub(lb, "in.Threshold")), g.max(common.EPS, lb))
+    out = [g.math("MINIMUM", 65504.0, g.max(0.0, g.mul(c, gain))) for c in rgb]
+    return g.combine(*out, 1.0)
+
+
+def _buffer(g, bright, halvings):
+    """Exact 2x2 box halvings, then one bilinear resize to round(H * Buffer Size)."""
+    small = common.halve(g, bright, halvings)
+    return common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size"))
+
+
+def _glow(g, buf, passes):
+    """Three levels; level r's offset scale u is :func:`addon.core.glare.glow_offsets`
+    computed from the frame height H and the level height h_r in the nodes."""
+    series = core.GLOW_SERIES[:passes]
+    var = sum(k * k + k + 0.5 for k in series)
+    height = common.to_pixels(g, 1.0, "in.Image")
+    total = None
+    level = buf
+    w0, h0 = common.size_of(g, buf)
+    for r, weight in enumerate(core.GLOW_WEIGHTS[: core.GLOW_LEVELS]):
+        if r:
+            level = common.resize(g, level, common.size_of(g, buf, 0.5 ** r))
+        t = g.div(height, g.max(1.0, common.to_pixels(g, 1.0, level)))
+        sigma = g.mul(g.mul("in.Glow Size", height), float(2 ** r))
+        target = g.sub(g.mul(sigma, sigma), g.div(g.sub(g.mul(t, t), 1.0), 4.0))
+        u = g.math("SQRT", g.div(g.max(0.0, target), g.mul(g.mul(t, t), var)))
+        img = level
+        for k in series:
+            img = common.kawase_pass(g, img, g.mul(u, k + 0.5))
+        if r:
+            key = g.node("CompositorNodeScale", {"Image": img, "X": w0, "Y": h0},
+                         options={"scale_type": "ABSOLUTE", "interpolation": "BILINEAR"})
+            img = f"{key}.Image"
+        if total is None:
+            total = common.scale_colour(g, common.onto(g, buf, img), weight)
+        else:
+            total = g.mix(total, img, weight, blend="ADD")
+    return total
+
+
+def _streak_weights(g, n):
+    """Per-channel tap weights (colour refs) of pass n: a_c^(b s) normalised."""
+    b = 4 ** (n - 1)
+    per_channel = []
+    for shift in core.STREAK_SHIFT:
+        a_c = g.math("POWER", g.max(1e-6, "in.Streak Length"),
+                     g.add(1.0, g.mul("in.Color Shift", shift)))
+        taps = [g.math("POWER", a_c, float(b * s)) for s in range(4)]
+        norm = g.sum(taps)
+        per_channel.append([g.div(t, g.max(1e-12, norm)) for t in taps])
+    return [g.combine(*(per_channel[c][s] for c in range(3)), 1.0) for s in range(4)]
+
+
+def _streaks(g, buf, built):
+    count = g.max(1.0, "in.Streaks")
+    weights = [_streak_weights(g, n) for n in range(1, core.STREAK_PASSES + 1)]
+    star = None
+    for j in range(built):
+        angle = g.math("RADIANS", g.add("in.Streak Angle", g.mul(g.div(360.0, count), j)))
+        cos, sin = g.math("COSINE", angle), g.math("SINE", angle)
+        img = buf
+        for n in range(1, core.STREAK_PASSES + 1):
+            b = 4 ** (n - 1)
+            acc = common.scale_colour(g, img, weights[n - 1][0])
+            for s in range(1, 4):
+                tap = g.translate(img, g.mul(cos, s * b), g.mul(sin, s * b),
+                                  extension="CLIP")
+                acc = g.mix(acc, common.scale_colour(g, tap, weights[n - 1][s]), 1.0,
+                            blend="ADD")
+            img = acc
+        lit = g.div(g.math("LESS_THAN", float(j), "in.Streaks"), count)
+        star = (common.scale_colour(g, img, g.combine(lit, lit, lit, 1.0)) if star is None
+                else g.mix(star, img, lit, blend="ADD"))
+    return star
+
+
+def spec(*, streaks=4, glow_passes=5, halvings=2):
+    g = Graph()
+    bright = _bright_pass(g)
+    buf = _buffer(g, bright, halvings)
+    glare = _glow(g, buf, glow_passes)
+    if streaks:
+        glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
+    up = g.scale(glare, mode="RENDER_SIZE")
+    frame = common.onto(g, "in.Image", up)
+    r, gr, b, _ = g.separate(frame)
+    g.link(g.combine(r, gr, b, 1.0), "out.Glare")
+    r0, g0, b0, a0 = g.separate("in.Image")
+    s = "in.Strength"
+    comp = [g.add(c0, g.mul(s, c)) for c0, c in ((r0, r), (g0, gr), (b0, b))]
+    g.link(g.combine(*comp, a0), "out.Image")
+    params = {p.name: p for p in core.PARAMS}
+    inputs = [
+        socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
+        socket("Glare Weight", "VALUE", default=-1.0, min=-1.0, max=65504.0,
+               doc="Glare weight A: the rtfx_luminance AOV, or the alpha of an encoded "
+               "image; unconnected (-1): the image's own brightness above white"),
+    ]
+    for name in SOCKETS:
+        p = params[name]
+        if name == "streaks":
+            inputs.append(socket(p.label, "INT", default=min(p.default, streaks), min=0,
+                                 max=streaks, doc=p.describe()
+                                 + f"; this build has {streaks} streak branches"))
+        elif name == "glow_passes":
+            continue  # structure only: the number of passes built
+        else:
+            inputs.append(param_socket(p))
+    return g.spec(
+        NAME, version=VERSION, inputs=inputs,
+        outputs=[socket("Image", "RGBA", doc="Image + Strength * Glare"),
+                 socket("Glare", "RGBA", doc="The glare alone")],
+        meta={"passes": {"glare_weight": "Glare Weight"}, "variant":
+              {"streaks": streaks, "glow_passes": glow_passes, "halvings": halvings}},
+    )
