@@ -26,7 +26,7 @@ import inspect
 import numpy as np
 
 from . import params
-from .image import check_image, sanitize
+from .image import CEILING, check_image, sanitize
 
 #: Passes with one value per pixel: given as (H, W) or (H, W, 1), handed on as (H, W).
 SCALAR_PASSES = ("depth", "glare_weight")
@@ -145,9 +145,20 @@ def _read_only(arr):
     return view
 
 
+def _clean_image(image):
+    """The image as float32 with nothing :func:`sanitize` would change, read-only.
+
+    A clean frame (the usual case) is not copied: two reductions prove it clean
+    (NaN fails both comparisons), at a fraction of the cost of sanitising."""
+    arr = check_image(image, "passes['image']", channels=(3, 4))
+    if arr.size and not (-CEILING <= arr.min() and arr.max() <= CEILING):
+        return _read_only(sanitize(arr))
+    return _read_only(arr)
+
+
 def _check_passes(passes, needed):
-    """Return ``(image, others)``: the sanitised float32 image and read-only views
-    of the other needed passes, or raise ValueError naming the missing or bad pass."""
+    """Return ``(image, others)``: the sanitised float32 image and the other needed
+    passes, all read-only, or raise ValueError naming the missing or bad pass."""
     if not isinstance(passes, dict):
         raise ValueError(f"passes: expected a dict of arrays, got {type(passes).__name__}")
     for name, reasons in needed.items():
@@ -155,7 +166,7 @@ def _check_passes(passes, needed):
             given = ", ".join(sorted(k for k, v in passes.items() if v is not None)) or "none"
             why = "; ".join(reasons)
             raise ValueError(f"passes: missing the {name!r} pass ({why}); given: {given}")
-    image = sanitize(check_image(passes["image"], "passes['image']", channels=(3, 4)))
+    image = _clean_image(passes["image"])
     height, width = image.shape[:2]
     others = {}
     for name in needed:
@@ -213,13 +224,14 @@ def run(chain, passes, *, afterimage=None, extra=None):
     Returns a new ``(H, W, C)`` float32 array, C as the input image. The input image
     is sanitised first (NaN and -Inf to 0, huge values clamped, see
     :func:`addon.core.image.sanitize`), so the result is finite. Inputs are never
-    modified (the other passes reach the effects as read-only views).
+    modified (every pass, the image included, reaches the effects as a read-only
+    view), and the result never shares memory with them.
     """
     items = active(chain)
     extra = _check_extra(extra)
     image, others = _check_passes(passes, needed_passes(items))
-    if image.size == 0:
-        return image
+    if image.size == 0 or not items:
+        return image.copy()  # a new, writable array, as after any effect
     shape = image.shape
     for name, settings in items:
         fn = runner(name)
@@ -232,6 +244,8 @@ def run(chain, passes, *, afterimage=None, extra=None):
         if result.shape != shape:
             raise RuntimeError(f"{name}: returned shape {result.shape}, expected {shape}")
         image = result
+    if not image.flags.writeable or np.may_share_memory(image, passes["image"]):
+        image = image.copy()  # an effect handed its input back: never alias the caller's
     return image
 
 

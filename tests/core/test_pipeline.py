@@ -287,6 +287,16 @@ def test_rgba_keeps_its_channels():
     assert out.shape == (4, 5, 4)
 
 
+def test_result_never_aliases_the_input(monkeypatch):
+    img = frame(value=0.5)
+    monkeypatch.setitem(pipeline.RUNNERS, "scale", lambda image, passes, **k: image)
+    for chain in ([], [("scale", {})]):
+        out = pipeline.run(chain, {"image": img})
+        assert not np.may_share_memory(out, img) and out.flags.writeable
+        out[...] = 7.0
+        assert np.all(img == 0.5)
+
+
 def test_wrong_shape_from_an_effect_is_reported(monkeypatch):
     monkeypatch.setitem(pipeline.RUNNERS, "scale", lambda image, passes, **k: image[:1])
     with pytest.raises(RuntimeError, match=r"scale: returned shape \(1, 5, 3\)"):
