@@ -614,3 +614,125 @@ def apply(image, passes=None, *, state=None, **settings):
     arr = _finite(arr)
     weight = _weight_from(arr, (passes or {}).get("glare_weight"), s["weight_source"])
     return _composite(arr, _glare_buffer(arr, weight, s, state), s)
+
+
+# --------------------------------------------------------------------------- references
+
+
+def _fast_len(n):
+    """Smallest 2^a 3^b 5^c >= n (sizes the FFT is quick at)."""
+    best = 1 << max(0, (n - 1).bit_length())
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def _convolve(image, kernels, mode):
+    """Linear convolution of each channel of ``image`` ``(H, W, 3)`` with the odd-sized
+    ``kernels`` ``(3, kh, kw)`` (centred) by FFT; outside the image is its edge
+    (``mode = "edge"``) or black (``"constant"``)."""
+    h, w, _ = image.shape
+    _, kh, kw = kernels.shape
+    py, px = kh // 2, kw // 2
+    shape = (_fast_len(h + 2 * py + kh - 1), _fast_len(w + 2 * px + kw - 1))
+    out = np.empty(image.shape, np.float32)
+    for c in range(image.shape[2]):
+        padded = np.pad(image[..., c].astype(np.float64), ((py, py), (px, px)), mode=mode)
+        spectrum = np.fft.rfft2(padded, shape) * np.fft.rfft2(kernels[c], shape)
+        full = np.fft.irfft2(spectrum, shape)
+        out[..., c] = full[2 * py : 2 * py + h, 2 * px : 2 * px + w]
+    return out
+
+
+def _gaussian(sigma, radius):
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    if sigma < 0.3:
+        g = (x == 0).astype(np.float64)
+    else:
+        g = np.exp(-0.5 * (x / sigma) ** 2)
+    return g / g.sum()
+
+
+def glow_kernel(height, **settings):
+    """The ideal glow kernel at full resolution, ``(k, k)``: the sum over levels r of
+    ``GLOW_WEIGHTS[r]`` times a normalised Gaussian of standard deviation
+    ``glow_size * height * 2^r`` pixels, cut at 4 sigma of the widest (and at twice
+    the frame height). Sums to 1."""
+    s = _settings(settings)
+    sigmas = [s["glow_size"] * height * 2**r for r in range(GLOW_LEVELS)]
+    radius = int(min(math.ceil(4.0 * max(sigmas)), 2 * height)) + 1
+    kernel = np.zeros((2 * radius + 1,) * 2)
+    for weight, sigma in zip(GLOW_WEIGHTS, sigmas, strict=True):
+        g = _gaussian(sigma, radius)
+        kernel += weight * np.outer(g, g)
+    return kernel / kernel.sum()
+
+
+def glow_reference(image, *, glare_weight=None, **settings):
+    """Exact glow: the full-resolution bright pass convolved (FFT, edge-extended like
+    the fast path's clamp) with :func:`glow_kernel`, ``(H, W, 3)``."""
+    b = bright(image, glare_weight=glare_weight, **settings)
+    if b.size == 0:
+        return b
+    k = glow_kernel(b.shape[0], **settings)
+    return _convolve(b, np.broadcast_to(k, (3,) + k.shape), "edge")
+
+
+def streak_kernel(height, h0, **settings):
+    """The ideal star kernel at full resolution, ``(3, k, k)``: for each direction a
+    line ``a_c^(t / T)`` for t in [0, 4^N T) pixels (T = height / h0 pixels per
+    glare-buffer texel), drawn with bilinear splats every 1/8 pixel, normalised
+    per channel, averaged over the directions."""
+    s = _settings(settings)
+    length = 4**STREAK_PASSES * height / h0
+    radius = int(math.ceil(length)) + 2
+    size = 2 * radius + 1
+    kernels = np.zeros((3, size, size))
+    t = np.arange(0.0, length, 0.125)
+    att = channel_attenuation(s["streak_length"], s["color_shift"])
+    for dx, dy in streak_directions(s["streaks"], s["streak_angle"]):
+        x, y = radius + t * dx, radius + t * dy
+        x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+        fx, fy = x - x0, y - y0
+        for c, a in enumerate(att):
+            line = np.zeros((size, size))
+            w = np.power(a, t / (height / h0))
+            for oy, wy in ((0, 1 - fy), (1, fy)):
+                for ox, wx in ((0, 1 - fx), (1, fx)):
+                    np.add.at(line, (y0 + oy, x0 + ox), w * wy * wx)
+            kernels[c] += line / line.sum()
+    return kernels / max(1, s["streaks"])
+
+
+def streak_reference(image, *, glare_weight=None, **settings):
+    """Exact star: the full-resolution bright pass convolved (FFT, black outside the
+    frame like the fast path) with :func:`streak_kernel`, ``(H, W, 3)``; zeros
+    when ``streaks`` is 0."""
+    s = _settings(settings)
+    b = bright(image, glare_weight=glare_weight, **s)
+    if b.size == 0 or not s["streaks"]:
+        return np.zeros_like(b)
+    h0, _ = buffer_size(b.shape[0], b.shape[1], s["buffer_size"])
+    return _convolve(b, streak_kernel(b.shape[0], h0, **s), "constant")
+
+
+def reference(image, passes=None, **settings):
+    """Exact counterpart of :func:`glare`: ``(composite, glare_only)`` with the glow
+    and star of :func:`glow_reference` and :func:`streak_reference`."""
+    arr = check_image(image, channels=(3, 4))
+    s = _settings(settings)
+    weight = _weight_from(arr, (passes or {}).get("glare_weight"), s["weight_source"])
+    glare_only = glow_reference(arr, glare_weight=weight, **s)
+    if s["streaks"]:
+        glare_only += streak_reference(arr, glare_weight=weight, **s)
+    out = sanitize(arr)
+    out[..., :3] += np.float32(s["strength"]) * glare_only
+    return out, glare_only
