@@ -13,6 +13,8 @@ table adds the property here.
 chain the pipeline, the presets and the CLI use: ``[(effect, settings)]``.
 """
 
+import math
+
 import bpy
 import numpy as np
 
@@ -49,7 +51,19 @@ def _property(param):
     bounds = {k: v for k, v in (("min", param.min), ("max", param.max)) if v is not None}
     if param.kind == "int":
         return bpy.props.IntProperty(default=param.default, **bounds, **common)
-    return bpy.props.FloatProperty(default=param.default, precision=3, **bounds, **common)
+    return bpy.props.FloatProperty(
+        default=param.default, precision=_precision(param), **bounds, **common
+    )
+
+
+def _precision(param):
+    """Decimals shown: three, plus one per decade the range stays under 1, so small
+    fractions of the frame (0.0015) are not displayed as 0.002."""
+    bounds = [abs(v) for v in (param.min, param.max) if v is not None]
+    top = max(bounds) if len(bounds) == 2 else 1.0
+    if top == 0.0 or top >= 1.0:
+        return 3
+    return min(6, 3 + math.ceil(-math.log10(top)))
 
 
 def _settings_class(effect):

@@ -66,6 +66,8 @@ def test_settings_properties_follow_the_table(registered, bpy):
     assert [i.name for i in props["source"].enum_items] == ["Image", "AOV"]
     assert props["wrap"].type == "BOOLEAN"
     assert props["offset"].hard_min < -1e30 and props["offset"].hard_max > 1e30
+    # small fractions of the frame keep their digits on screen
+    assert (strength.precision, props["size"].precision, props["offset"].precision) == (3, 4, 3)
     assert item.effect == "spark" and item.enabled and item.name == "Spark"
 
 
