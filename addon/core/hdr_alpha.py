@@ -39,7 +39,7 @@ RGBA8 encoding, with ``scale`` E (default :data:`ENCODE_SCALE` = 7, range 0 to 2
     m     = max(1, max(R, G, B))                  brightness factor above white (>= 1)
     alpha = ceil(255 * min((m - 1) / E, 1)) / 255  the extra brightness, 8-bit
     m'    = 1 + E * alpha                          the factor the decoder will use (>= m)
-    RGB8  = round(255 * clamp(RGB / m', 0, 1)) / 255
+    RGB8  = round(255 * clamp(RGB / max(m', m), 0, 1)) / 255
     decode: RGB = RGB8 * (1 + E * alpha)
 
 Pixels within [0, 1] are stored as plain 8-bit colour with alpha 0; brighter pixels
@@ -58,8 +58,8 @@ Round-trip error bound, per channel, for a pixel whose largest channel is
 
     |decode(encode(x)) - x| <= (max(1, v) + E / 255) / 510
 
-i.e. half an 8-bit step (1/510) of the value range in use: 0.00196 absolute for
-pixels in [0, 1], and about 0.2 % of the brightest channel above white.
+i.e. half an 8-bit step (1/510) of the value range in use: 0.0020 absolute for
+pixels in [0, 1] (E = 7), and about 0.2 % of the brightest channel above white.
 """
 
 import numpy as np
@@ -167,7 +167,9 @@ def encode(image, *, scale=ENCODE_SCALE):
     m = np.maximum(rgb.max(axis=2) if rgb.size else rgb[..., 0], 1.0)
     frac = np.minimum((m - 1.0) / np.float32(scale), 1.0)
     alpha = np.ceil(frac * 255.0) / np.float32(255.0)
-    factor = 1.0 + np.float32(scale) * alpha
+    # Beyond the range divide by the true factor m, not m' = 1 + E: the colour is
+    # then scaled down to the range's top with its hue kept, instead of clipping.
+    factor = np.maximum(1.0 + np.float32(scale) * alpha, m)
     out = np.empty(rgb.shape[:2] + (4,), np.float32)
     out[..., :3] = np.round(np.clip(rgb / factor[..., None], 0.0, 1.0) * 255.0) / 255.0
     out[..., 3] = alpha
