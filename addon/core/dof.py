@@ -82,8 +82,8 @@ Exact reference
 :func:`reference`: per-pixel scatter, written as a gather over disc offsets: pixel ``p``
 receives sample ``q`` with the anti-aliased coverage ``clamp(r_q + 1/2 - |p - q|, 0, 1)`` of
 q's disc, divided by that disc's total coverage (each pixel scatters unit energy), unless
-``q`` is hidden behind ``p``: ``z_q > z_p`` and ``r_q > r_p + |p - q|`` (a jump in blur larger
-than the distance is a depth discontinuity, not a smooth surface; a sharp foreground is not
+``q`` is hidden behind ``p``: ``z_q > z_p`` and ``r_q - r_p > |p - q| - 1/2`` (a jump in blur
+as large as the distance is a depth discontinuity, not a smooth surface; a sharp foreground is not
 overdrawn by the blurred background behind it). Normalised by the total weight received.
 Slow (one array pass per disc offset), obviously right.
 """
@@ -516,10 +516,10 @@ def near_spread(out, sharp, signed_radius, strength):
     if strength <= 0 or largest <= 0:
         return out
     m = np.clip(near * np.float32(1.0 / level_radius(1)), 0.0, 1.0)
-    pre = np.concatenate([sharp * m[..., None], m[..., None]], axis=2)
-    blurred = _blurred_at(pre, levels_needed(largest))
-    mask = blurred[..., -1]
-    colour = blurred[..., :-1] / np.maximum(mask, np.float32(1e-6))[..., None]
+    level = levels_needed(largest)
+    mask = _blurred_at(m, level)
+    colour = _blurred_at(sharp * m[..., None], level)
+    colour /= np.maximum(mask, np.float32(1e-6))[..., None]
     a = np.clip(np.float32(2.0) * (mask - m), 0.0, 1.0) * np.float32(strength)
     out += (colour - out) * a[..., None]
     return out
@@ -644,7 +644,8 @@ def reference_gather(image, depth, radius):
             p0, p1 = int(rows[0]), int(rows[-1]) + 1
             sl = (slice(top + dy + p0, top + dy + p1), slice(top + dx, top + dx + w))
             wgt = np.clip(r_p[sl] + np.float32(0.5 - dist), 0.0, 1.0)
-            hidden = (z_p[sl] > depth[p0:p1]) & (r_p[sl] > radius[p0:p1] + np.float32(dist))
+            jump = r_p[sl] - radius[p0:p1]
+            hidden = (z_p[sl] > depth[p0:p1]) & (jump > np.float32(dist - 0.5))
             wgt[hidden] = 0.0
             wgt *= inv_p[sl]
             acc[p0:p1] += img_p[sl] * wgt[..., None]

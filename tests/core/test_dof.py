@@ -1,0 +1,332 @@
+"""Depth of field: thin-lens CoC, the talk's depth-to-blur tables, the level blend fast
+path against the disc scatter reference, resolution independence and hard cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from addon.bench import dof as bench
+from addon.core import dof
+from addon.core.image import area_downsample
+
+CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", image_width=1920,
+              image_height=1080, f_stop=2.0, focus_distance_m=5.0)
+
+#: float32 CoC against a float64 hand computation.
+COC_RTOL = 1e-5
+#: The fast path against the exact disc scatter on the benchmark scene at 480x270
+#: (measured 31.9 dB; doing nothing gives 19.4 dB).
+SCENE_PSNR_DB = 30.0
+#: A uniform blur of exactly a level's radius (measured 35.2 dB: Gaussian against disc
+#: on HDR dots).
+LEVEL_PSNR_DB = 33.0
+#: 960x540 against 1920x1080 area-scaled to 960x540, tone-mapped (measured 39.1 dB; the
+#: sharp inputs themselves differ by 29.7 dB, sampling their edges differently).
+RESOLUTION_PSNR_DB = 36.0
+
+
+def thin_lens(z_m, *, f=50.0, n=2.0, zf_m=5.0, sensor=36.0, width=1920):
+    z, zf = z_m * 1000.0, zf_m * 1000.0
+    return (f / n) * f * abs(z - zf) / (z * (zf - f)) / sensor * width
+
+
+def test_coc_matches_thin_lens_at_several_depths():
+    depths = np.array([0.5, 1.0, 2.0, 4.9, 5.0, 7.5, 20.0, 300.0], np.float32)
+    got = dof.coc_px(depths, **CAMERA)
+    want = np.array([thin_lens(float(z)) for z in depths])
+    np.testing.assert_allclose(got, want, rtol=COC_RTOL, atol=1e-4)
+    assert got[4] == pytest.approx(0.0, abs=1e-3)  # the focus plane is sharp
+
+
+def test_coc_is_affine_in_inverse_depth_and_signed():
+    z = np.geomspace(0.2, 1e4, 50).astype(np.float32)
+    c = dof.signed_coc_px(z, **CAMERA).astype(np.float64)
+    design = np.stack([np.ones_like(z, np.float64), 1.0 / z], axis=1)
+    coef, *_ = np.linalg.lstsq(design, c, rcond=None)
+    assert np.abs(design @ coef - c).max() < 1e-3 * np.abs(c).max()
+    assert (c[z < 4.99] < 0).all() and (c[z > 5.01] > 0).all()
+
+
+def test_background_depth_gives_the_far_asymptote_and_zero_the_aperture():
+    far = dof.coc_px(np.float32([1e10, np.inf, np.nan]), **CAMERA)
+    asymptote = 25.0 * 50.0 / (5000.0 - 50.0) / 36.0 * 1920
+    np.testing.assert_allclose(far, asymptote, rtol=COC_RTOL)
+    near = dof.signed_coc_px(np.float32([0.0, -3.0, -np.inf, 1e-30]), **CAMERA)
+    np.testing.assert_allclose(near, -25.0 / 36.0 * 1920, rtol=COC_RTOL)  # -A: whole aperture
+
+
+@pytest.mark.parametrize("focus", [0.0, 1e-9, math.inf])
+def test_focus_extremes_are_finite(focus):
+    cam = dict(CAMERA, focus_distance_m=focus)
+    c = dof.signed_coc_px(np.float32([0.0, 0.01, 1.0, 100.0, 1e10, np.nan]), **cam)
+    assert np.isfinite(c).all()
+    if math.isinf(focus):  # everything is nearer than the focus: all near, c = -A f / z
+        assert (c <= 0).all()
+        assert c[3] == pytest.approx(-25.0 * 50.0 / 100000.0 / 36.0 * 1920, rel=COC_RTOL)
+    else:  # focused at the lens: everything is far
+        assert (c[2:] > 0).all()
+
+
+@pytest.mark.parametrize("f_stop", [0.5, 1000.0])
+def test_f_stop_extremes(f_stop):
+    c = dof.coc_px(np.float32([1.0, 1e10]), **dict(CAMERA, f_stop=f_stop))
+    np.testing.assert_allclose(c, [thin_lens(1.0, n=f_stop), thin_lens(1e10, n=f_stop)],
+                               rtol=COC_RTOL)
+
+
+def test_sensor_fit_and_orthographic():
+    portrait = dict(CAMERA, image_width=1080, image_height=1920)
+    auto = dof.coc_px(np.float32(1.0), **portrait)
+    vertical = dof.coc_px(np.float32(1.0), **dict(portrait, sensor_fit="VERTICAL"))
+    horizontal = dof.coc_px(np.float32(1.0), **dict(portrait, sensor_fit="HORIZONTAL"))
+    assert auto == pytest.approx(vertical, rel=1e-6)  # AUTO fits the larger side
+    assert horizontal == pytest.approx(auto * 1080 / 1920, rel=1e-6)
+    assert not dof.coc_px(np.float32([0.1, 1e10]), **CAMERA, ortho=True).any()
+
+
+@pytest.mark.parametrize("bad", [dict(f_stop=0.0), dict(f_stop=math.nan),
+                                 dict(focal_length_mm=-1.0), dict(sensor_fit="DIAGONAL"),
+                                 dict(focus_distance_m=-1.0), dict(image_width=1.5)])
+def test_bad_camera_raises_naming_the_argument(bad):
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=name):
+        dof.coc_px(np.float32(1.0), **{**CAMERA, **bad})
+
+
+# --- the talk's 256-entry tables -------------------------------------------------------
+
+
+def test_w_linear_table_overblurs_the_far_background_and_z_linear_does_not():
+    rng = dict(near_m=0.5, far_m=1000.0)
+    w = dof.table_error("w", **rng, **CAMERA)
+    z = dof.table_error("z", **rng, **CAMERA)
+    assert len(dof.blur_table("w", **rng, **CAMERA)) == 256
+    asymptote = dof.coc_px(np.float32(1e10), **CAMERA)
+    assert w["far_max_px"] > 10 * asymptote  # the talk's mistake: far blur grows with w
+    assert z["far_max_px"] < 1e-3 * asymptote
+    assert z["max_px"] < 0.01 * w["max_px"]
+    # At depth w the linear-in-w blur is w / zf times the true one.
+    table = dof.blur_table("w", **rng, **CAMERA)
+    at_50 = dof.table_lookup(table, "w", np.float32(50.0), **rng)
+    assert at_50 / dof.coc_px(np.float32(50.0), **CAMERA) == pytest.approx(10.0, rel=0.01)
+
+
+def test_z_table_depths_are_even_in_the_z_buffer():
+    z = dof.table_depths("z", near_m=1.0, far_m=100.0, entries=5)
+    d = 100.0 * (1 - 1.0 / z) / 99.0
+    np.testing.assert_allclose(d, np.linspace(0, 1, 5), atol=1e-12)
+    with pytest.raises(ValueError, match="parameterisation"):
+        dof.table_depths("x", near_m=1.0, far_m=2.0)
+    with pytest.raises(ValueError, match="far_m"):
+        dof.table_depths("z", near_m=2.0, far_m=1.0)
+
+
+def test_artist_curve_is_linear_in_inverse_depth():
+    points = [(2.0, -0.5), (5.0, 0.0), (50.0, 0.9)]
+    a = dof.curve_amount(np.float32([1.0, 2.0, 1 / (0.5 / 2 + 0.5 / 5), 5.0, 1e10]), points)
+    np.testing.assert_allclose(a, [-0.5, -0.5, -0.25, 0.0, 0.9], atol=1e-6)
+    image = np.full((9, 16, 3), 0.5, np.float32)
+    out = dof.apply(image, {"depth": np.full((9, 16), 50.0, np.float32)}, curve=points)
+    np.testing.assert_allclose(out, image, atol=1e-6)  # a flat field stays flat
+    for bad in ([(1.0, 0.0)], [(2.0, 0.0), (1.0, 0.5)], [(1.0, 0.0), (2.0, 1.5)]):
+        with pytest.raises(ValueError, match="curve"):
+            dof.apply(image, {"depth": np.ones((9, 16), np.float32)}, curve=bad)
+
+
+# --- fast path against the reference ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_scene():
+    image, depth = bench.scene(270, 480)
+    passes = {"depth": depth}
+    return image, passes, dof.reference(image, passes, **bench.SETTINGS)
+
+
+def test_fast_path_against_reference_on_depth_ramp_scene(small_scene):
+    image, passes, ref = small_scene
+    fast = dof.apply(image, passes, **bench.SETTINGS)
+    assert bench.psnr(fast, ref) >= SCENE_PSNR_DB
+    assert bench.psnr(fast, ref) >= bench.psnr(image, ref) + 10.0
+
+
+def test_a_level_radius_matches_the_disc_of_that_radius():
+    image, _ = bench.scene(270, 480)
+    radius = np.full(image.shape[:2], dof.level_radius(2), np.float32)
+    ref = dof.reference_gather(image, np.ones(image.shape[:2], np.float32), radius)
+    fast = dof.blend_levels(image, radius)
+    inner = (slice(30, -30), slice(30, -30))
+    assert bench.psnr(fast[inner], ref[inner]) >= LEVEL_PSNR_DB
+
+
+def test_in_focus_region_is_unchanged(small_scene):
+    image, passes, ref = small_scene
+    fast = dof.apply(image, passes, **bench.SETTINGS)
+    h, w = image.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    margin = bench.SETTINGS["max_blur"] * w + 2  # the board's border can receive blur
+    inner = (np.abs(xx / w - 0.3) < 0.08 - margin / w) & (np.abs(yy / h - 0.55) < 0.2 - margin / h)
+    assert inner.sum() > 500
+    np.testing.assert_allclose(fast[inner], image[inner], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(ref[inner], image[inner], rtol=1e-4, atol=1e-5)
+
+
+def test_resolution_independence():
+    big_image, big_depth = bench.scene(1080, 1920)
+    small_image, small_depth = bench.scene(540, 960)
+    big = dof.apply(big_image, {"depth": big_depth}, **bench.SETTINGS)
+    small = dof.apply(small_image, {"depth": small_depth}, **bench.SETTINGS)
+    assert bench.psnr(area_downsample(big, 540, 960), small) >= RESOLUTION_PSNR_DB
+
+
+def test_only_the_levels_the_largest_blur_needs_are_built(monkeypatch):
+    calls = []
+    real = dof.kawase_pass
+    monkeypatch.setattr(dof, "kawase_pass", lambda img, k, **kw: calls.append(k) or real(img, k))
+    image = np.random.default_rng(1).random((64, 96, 3), dtype=np.float32)
+    below = [dof.level_radius(i) - 1e-3 for i in (1, 2, 3, 4)]
+    for largest, passes in zip(below, (1, 2, 4, 6), strict=True):
+        calls.clear()
+        radius = np.zeros((64, 96), np.float32)
+        radius[10, 10] = largest
+        dof.blend_levels(image, radius)
+        assert len(calls) == passes
+    assert dof.levels_needed(0.0) == 0
+    assert dof.levels_needed(32.0) == 7 and dof.levels_needed(64.0) == 9
+
+
+def test_sharp_frame_keeps_a_floor_weight():
+    image = np.zeros((96, 96, 3), np.float32)
+    image[48, 48] = 1000.0
+    out = dof.blend_levels(image, np.full((96, 96), 12.0, np.float32))
+    assert out[48, 48, 0] >= dof.SHARP_FLOOR * 1000.0
+    spike = out[48, 48, 0] - out[48, 47, 0]  # the sharp frame's share stands out
+    assert spike == pytest.approx(dof.SHARP_FLOOR * 1000.0, rel=0.1)
+    assert out.sum() == pytest.approx(image.sum(), rel=1e-4)  # every level keeps energy
+
+
+def test_near_blur_spreads_the_foreground_over_a_sharp_background():
+    h, w = 96, 160
+    image = np.full((h, w, 3), 0.2, np.float32)
+    depth = np.full((h, w), 5.0, np.float32)  # in focus
+    depth[:, :60] = 1.0  # a near, blurred foreground
+    image[:, :60] = 2.0
+    settings = dict(bench.SETTINGS, max_blur=0.05)
+    off = dof.apply(image, {"depth": depth}, **settings)
+    on = dof.apply(image, {"depth": depth}, **settings, near_blur=1.0)
+    np.testing.assert_array_equal(off[:, 70:], image[:, 70:])  # the talk: a hard silhouette
+    assert on[:, 62, 0].min() > 0.5  # the foreground's blur now covers the background
+    np.testing.assert_allclose(on[:, 120:], image[:, 120:], atol=1e-6)  # only nearby
+
+
+def test_debug_view_tints_near_purple_and_far_green():
+    image = np.full((32, 64, 3), 0.5, np.float32)
+    depth = np.full((32, 64), 5.0, np.float32)
+    depth[:, :20], depth[:, 44:] = 1.0, 1e10
+    out = dof.apply(image, {"depth": depth}, **bench.SETTINGS, debug_view=True)
+    near, focus, far = out[16, 5], out[16, 32], out[16, 60]
+    assert near[0] > 0.5 and near[2] > 0.5 and near[1] < 0.5
+    assert far[1] > 0.5 and far[0] < 0.5 and far[2] < 0.5
+    np.testing.assert_allclose(focus, 0.5, atol=1e-6)
+
+
+def test_reference_scatters_unit_energy_discs_and_keeps_sharp_foreground():
+    image = np.zeros((41, 41, 3), np.float32)
+    image[20, 20] = 1.0
+    radius = np.full((41, 41), 6.0, np.float32)
+    out = dof.reference_gather(image, np.ones((41, 41), np.float32), radius)
+    assert out.sum() == pytest.approx(3.0, rel=1e-3)
+    yy, xx = np.mgrid[0:41, 0:41]
+    dist = np.hypot(yy - 20, xx - 20)
+    assert not out[dist > 7.0].any() and out[dist < 5.0, 0].min() > 0
+    np.testing.assert_allclose(out, out[::-1, ::-1], atol=1e-7)  # symmetric disc
+    # A sharp foreground in front of a blurred background is not overdrawn.
+    bg = np.random.default_rng(2).random((41, 41, 3), dtype=np.float32) * 4
+    depth = np.full((41, 41), 50.0, np.float32)
+    depth[10:30, 10:30] = 5.0
+    radius = np.where(depth > 10, 8.0, 0.0).astype(np.float32)
+    out = dof.reference_gather(bg, depth, radius)
+    np.testing.assert_allclose(out[10:30, 10:30], bg[10:30, 10:30], rtol=1e-5)
+
+
+# --- parameters and hard cases ---------------------------------------------------------
+
+
+def test_effect_declares_the_node_group_inputs():
+    assert dof.EFFECT.name == "dof" and dof.EFFECT.passes == ("depth",)
+    assert [p.label for p in dof.EFFECT.params] == [
+        "Focal Length", "Sensor Width", "F-Stop", "Focus Distance", "Max Blur", "Near Blur",
+        "Debug View"]
+    image, depth = bench.scene(27, 48)
+    out = dof.apply(image, {"depth": depth}, **dict(bench.SETTINGS, max_blur=0.0))
+    np.testing.assert_array_equal(out, image)
+    assert not dof.EFFECT.is_active({"max_blur": 0.0})
+
+
+def _finite(image, depth, **settings):
+    before = (image.copy(), depth.copy())
+    out = dof.apply(image, {"depth": depth}, **{**bench.SETTINGS, **settings})
+    assert out.shape == image.shape and out.dtype == np.float32
+    assert np.isfinite(out).all()
+    np.testing.assert_array_equal(image, before[0])  # inputs untouched
+    np.testing.assert_array_equal(depth, before[1])
+    return out
+
+
+def test_bad_image_and_depth_values_give_finite_output():
+    image, depth = bench.scene(45, 80)
+    image = image.copy()
+    image[3, 3], image[5, 5], image[7, 7], image[9, 9] = np.nan, np.inf, -np.inf, 1e30
+    depth = depth.copy()
+    depth[20, 1:7] = [np.nan, np.inf, -np.inf, 0.0, -5.0, 1e30]
+    out = _finite(image, depth)
+    assert out.max() <= 65504.0
+    _finite(image, depth, near_blur=1.0, debug_view=True)
+
+
+@pytest.mark.parametrize("settings", [dict(focus_distance=0.0), dict(focus_distance=1e10),
+                                      dict(f_stop=0.5, max_blur=0.25), dict(f_stop=1000.0),
+                                      dict(focal_length=5000.0, focus_distance=1.0)])
+def test_camera_extremes_give_finite_output(settings):
+    image, depth = bench.scene(45, 80)
+    _finite(image, depth, **settings)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 17), (17, 1), (37, 53), (2, 3)])
+def test_small_and_odd_sizes(shape):
+    image = np.random.default_rng(3).random(shape + (4,), dtype=np.float32)
+    depth = np.geomspace(0.3, 1e10, shape[0] * shape[1]).reshape(shape).astype(np.float32)
+    _finite(image, depth, max_blur=0.25, near_blur=1.0)
+    single = _finite(image[..., :1], depth, max_blur=0.25)
+    assert single.shape == shape + (1,)
+    assert np.isfinite(dof.reference(image, {"depth": depth}, **bench.SETTINGS)).all()
+
+
+def test_empty_image():
+    for shape in ((0, 5, 3), (4, 0, 3)):
+        out = dof.apply(np.zeros(shape, np.float32), {"depth": np.zeros(shape[:2])})
+        assert out.shape == shape
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {}), "depth"),
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {"depth": np.zeros((4, 5))}), "depth"),
+    (lambda: dof.apply(np.zeros((4, 4, 2)), {"depth": np.zeros((4, 4))}), "image"),
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {"depth": np.zeros((4, 4))}, f_stop=0.0), "f_stop"),
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {"depth": np.zeros((4, 4))}, max_blur=math.nan),
+     "max_blur"),
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {"depth": np.zeros((4, 4))}, sensor_fit="X"),
+     "sensor_fit"),
+    (lambda: dof.apply(np.zeros((4, 4, 3)), {"depth": np.zeros((4, 4))}, blur=1.0), "blur"),
+])
+def test_bad_arguments_raise_clear_errors(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_benchmark_rows_quick():
+    rows = bench.run(quick=True)
+    fast = next(r for r in rows if r["path"] == "fast")
+    assert fast["size"] == "240x135" and fast["error"]["psnr_db"] > 20.0
+    assert {"effect", "path", "seconds", "size", "error", "note"} <= set(fast)
