@@ -71,10 +71,16 @@ def apply_overrides(scene, args, size):
     """Engine, samples and resolution from the command line (this run only: the
     .blend is never saved)."""
     if args.engine:
-        engines = [e.identifier for e in scene.render.bl_rna.properties["engine"].enum_items]
-        if args.engine not in engines:
-            raise UsageError(f"--engine: unknown engine {args.engine!r} (known: {', '.join(engines)})")
-        scene.render.engine = args.engine
+        try:
+            scene.render.engine = args.engine
+        except TypeError:
+            import bpy
+
+            engines = [e.identifier for e in scene.render.bl_rna.properties["engine"].enum_items]
+            engines += [getattr(c, "bl_idname", "") for c in bpy.types.RenderEngine.__subclasses__()]
+            engines = [e for e in engines if e]
+            known = ", ".join(sorted(set(engines)))
+            raise UsageError(f"--engine: unknown engine {args.engine!r} (known: {known})") from None
     if args.samples is not None:
         engine = scene.render.engine
         if engine == "CYCLES":

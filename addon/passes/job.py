@@ -51,6 +51,20 @@ def new_afterimage(chain):
     return Afterimage()
 
 
+def camera_extra(scene, chain):
+    """Scene data the effects take besides their settings: for DOF, the scene
+    camera's sensor fit and whether it is orthographic (no depth blur)."""
+    import inspect
+
+    if scene.camera is None or not any(n == "dof" for n, _ in pipeline.active(chain)):
+        return None
+    camera = scene.camera.data
+    given = {"sensor_fit": camera.sensor_fit, "ortho": camera.type == "ORTHO"}
+    accepted = inspect.signature(pipeline.runner("dof")).parameters
+    given = {k: v for k, v in given.items() if k in accepted}
+    return {"dof": given} if given else None
+
+
 def output_path(scene, frame, folder=""):
     """Where ``frame`` goes: the scene's output path with ``#`` expanded and the
     format's extension, or ``folder/<file name>_####.<ext>`` when ``folder`` is given."""
@@ -85,6 +99,7 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     view_layer = view_layer or bpy.context.view_layer
     names = list(pipeline.needed_passes(chain))
     afterimage = new_afterimage(chain)
+    extra = camera_extra(scene, chain)
     start_frame = scene.frame_current
     try:
         for frame in frame_list:
@@ -92,12 +107,13 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
             if skip_existing and os.path.isfile(path):
                 yield FrameResult(frame, path, skipped=True)
                 continue
-            yield _one(scene, chain, frame, path, names, view_layer, afterimage, keep_passes)
+            yield _one(scene, chain, frame, path, names, view_layer, afterimage, extra,
+                       keep_passes)
     finally:
         scene.frame_set(start_frame)
 
 
-def _one(scene, chain, frame, path, names, view_layer, afterimage, keep_passes):
+def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_passes):
     result = FrameResult(frame, path)
     try:
         with tempfile.TemporaryDirectory(prefix="rtfx-frame-") as folder:
@@ -105,7 +121,7 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, keep_passes):
                 scene, frame, names, folder, view_layer=view_layer
             )
             started = time.perf_counter()
-            image = pipeline.run(chain, passes, afterimage=afterimage)
+            image = pipeline.run(chain, passes, afterimage=afterimage, extra=extra)
             result.post_seconds = time.perf_counter() - started
             started = time.perf_counter()
             write_image(image, path, scene)
