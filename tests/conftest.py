@@ -9,6 +9,7 @@ it when the run ends.
 import atexit
 import os
 import shutil
+import sys
 import tempfile
 
 import pytest
@@ -43,3 +44,60 @@ def empty_scene(bpy):
 def user_resources():
     """The isolated Blender user folder of this test run."""
     return USER_RESOURCES
+
+
+# Types whose RNA properties an add-on typically extends (PointerProperty and friends).
+EXTENDED_TYPES = (
+    "Scene", "Object", "Material", "World", "Camera", "Light", "Image", "NodeTree",
+    "ViewLayer", "WindowManager",
+)
+
+
+@pytest.fixture(scope="session")
+def blender_state(bpy):
+    """A function returning what an add-on can leave behind: handlers, registered types,
+    RNA properties on the usual ID types, add-on key map items and add-on preferences.
+    Compare two snapshots with ``==``."""
+
+    def snapshot():
+        handlers = {
+            name: list(getattr(bpy.app.handlers, name))
+            for name in dir(bpy.app.handlers)
+            if isinstance(getattr(bpy.app.handlers, name), list)
+        }
+        keyconfig = bpy.context.window_manager.keyconfigs.addon
+        return {
+            "handlers": handlers,
+            "types": frozenset(dir(bpy.types)),
+            "properties": {
+                name: frozenset(getattr(bpy.types, name).bl_rna.properties.keys())
+                for name in EXTENDED_TYPES
+            },
+            "keymap_items": (
+                sum(len(km.keymap_items) for km in keyconfig.keymaps) if keyconfig else 0
+            ),
+            "addon_preferences": frozenset(bpy.context.preferences.addons.keys()),
+        }
+
+    return snapshot
+
+
+@pytest.fixture(scope="session")
+def package_classes(bpy):
+    """A function returning the Blender classes defined in a package's loaded modules."""
+
+    def classes(package):
+        found = set()
+        for name, module in list(sys.modules.items()):
+            if module is None or not (name == package or name.startswith(package + ".")):
+                continue
+            for value in vars(module).values():
+                if (
+                    isinstance(value, type)
+                    and issubclass(value, bpy.types.bpy_struct)
+                    and value.__module__ == name
+                ):
+                    found.add(value)
+        return found
+
+    return classes

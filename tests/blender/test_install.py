@@ -1,7 +1,6 @@
 """The extension zip: built and validated by Blender's tools, installed into the isolated
 user folder, enabled, and enabled/disabled repeatedly without leaving anything behind."""
 
-import sys
 import tomllib
 import zipfile
 from pathlib import Path
@@ -14,11 +13,6 @@ pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 MODULE = "bl_ext.user_default.rtfx"
 CYCLES = 20
-# Types whose RNA properties an add-on typically extends (PointerProperty and friends).
-EXTENDED_TYPES = (
-    "Scene", "Object", "Material", "World", "Camera", "Light", "Image", "NodeTree",
-    "ViewLayer", "WindowManager",
-)
 FORBIDDEN_IN_ZIP = ("__pycache__", ".pyc", "tests/", "test_", ".blend", "example_blends")
 
 
@@ -95,46 +89,6 @@ def _toml(value):
 # --- installed into the isolated user folder ------------------------------------------
 
 
-def _state(bpy):
-    """What an add-on can leave behind: handlers, types, RNA properties, key map items."""
-    handlers = {
-        name: list(getattr(bpy.app.handlers, name))
-        for name in dir(bpy.app.handlers)
-        if isinstance(getattr(bpy.app.handlers, name), list)
-    }
-    properties = {
-        name: frozenset(getattr(bpy.types, name).bl_rna.properties.keys())
-        for name in EXTENDED_TYPES
-    }
-    keyconfig = bpy.context.window_manager.keyconfigs.addon
-    keymap_items = (
-        sum(len(km.keymap_items) for km in keyconfig.keymaps) if keyconfig else 0
-    )
-    return {
-        "handlers": handlers,
-        "types": frozenset(dir(bpy.types)),
-        "properties": properties,
-        "keymap_items": keymap_items,
-        "addon_preferences": frozenset(bpy.context.preferences.addons.keys()),
-    }
-
-
-def _package_classes(bpy):
-    """Blender classes defined in the installed package's modules."""
-    found = set()
-    for name, module in list(sys.modules.items()):
-        if module is None or not (name == MODULE or name.startswith(MODULE + ".")):
-            continue
-        for value in vars(module).values():
-            if (
-                isinstance(value, type)
-                and issubclass(value, bpy.types.bpy_struct)
-                and value.__module__ == name
-            ):
-                found.add(value)
-    return found
-
-
 @pytest.fixture(scope="module")
 def installed(bpy, built_zip):
     import addon_utils
@@ -157,10 +111,11 @@ def test_installed_in_the_isolated_user_folder(bpy, installed, user_resources):
     assert Path(user_resources) in folder.parents
 
 
-def test_enable_registers_and_cycles_leave_nothing(bpy, installed):
+def test_enable_registers_and_cycles_leave_nothing(bpy, installed, blender_state,
+                                                   package_classes):
     addon_utils = installed
     errors = []
-    baseline = _state(bpy)
+    baseline = blender_state()
     classes = set()
     for cycle in range(CYCLES):
         module = addon_utils.enable(MODULE, default_set=True, handle_error=errors.append)
@@ -168,14 +123,14 @@ def test_enable_registers_and_cycles_leave_nothing(bpy, installed):
         assert addon_utils.check(MODULE) == (True, True)
         assert MODULE in bpy.context.preferences.addons
         assert bpy.context.preferences.addons[MODULE].preferences is not None
-        enabled = _state(bpy)
+        enabled = blender_state()
         if cycle == 0:
             first_enabled = enabled
         assert enabled == first_enabled, cycle  # nothing accumulates from cycle to cycle
         for name, functions in enabled["handlers"].items():
             keys = [(getattr(f, "__module__", None), getattr(f, "__qualname__", f)) for f in functions]
             assert len(keys) == len(set(keys)), (cycle, name, keys)
-        classes |= _package_classes(bpy)
+        classes |= package_classes(MODULE)
         assert classes, "the package defines no Blender classes"
         unregistered = [c.__name__ for c in classes if not c.is_registered]
         assert not unregistered, (cycle, unregistered)
@@ -184,6 +139,6 @@ def test_enable_registers_and_cycles_leave_nothing(bpy, installed):
         assert addon_utils.check(MODULE) == (False, False)
         leftover = [c.__name__ for c in classes if c.is_registered]
         assert not leftover, (cycle, leftover)
-        state = _state(bpy)
+        state = blender_state()
         for key in baseline:
             assert state[key] == baseline[key], (cycle, key)
