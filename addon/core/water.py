@@ -42,6 +42,14 @@ from .image import CEILING, area_downsample, check_image, sanitize
 
 EDGES = ("wrap", "clamp")
 
+#: Heights smaller than this are set to 0 every :data:`FLUSH_EVERY` steps. The tails
+#: of the discrete waves ahead of each front and a long-damped field shrink towards
+#: float32's subnormal range (below 1.2e-38), where arithmetic is tens of times
+#: slower; flushing far above it keeps every step at full speed and changes nothing
+#: visible (heights are of order 1).
+FLUSH_BELOW = 1e-20
+FLUSH_EVERY = 8
+
 
 def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
     """Validate a scalar option; return it as float."""
@@ -153,6 +161,7 @@ class Water:
         self._h = np.zeros(shape, np.float32)
         self._p = np.zeros(shape, np.float32)
         self._t = np.empty(shape, np.float32)
+        self._keep = np.empty(shape, np.bool_)
         self.frame = 0
         self.rng = np.random.default_rng(self.seed)
 
@@ -196,7 +205,17 @@ class Water:
             else:
                 self._t[...] = _neighbour_sum_reference(self._h, self.edge, self._scale())
             self._finish()
+            if self.frame % FLUSH_EVERY == 0:
+                self._flush()
         return self
+
+    def _flush(self):
+        t = self._t
+        keep = self._keep
+        for arr in (self._h, self._p):
+            np.abs(arr, out=t)
+            np.greater_equal(t, np.float32(FLUSH_BELOW), out=keep)
+            np.multiply(arr, keep, out=arr)
 
     def _scale(self):
         return np.float32((2.0 - 4.0 * self.k) / self.k)
@@ -424,11 +443,17 @@ def normals(h, *, strength=1.0, edge="wrap"):
 
 
 def _normalise(n):
-    length = np.sqrt(np.sum(n * n, axis=-1, keepdims=True))
-    safe = length > np.float32(1e-12)
-    flat = np.zeros_like(n)
-    flat[..., 2] = 1.0
-    return np.where(safe, n / np.where(safe, length, 1.0), flat).astype(np.float32)
+    """Unit vectors along ``n`` ``(..., 3)``; (0, 0, 1) where ``n`` is (nearly) zero."""
+    x, y, z = n[..., 0], n[..., 1], n[..., 2]
+    length2 = x * x
+    length2 += y * y
+    length2 += z * z
+    flat = length2 <= np.float32(1e-24)
+    length2[flat] = 1.0
+    np.sqrt(length2, out=length2)
+    out = n / length2[..., None]
+    out[flat] = (0.0, 0.0, 1.0)
+    return out.astype(np.float32, copy=False)
 
 
 def normal_mips(normals):

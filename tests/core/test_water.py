@@ -90,6 +90,15 @@ def test_random_drops_for_100000_steps_stay_finite_and_energy_never_grows():
     assert 0.0 < peak < 1e4
 
 
+def test_a_long_still_pond_decays_to_zero_without_subnormal_heights():
+    # Subnormal float32 values make every step many times slower; they are flushed.
+    w = Water(16, 16, k=0.25, half_life=10.0)
+    w.add_drop(8, 8, radius=4, amount=1.0)
+    w.step(1500)  # 0.5^150: far below the float32 subnormal range
+    tiny = np.abs(w.h)
+    assert np.count_nonzero(tiny) == 0 and np.count_nonzero(w.h_prev) == 0
+
+
 # -- exact reference: the dispersion relation --------------------------------------
 
 
