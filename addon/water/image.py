@@ -28,9 +28,15 @@ def _rgba(arr):
     return out.reshape(-1)
 
 
-def new_image(name, rows, cols):
+#: What a live image shows before its first frame change (a file opened without
+#: RTFX regenerates its images blank): still water.
+FLAT = {"height_image": (0.0, 0.0, 0.0, 1.0), "normal_image": (0.5, 0.5, 1.0, 1.0)}
+
+
+def new_image(name, rows, cols, color=(0.0, 0.0, 0.0, 1.0)):
     img = bpy.data.images.new(name, cols, rows, float_buffer=True, alpha=False)
     img.colorspace_settings.name = "Non-Color"
+    img.generated_color = color
     return img
 
 
@@ -40,7 +46,7 @@ def ensure_images(obj, rows, cols):
     for attr, label in (("height_image", "Height"), ("normal_image", "Normal")):
         img = getattr(s, attr)
         if img is None:
-            setattr(s, attr, new_image(f"{obj.name} {label}", rows, cols))
+            setattr(s, attr, new_image(f"{obj.name} {label}", rows, cols, FLAT[attr]))
         elif tuple(img.size) != (cols, rows):
             img.scale(cols, rows)
     return s.height_image, s.normal_image

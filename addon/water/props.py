@@ -60,7 +60,7 @@ class RTFXWaterSettings(bpy.types.PropertyGroup):
         default=0.0, min=0.0, soft_max=50.0, max=10000.0, update=_invalidate,
     )
     drop_size: FloatProperty(
-        name="Drop Size", description="Radius of a rain drop as a fraction of the plane's width",
+        name="Drop Size", description="Radius of a rain drop as a fraction of the plane's longer side",
         default=0.01, min=0.0005, max=0.5, precision=4, subtype="FACTOR", update=_invalidate,
     )
     drop_amount: FloatProperty(
