@@ -41,7 +41,8 @@ def halve(g: Graph, image, times):
 
 
 def onto(g: Graph, grid, image):
-    """``image`` resampled (bilinear) onto the grid of ``grid``."""
+    """``image`` resampled (bilinear) onto the grid of ``grid``, which must be
+    finite (the Mix computes 0 * grid + image)."""
     return g.mix(grid, image, 1.0, blend="MIX")
 
 

@@ -123,10 +123,12 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
     if streaks:
         glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
     up = g.scale(glare, mode="RENDER_SIZE")
-    frame = common.onto(g, "in.Image", up)
+    # The bright pass is finite and on the frame's grid (Mix multiplies A by 0).
+    frame = common.onto(g, bright, up)
     r, gr, b, _ = g.separate(frame)
     g.link(g.combine(r, gr, b, 1.0), "out.Glare")
-    r0, g0, b0, a0 = g.separate("in.Image")
+    r0, g0, b0, a0 = common.clean_rgb(g, "in.Image")
+    a0 = g.sanitize(a0)
     s = "in.Strength"
     comp = [g.add(c0, g.mul(s, c)) for c0, c in ((r0, r), (g0, gr), (b0, b))]
     g.link(g.combine(*comp, a0), "out.Image")

@@ -6,7 +6,7 @@ from ..graph import Graph, socket
 
 ENCODE = "RTFX HDR Alpha Encode"
 DECODE = "RTFX HDR Alpha Decode"
-VERSION = 1
+VERSION = 2
 
 SCALE_DOC = ("Extra brightness alpha = 1 stands for: decoded RGB = RGB * (1 + Scale * A); "
              "range 0.001 to 255")
@@ -28,7 +28,8 @@ def encode_spec():
     m = g.max(g.max(g.max(rgb[0], rgb[1]), rgb[2]), 1.0)
     frac = g.min(g.div(g.sub(m, 1.0), "in.Scale"), 1.0)
     alpha = g.div(g.math("CEIL", g.mul(frac, 255.0)), 255.0)
-    factor = g.add(g.mul(alpha, "in.Scale"), 1.0)
+    # Beyond the range the true factor m keeps the hue (the core's rule).
+    factor = g.max(g.add(g.mul(alpha, "in.Scale"), 1.0), m)
     out = []
     for c in rgb:
         q = g.math("ROUND", g.mul(g.math("DIVIDE", c, factor, clamp=True), 255.0))

@@ -1,0 +1,119 @@
+"""RTFX compositor node groups: built from their specs, run by the compositor on
+saved images, and compared with the numpy core on the same input."""
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
+
+H, W = 54, 96  # small: every test composites in well under a second
+
+#: The HDR-alpha groups are Math-node copies of the core: decoding is exact; encoded
+#: values may differ by one 8-bit step where 255 * value is an exact tie (Blender's
+#: Round goes half away from zero, numpy half to even), and rarely.
+HDR_TOL = 1e-5
+STEP_TOL = 1.0 / 255.0 + 1e-6
+TIE_MEAN_TOL = 1e-4
+#: Glare: Blender places odd-sized buffers half a texel off centre and samples the
+#: glare buffer with point bilinear taps where the core area-averages, so single
+#: pixels differ; the mean error stays a few percent of the glare's mean.
+GLARE_MEAN_REL = 0.25
+GLARE_ENERGY_REL = 0.15
+
+
+def _scene_image():
+    """HDR highlights, hard edges and gradients; row 0 is the bottom row."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    img = np.ones((H, W, 4), np.float32)
+    img[..., 0] = xx / W * 0.8
+    img[..., 1] = yy / H * 0.5
+    img[..., 2] = 0.2
+    img[20:24, 32:36, :3] = 40.0
+    img[40, 70, :3] = (200.0, 50.0, 10.0)
+    img[10:44, 60:62, :3] = 3.0
+    return img
+
+
+@pytest.fixture
+def nodes(bpy, empty_scene):
+    from addon import api
+    from addon.nodes import builder, run
+
+    return api, builder, run
+
+
+def test_hdr_alpha_encode_matches_core(nodes):
+    from addon.core import hdr_alpha
+
+    api, _, run = nodes
+    img = _scene_image()
+    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img})
+    err = np.abs(out - hdr_alpha.encode(img))
+    assert err.max() <= STEP_TOL
+    assert err.mean() <= TIE_MEAN_TOL
+
+
+def test_hdr_alpha_decode_matches_core(nodes):
+    from addon.core import hdr_alpha
+
+    api, _, run = nodes
+    enc = hdr_alpha.encode(_scene_image(), scale=5.0)
+    group = api.ensure_node_group("RTFX HDR Alpha Decode")
+    out = run.run_group(group, {"Image": enc, "Scale": 5.0})
+    assert np.abs(out[..., :3] - hdr_alpha.decode(enc, scale=5.0)).max() <= HDR_TOL
+
+
+def test_hdr_alpha_encode_hard_inputs_are_finite(nodes):
+    from addon.core import hdr_alpha
+
+    api, _, run = nodes
+    img = _scene_image()
+    img[0, 0, 0], img[0, 1, 1], img[0, 2, 2], img[0, 3, 0] = np.nan, np.inf, -np.inf, 1e30
+    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img})
+    assert np.isfinite(out).all()
+    assert np.abs(out - hdr_alpha.encode(img)).max() <= STEP_TOL
+
+
+@pytest.mark.parametrize("streaks", [0, 4])
+def test_glare_close_to_core(nodes, streaks):
+    from addon.core import glare
+
+    api, _, run = nodes
+    img = _scene_image()
+    group = api.ensure_node_group("RTFX Glare", streaks=streaks)
+    out = run.run_group(group, {"Image": img, "Streaks": streaks}, output="Glare")[..., :3]
+    _, ref = glare.glare(img, streaks=streaks)
+    err = np.abs(out - ref)
+    assert err.mean() <= GLARE_MEAN_REL * ref.mean()
+    assert abs(out.sum() - ref.sum()) <= GLARE_ENERGY_REL * ref.sum()
+
+
+def test_glare_composite_adds_strength_times_glare(nodes):
+    api, _, run = nodes
+    img = _scene_image()
+    group = api.ensure_node_group("RTFX Glare", streaks=0)
+    inputs = {"Image": img, "Streaks": 0, "Strength": 0.7}
+    comp = run.run_group(group, inputs, output="Image")
+    only = run.run_group(group, inputs, output="Glare")
+    assert np.abs(comp[..., :3] - (img[..., :3] + 0.7 * only[..., :3])).max() <= 1e-3
+    assert np.array_equal(comp[..., 3], img[..., 3])
+
+
+def test_glare_hard_inputs_are_finite(nodes):
+    api, _, run = nodes
+    img = _scene_image()
+    img[5, 5, 0], img[6, 6, 1], img[7, 7, 2], img[8, 8, :3] = np.nan, np.inf, -np.inf, 1e30
+    weight = np.full((H, W), 0.5, np.float32)
+    weight[3, 3], weight[4, 4] = np.nan, np.inf
+    group = api.ensure_node_group("RTFX Glare", streaks=4)
+    for inputs in ({"Image": img}, {"Image": img, "Glare Weight": weight},
+                   {"Image": img, "Buffer Size": 0.01}):
+        out = run.run_group(group, inputs, output="Image")
+        assert np.isfinite(out).all(), inputs.keys()
+
+
+def test_glare_without_streaks_builds_no_streak_branch(nodes):
+    api, _, _ = nodes
+    with_streaks = len(api.ensure_node_group("RTFX Glare", streaks=4).nodes)
+    without = len(api.ensure_node_group("RTFX Glare", streaks=0).nodes)
+    assert without < with_streaks / 2
