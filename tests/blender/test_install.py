@@ -13,7 +13,8 @@ pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 MODULE = "bl_ext.user_default.rtfx"
 CYCLES = 20
-FORBIDDEN_IN_ZIP = ("__pycache__", ".pyc", "tests/", "test_", ".blend", "example_blends")
+FORBIDDEN_FOLDERS = {"__pycache__", "tests", "example_blends", ".pytest_cache", ".ruff_cache"}
+FORBIDDEN_SUFFIXES = (".pyc", ".pyo", ".blend", ".blend1", ".zip")
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,9 @@ def test_zip_validates_with_tags(built_zip):
 def test_zip_holds_exactly_the_package_sources(built_zip):
     names = zipfile.ZipFile(built_zip).namelist()
     for name in names:
-        assert not any(bad in name for bad in FORBIDDEN_IN_ZIP), name
+        parts = name.split("/")
+        assert not FORBIDDEN_FOLDERS & set(parts[:-1]), name
+        assert not parts[-1].startswith("test_") and not name.endswith(FORBIDDEN_SUFFIXES), name
     sources = {
         p.relative_to(build.PACKAGE_DIR).as_posix()
         for p in build.PACKAGE_DIR.rglob("*.py")
@@ -69,6 +72,15 @@ def test_broken_manifest_fails_validation(tmp_path, field, value, complaint):
     manifest_path.write_text(text)
     with pytest.raises(build.BuildError, match=complaint):
         build.validate(folder)
+
+
+def test_build_with_a_bad_tag_fails_and_leaves_no_zip(tmp_path):
+    manifest = tmp_path / build.MANIFEST_NAME
+    text = (build.REPO_ROOT / build.MANIFEST_NAME).read_text()
+    manifest.write_text(text.replace('"Render"]', '"Rendering"]'))
+    with pytest.raises(build.BuildError, match="Rendering"):
+        build.build(tmp_path / "dist", manifest=manifest)
+    assert list((tmp_path / "dist").iterdir()) == []
 
 
 def test_version_mismatch_refuses_to_build(tmp_path):

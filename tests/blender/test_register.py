@@ -37,13 +37,19 @@ def _registered(classes):
 
 def test_round_trip_leaves_nothing(package, blender_state, package_classes):
     baseline = blender_state()
+    from addon import preferences
+
     package.register()
     try:
         classes = package_classes("addon")
         assert classes and len(_registered(classes)) == len(classes)
+        # The preferences list the registered panels and where they are.
+        locations = preferences.panel_locations()
+        assert locations and all(label and where for label, where in locations)
     finally:
         package.unregister()
     assert not _registered(classes)
+    assert preferences.panel_locations() == []
     assert blender_state() == baseline
 
 
