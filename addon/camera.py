@@ -1,0 +1,42 @@
+"""The scene camera as depth-of-field settings: the one place that reads focal
+length, sensor, f-stop and focus distance (or focus object) off a Blender camera, for
+the render-pass path and for filling the inputs of the ``RTFX Z Defocus`` group."""
+
+
+def focus_distance(camera_object):
+    """Distance in metres from the camera to its plane of focus: the focus object's
+    depth along the view axis when one is set (as Blender's renderers measure it),
+    otherwise the camera's Focus Distance."""
+    dof = camera_object.data.dof
+    target = dof.focus_object
+    if target is None:
+        return float(dof.focus_distance)
+    local = camera_object.matrix_world.inverted() @ target.matrix_world.translation
+    return max(0.0, float(-local.z))
+
+
+def lens_settings(scene, camera_object=None):
+    """The ``dof`` effect's lens settings from ``camera_object`` (default: the scene
+    camera), or {} when there is no camera. Keys: focal_length (mm), sensor_width
+    (mm, along the fitted axis), f_stop, focus_distance (m)."""
+    camera_object = camera_object or scene.camera
+    if camera_object is None or camera_object.type != "CAMERA":
+        return {}
+    cam = camera_object.data
+    sensor = cam.sensor_height if cam.sensor_fit == "VERTICAL" else cam.sensor_width
+    return {
+        "focal_length": float(cam.lens),
+        "sensor_width": float(sensor),
+        "f_stop": float(cam.dof.aperture_fstop),
+        "focus_distance": focus_distance(camera_object),
+    }
+
+
+def lens_extra(scene, camera_object=None):
+    """Camera facts the ``dof`` effect takes besides its settings: the sensor fit and
+    whether the camera is orthographic (no depth blur). {} without a camera."""
+    camera_object = camera_object or scene.camera
+    if camera_object is None or camera_object.type != "CAMERA":
+        return {}
+    cam = camera_object.data
+    return {"sensor_fit": cam.sensor_fit, "ortho": cam.type == "ORTHO"}

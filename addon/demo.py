@@ -1,0 +1,169 @@
+"""The main job: build the extension, render the example scene once with the passes
+the effects need, apply each effect alone and the whole look with the numpy core,
+and write the images and the speed/error report.
+
+``python -m addon demo [-o out] [--quick] [--docs]`` writes, under the output folder:
+``rtfx-<version>.zip`` is built into dist/; ``night_street_plain.png`` (the render),
+``night_street_rtfx.png`` (the look), ``night_street_before_after.png``, one image per
+effect in ``effects/``, and ``report/`` (report.md, report.json, speed_vs_error.png).
+``--docs`` copies the pictures and the report into docs/ for the README.
+"""
+
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from .core import pipeline
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENE = os.path.join(REPO, "example_blends", "night_street.blend")
+DOCS = os.path.join(REPO, "docs")
+
+#: The look of the main image: depth of field, then glare from the render's own HDR
+#: excess with four diffraction-coloured streaks.
+LOOK = [
+    ("dof", {"max_blur": 0.012}),
+    ("glare", {"threshold": 0.8, "strength": 0.9, "streaks": 4, "streak_angle": 45.0,
+               "streak_length": 0.95, "color_shift": 0.5}),
+]
+
+#: One picture per effect: (file stem, chain).
+SHOWCASE = [
+    ("dof", [("dof", {"max_blur": 0.012})]),
+    ("dof_debug", [("dof", {"max_blur": 0.012, "debug_view": True})]),
+    ("glare", [LOOK[1]]),
+    ("edges", [("edges", {})]),
+    ("illustration", [("illustration", {})]),
+    ("camera", [("camera", {})]),
+    ("projector", [("projector", {})]),
+]
+
+
+def add_arguments(parser):
+    parser.add_argument("-o", "--output", default="out", help="output folder (default: out)")
+    parser.add_argument("--scene", default=SCENE, help="the .blend to render (default: the example)")
+    parser.add_argument("--quick", action="store_true",
+                        help="tiny render and quick benchmarks (a smoke test)")
+    parser.add_argument("--no-build", action="store_true", help="skip building the zip")
+    parser.add_argument("--no-bench", action="store_true", help="skip the speed/error report")
+    parser.add_argument("--docs", action="store_true",
+                        help="also copy the pictures and the report into docs/")
+
+
+def _with_lens(chain, scene):
+    from .camera import lens_settings
+
+    lens = lens_settings(scene)
+    return [(n, {**lens, **s} if n == "dof" else s) for n, s in chain]
+
+
+def _png_output(scene):
+    from . import compat
+
+    settings = scene.render.image_settings
+    if compat.is_multilayer(settings):
+        compat.set_exr(settings, multilayer=False)
+    settings.file_format = "PNG"
+    settings.color_mode = "RGB"
+    settings.color_depth = "8"
+
+
+def side_by_side(left, right, gap=4):
+    """Two images of one size next to each other with a black gap between."""
+    h = left.shape[0]
+    spacer = np.zeros((h, gap, left.shape[2]), np.float32)
+    return np.concatenate([left, spacer, right[..., : left.shape[2]]], axis=1)
+
+
+def render_and_apply(scene, output, *, log=print):
+    """Render the scene's current frame with every pass the showcase needs, write
+    the plain render, the look, the before/after and one image per effect. Returns
+    {name: path} of the pictures and {name: post seconds}."""
+    from .camera import lens_extra
+    from .passes.render import render_frame
+    from .passes.write import write_image
+
+    look = _with_lens(LOOK, scene)
+    showcase = [(stem, _with_lens(chain, scene)) for stem, chain in SHOWCASE]
+    names = {}
+    for chain in [look] + [c for _, c in showcase]:
+        names.update(pipeline.needed_passes(chain))
+    extra = {"dof": lens_extra(scene)}
+    with tempfile.TemporaryDirectory(prefix="rtfx-demo-") as folder:
+        passes, _, render_seconds = render_frame(scene, scene.frame_current, list(names), folder)
+    log(f"demo: rendered {scene.render.resolution_x}x{scene.render.resolution_y} "
+        f"with passes {', '.join(names)} in {render_seconds:.1f} s")
+    _png_output(scene)
+    pictures, timings = {}, {"render": render_seconds}
+
+    def post(stem, chain, path):
+        started = time.perf_counter()
+        image = pipeline.run(chain, passes, extra=extra)
+        timings[stem] = time.perf_counter() - started
+        pictures[stem] = write_image(image, path, scene)
+        return image
+
+    plain = post("plain", [], os.path.join(output, "night_street_plain.png"))
+    final = post("look", look, os.path.join(output, "night_street_rtfx.png"))
+    pictures["before_after"] = write_image(
+        side_by_side(plain, final), os.path.join(output, "night_street_before_after.png"), scene
+    )
+    for stem, chain in showcase:
+        post(stem, chain, os.path.join(output, "effects", f"{stem}.png"))
+    for stem, seconds in timings.items():
+        log(f"demo: {stem}: {seconds:.3f} s")
+    return pictures, timings
+
+
+def copy_to_docs(pictures, report_folder):
+    """Copy the pictures (and the report, when there is one) into docs/."""
+    images = os.path.join(DOCS, "images")
+    os.makedirs(images, exist_ok=True)
+    for stem, path in pictures.items():
+        name = os.path.basename(path) if stem in ("plain", "look", "before_after") else (
+            f"effect_{os.path.basename(path)}"
+        )
+        shutil.copyfile(path, os.path.join(images, name))
+    if report_folder:
+        for name in ("report.md", "report.json", "speed_vs_error.png"):
+            src = os.path.join(report_folder, name)
+            if os.path.exists(src):
+                shutil.copyfile(src, os.path.join(DOCS, name))
+
+
+def run(args):
+    from . import bench
+    from .cli import UsageError
+    from .passes.scene_file import open_scene
+
+    output = os.path.abspath(args.output)
+    if os.path.abspath(args.scene) == output:
+        raise UsageError("demo: the output folder cannot be the scene file")
+    try:
+        scene = open_scene(args.scene)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    os.makedirs(output, exist_ok=True)
+    if not args.no_build:
+        from .build import build
+
+        print("demo: built", build())
+    if args.quick:
+        scene.render.resolution_x, scene.render.resolution_y = 160, 90
+        scene.render.resolution_percentage = 100
+        if scene.render.engine == "CYCLES":
+            scene.cycles.samples = 2
+    pictures, _ = render_and_apply(scene, output)
+    report = ""
+    if not args.no_bench:
+        rows = bench.run_modules(bench.GROUPS["core"], quick=args.quick)
+        print(bench.table(rows))
+        report = bench.write_report(rows, os.path.join(output, "report"))
+        print("demo: report written to", report)
+    if args.docs:
+        copy_to_docs(pictures, report)
+    print("demo: pictures in", output)
+    return 0
