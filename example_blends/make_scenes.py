@@ -166,8 +166,35 @@ def _sphere(collection, name, location, radius, material, segments=16, rings=8):
 
 
 def setup_water(scene, plane):
-    """Hook for the RTFX water feature: it attaches its heightfield simulation and water
-    material to ``plane`` here. Until then the plane keeps its plain glossy material."""
+    """Make ``plane`` an RTFX water surface: rain, and a ball rolling through the puddle
+    leaving a wake. The simulation starts 48 frames before frame 1, so the still frame
+    shows rain rings that have had time to spread."""
+    if str(HERE.parent) not in sys.path:
+        sys.path.insert(0, str(HERE.parent))
+    from addon import water
+    from addon.water import ops
+
+    if not hasattr(bpy.types.Object, "rtfx_water"):
+        water.register()
+    ball = _sphere(plane.users_collection[0], "RollingBall", (2.2, 2.5, 0.12), 0.12,
+                   _material("RollingBall", color=(0.6, 0.05, 0.04), roughness=0.3))
+    start = scene.frame_start - 48
+    for frame, x in ((start, 2.2), (scene.frame_start, 0.9)):
+        ball.location.x = x
+        ball.keyframe_insert("location", index=0, frame=frame)
+    colliders = bpy.data.collections.new("Water Colliders")
+    scene.collection.children.link(colliders)
+    colliders.objects.link(ball)
+    s = plane.rtfx_water
+    s.resolution, s.start_frame, s.half_life = 384, start, 40.0
+    s.rain_rate, s.drop_size, s.drop_amount, s.seed = 12.0, 0.004, 0.6, 7
+    s.collider_collection, s.collider_strength, s.normal_strength = colliders, 20.0, 2.0
+    message = ops.add_water(plane, scene)
+    if message:
+        raise RuntimeError(message)
+    inputs = s.material.node_tree.nodes["RTFX Water"].inputs
+    inputs["Base Color"].default_value = (0.01, 0.012, 0.016, 1.0)
+    inputs["Roughness"].default_value = 0.04
 
 
 def _street(col, rng):

@@ -93,11 +93,13 @@ class Grid:
     """Cell centres of the water grid in the plane's local space.
 
     The grid spans the plane mesh's local bounds in x and y (the same box that
-    Generated texture coordinates map to [0, 1]); row index = +y, column = +x.
+    Generated texture coordinates map to [0, 1]); row index = +y, column = +x. The
+    water surface is the local plane z = ``z0``, the middle of the bounds.
     """
 
     def __init__(self, lo, hi, rows, cols):
         self.lo, self.hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+        self.z0 = 0.5 * (self.lo[2] + self.hi[2]) if self.lo.size > 2 else 0.0
         self.rows, self.cols = rows, cols
         size = np.maximum(self.hi - self.lo, 1e-12)
         self.cell = (size[0] / cols, size[1] / rows)
@@ -127,13 +129,13 @@ def _window(grid, shape, to_obj):
 
 
 def _box_spans(grid, shape, to_obj, window):
-    """Entry and exit heights (plane-local z) of every window column through the
+    """Entry and exit heights (plane-local z above the surface) of every window column through the
     shape's box (slab method, vectorised); NaN where the column misses it."""
     r0, r1, c0, c1 = window
     m = np.array(to_obj)
     a, t = m[:3, :3], m[:3, 3]
     xx, yy = np.meshgrid(grid.xs[c0:c1], grid.ys[r0:r1])
-    origin = xx[..., None] * a[:, 0] + yy[..., None] * a[:, 1] + t  # z = 0 in object space
+    origin = xx[..., None] * a[:, 0] + yy[..., None] * a[:, 1] + (grid.z0 * a[:, 2] + t)
     direction = a[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / direction
@@ -169,7 +171,7 @@ def _mesh_spans(shape, to_obj, grid, window, enter, leave):
     for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
         low, high = enter[r, c], leave[r, c]
         pad = 1e-4 * max(high - low, 1e-6)
-        base = m @ Vector((grid.xs[c0 + c], grid.ys[r0 + r], 0.0))
+        base = m @ Vector((grid.xs[c0 + c], grid.ys[r0 + r], grid.z0))
         start = base + direction * (low - pad)
         length = (high - low + 2 * pad) * scale
         hit_up = shape.tree.ray_cast(start, unit, length)[0]
