@@ -48,17 +48,22 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
 
 4. Streaks (star component; none when ``Streaks`` = 0). D = ``Streaks`` directions
    at angles ``Streak Angle + j * 360 / D`` degrees (j = 0..D-1), each run on the
-   glare buffer with ``STREAK_PASSES`` = N = 3 passes. Pass n (n = 1..N) adds four
-   bilinear taps at ``-s * b * (cos t, sin t)`` texels, s = 0..3, b = 4^(n-1)
-   (Translate nodes, bilinear), so light spreads along +direction. Tap s has the
+   glare buffer with ``STREAK_PASSES`` = N = 3 passes. Streaks are measured in
+   *steps* of 1/``STREAK_STEPS`` = 1/270 of the frame height, i.e.
+   ``q = h0 / 270`` glare-buffer texels per step (q = 1 at 1080 rows and Buffer
+   Size 0.25), so that their length is a fixed fraction of the frame whatever the
+   resolution and the buffer size. Pass n (n = 1..N) adds four bilinear taps at
+   ``-s * b * q * (cos t, sin t)`` texels, s = 0..3, b = 4^(n-1) (Translate nodes,
+   bilinear, black outside), so light spreads along +direction. Tap s has the
    per-channel weight::
 
        a_c   = a ^ (1 + Color Shift * SHIFT_C)       SHIFT = (-0.5, 0, +0.5) for R, G, B
        w_s,c = a_c^(b*s) / sum_{s'=0..3} a_c^(b*s')  normalised per pass and channel
 
-   with a = ``Streak Length`` (attenuation per glare-buffer texel, 0..1). The N passes
-   compose to exactly ``a_c^x / sum_{x'<4^N} a_c^x'`` for x = 0 .. 4^N - 1 texels (the
-   base-4 digits of x pick one tap per pass). Color Shift > 0 makes red streaks longer
+   with a = ``Streak Length`` (attenuation per step, 0..1). The N passes compose to
+   exactly ``a_c^x / sum_{x'<4^N} a_c^x'`` at x = 0 .. 4^N - 1 steps (the base-4
+   digits of x pick one tap per pass): streaks reach 64/270 = 0.24 of the frame
+   height. Color Shift > 0 makes red streaks longer
    and blue ones shorter: the spectral spread of diffraction. The star is the mean of
    the D streaks.
 
@@ -78,7 +83,7 @@ Weight input when it is connected) and ``afterimage`` (see above).
 Exact references (slow, obviously right): :func:`glow_reference` convolves the
 full-resolution bright pass with the ideal kernel (the sum of Gaussians of sigma
 ``Glow Size * H * 2^r``) by FFT; :func:`streak_reference` convolves it with the
-ideal line kernel ``a_c^(t / T)`` (T = H / h0 pixels per buffer texel).
+ideal line kernel ``a_c^(t / T)`` (T = H / 270 pixels per step).
 """
 
 import math
@@ -105,8 +110,12 @@ GLOW_SERIES = (0, 1, 2, 2, 3, 3, 4, 4)
 GLOW_LEVELS = 3
 GLOW_WEIGHTS = (0.5, 0.3, 0.2)
 
-#: Streak passes per direction: 4^3 = 64 glare-buffer texels of streak.
+#: Streak passes per direction: 4^3 = 64 steps of streak.
 STREAK_PASSES = 3
+
+#: A streak step is 1/STREAK_STEPS of the frame height (one texel of the default
+#: quarter-size glare buffer of a 1080-row frame).
+STREAK_STEPS = 270
 
 #: Per-channel exponent shift of the streak attenuation for R, G, B.
 STREAK_SHIFT = (-0.5, 0.0, 0.5)
@@ -151,9 +160,9 @@ PARAMS = (
         doc="Angle of the first streak, counter-clockwise from the +x axis",
     ),
     Param(
-        "streak_length", "float", 0.92, 0.0, 1.0, unit="attenuation per buffer texel",
-        doc="Streak attenuation a: each glare-buffer texel along a streak keeps a of "
-        "the previous one's light",
+        "streak_length", "float", 0.92, 0.0, 1.0, unit="attenuation per 1/270 of frame height",
+        doc="Streak attenuation a: each step of 1/270 of the frame height along a "
+        "streak keeps a of the previous step's light",
     ),
     Param(
         "color_shift", "float", 0.3, 0.0, 1.0, unit="fraction",
@@ -319,24 +328,26 @@ def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
     return acc
 
 
-def streak(buf, *, direction, attenuation, passes=STREAK_PASSES):
+def streak(buf, *, direction, attenuation, passes=STREAK_PASSES, step=1.0):
     """One streak of a channel-first buffer ``(C, h, w)``: ``passes`` passes of
     four bilinear taps along ``direction`` (unit ``(dx, dy)``, y up), spaced
-    ``4^(n-1)`` texels, weighted per channel by ``attenuation`` (one a per
-    channel) and normalised per pass. Outside the buffer counts as black."""
+    ``4^(n-1) * step`` texels, weighted per channel by ``attenuation`` (one a per
+    channel, per step) and normalised per pass. Outside the buffer is black."""
     c, h, w = buf.shape
     if len(attenuation) != c:
         raise ValueError(f"attenuation: expected {c} values (one per channel), got {attenuation!r}")
     direction = tuple(0.0 if abs(v) < 1e-12 else float(v) for v in direction)
     rows = np.stack([streak_weights(a, passes) for a in attenuation], axis=1)  # (N, C, 4)
     rows = rows[:, :, :, None, None]
-    margin = 3 * 4 ** (passes - 1) + 2
+    if not 0.0 < step <= 64.0:
+        raise ValueError(f"step: must be in (0, 64] texels, got {step!r}")
+    margin = int(math.ceil(3 * 4 ** (passes - 1) * step)) + 2
     canvas = np.zeros((c, h + 2 * margin, w + 2 * margin), np.float32)
     acc, tmp = np.empty((c, h, w), np.float32), np.empty((c, h, w), np.float32)
     cur = buf
     for n in range(passes):
         canvas[:, margin : margin + h, margin : margin + w] = cur
-        cur = _streak_pass(canvas, margin, rows[n], 4**n, direction, acc, tmp)
+        cur = _streak_pass(canvas, margin, rows[n], 4**n * step, direction, acc, tmp)
     return cur.copy()
 
 
@@ -359,9 +370,10 @@ def _glow_buffer(buf, height, s):
 def _star_buffer(buf, s):
     dirs = streak_directions(s["streaks"], s["streak_angle"])
     att = channel_attenuation(s["streak_length"], s["color_shift"])
+    step = buf.shape[1] / STREAK_STEPS
     star = np.zeros_like(buf)
     for direction in dirs:
-        star += streak(buf, direction=direction, attenuation=att)
+        star += streak(buf, direction=direction, attenuation=att, step=step)
     star *= np.float32(1.0 / len(dirs))
     return star
 
@@ -686,13 +698,14 @@ def glow_reference(image, *, glare_weight=None, **settings):
     return _convolve(b, np.broadcast_to(k, (3,) + k.shape), "edge")
 
 
-def streak_kernel(height, h0, **settings):
+def streak_kernel(height, **settings):
     """The ideal star kernel at full resolution, ``(3, k, k)``: for each direction a
-    line ``a_c^(t / T)`` for t in [0, 4^N T) pixels (T = height / h0 pixels per
-    glare-buffer texel), drawn with bilinear splats every 1/8 pixel, normalised
-    per channel, averaged over the directions."""
+    line ``a_c^(t / T)`` for t in [0, 4^N T) pixels (T = height / STREAK_STEPS
+    pixels per step), drawn with bilinear splats every 1/8 pixel, normalised per
+    channel, averaged over the directions."""
     s = _settings(settings)
-    length = 4**STREAK_PASSES * height / h0
+    unit = height / STREAK_STEPS
+    length = 4**STREAK_PASSES * unit
     radius = int(math.ceil(length)) + 2
     size = 2 * radius + 1
     kernels = np.zeros((3, size, size))
@@ -704,7 +717,7 @@ def streak_kernel(height, h0, **settings):
         fx, fy = x - x0, y - y0
         for c, a in enumerate(att):
             line = np.zeros((size, size))
-            w = np.power(a, t / (height / h0))
+            w = np.power(a, t / unit)
             for oy, wy in ((0, 1 - fy), (1, fy)):
                 for ox, wx in ((0, 1 - fx), (1, fx)):
                     np.add.at(line, (y0 + oy, x0 + ox), w * wy * wx)
@@ -720,8 +733,7 @@ def streak_reference(image, *, glare_weight=None, **settings):
     b = bright(image, glare_weight=glare_weight, **s)
     if b.size == 0 or not s["streaks"]:
         return np.zeros_like(b)
-    h0, _ = buffer_size(b.shape[0], b.shape[1], s["buffer_size"])
-    return _convolve(b, streak_kernel(b.shape[0], h0, **s), "constant")
+    return _convolve(b, streak_kernel(b.shape[0], **s), "constant")
 
 
 def reference(image, passes=None, **settings):
