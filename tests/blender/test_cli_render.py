@@ -166,3 +166,53 @@ def test_example_scene_through_the_cli(bpy, tmp_path):
     assert bands[0] > 0.05
     assert bands[0] > bands[1] > bands[2] > far
     assert bands[0] > 5 * far
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--effects", "bloom"], "bloom"),
+        (["--effects", "glare", "--set", "glare.radius=3"], "radius"),
+        (["--effects", "glare", "--set", "glare.strength=1e9"], "glare.strength"),
+        (["--frames", "5-1"], "--frames"),
+        (["--frames", "1-3", "--frame", "2"], "--frame"),
+        (["--chunk", "3/2"], "--chunk"),
+        (["--resolution", "64by36"], "--resolution"),
+        (["--percent", "0"], "--percent"),
+        (["--samples", "0"], "--samples"),
+        (["--engine", "NOT_AN_ENGINE"], "--engine"),
+        (["--preset", "/nonexistent/look.json"], "--preset"),
+        (["MISSING"], "no such file"),
+        (["NOTBLEND"], "not a .blend"),
+    ],
+)
+def test_render_bad_arguments_exit_2_before_rendering(bpy, scene, tmp_path, capsys, args, named):
+    from addon import cli
+
+    (tmp_path / "notes.blend").write_text("not a blend file")
+    swap = {"MISSING": str(tmp_path / "missing.blend"), "NOTBLEND": str(tmp_path / "notes.blend")}
+    target = swap.get(args[0], scene)
+    rest = [a for a in args if a not in swap]
+    out = tmp_path / "out"
+    status = cli.main(["render", target, "--frame", "1", *rest, "-o", str(out)]
+                      if "--frames" not in rest else ["render", target, *rest, "-o", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert named in err
+    assert not out.exists()
+
+
+def test_render_never_writes_over_the_scene_file(bpy, tmp_path, capsys):
+    from addon import cli
+
+    scene = make_scene(tmp_path / "shot_0001.blend")
+    # An output path whose frame 1 is the .blend itself.
+    script = ("import bpy; s = bpy.context.scene; s.render.filepath = '//shot_####.blend'; "
+              "s.render.use_file_extension = False; bpy.ops.wm.save_mainfile()")
+    subprocess.run([sys.executable, "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={scene!r}); {script}"],
+                   check=True, capture_output=True, timeout=120)
+    before = os.stat(scene).st_mtime_ns
+    status = cli.main(["render", scene, "--frame", "1", "--effects", ""])
+    assert status == 2
+    assert "overwrite" in capsys.readouterr().err
+    assert os.stat(scene).st_mtime_ns == before

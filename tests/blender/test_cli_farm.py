@@ -1,0 +1,109 @@
+"""The Flamenco job type builds command lines the CLI accepts, and its tasks cover
+the frame range exactly once. The job script runs under node with stand-ins for
+Flamenco's ``author``, ``frameChunker`` and ``print``."""
+
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from addon import cli
+from addon.passes import frames
+from tests.blender._cli_scene import ROOT
+
+pytestmark = pytest.mark.blender
+
+JOB = os.path.join(ROOT, "farm", "rtfx_render.js")
+
+# Flamenco's frameChunker splits "1-10, 20" into strings of at most chunk_size
+# frames written as ranges ("1-5", "21-23, 40"); this stand-in does the same.
+HARNESS = r"""
+const fs = require("fs");
+const tasks = [];
+globalThis.print = () => {};
+globalThis.author = {
+  Task: (name, type) => ({ name, type, commands: [], addCommand(c) { this.commands.push(c); } }),
+  Command: (name, params) => ({ name, params }),
+};
+globalThis.frameChunker = (text, size) => {
+  const all = [];
+  for (const part of String(text).split(",")) {
+    const [a, b] = part.trim().split("-").map(Number);
+    for (let f = a; f <= (b === undefined ? a : b); f++) all.push(f);
+  }
+  const out = [];
+  for (let i = 0; i < all.length; i += size) {
+    const c = all.slice(i, i + size);
+    const runs = [];
+    for (const f of c) {
+      const last = runs[runs.length - 1];
+      if (last && f === last[1] + 1) last[1] = f; else runs.push([f, f]);
+    }
+    out.push(runs.map(([a, b]) => (a === b ? `${a}` : `${a}-${b}`)).join(", "));
+  }
+  return out;
+};
+eval(fs.readFileSync(process.argv[process.argv.length - 2], "utf8") + "\n;globalThis.JOB_TYPE = JOB_TYPE; globalThis.compileJob = compileJob;");
+const job = { settings: JSON.parse(process.argv[process.argv.length - 1]), addTask: (t) => tasks.push(t) };
+compileJob(job);
+console.log(JSON.stringify({ tasks, keys: JOB_TYPE.settings.map((s) => s.key) }));
+"""
+
+
+def _compile(settings):
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed")
+    proc = subprocess.run([node, "-e", HARNESS, "--", JOB, json.dumps(settings)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+SETTINGS = {
+    "frames": "1-23, 40",
+    "chunk_size": 5,
+    "render_output_root": "/render/shot010",
+    "rtfx_preset": "night_rain_city",
+    "rtfx_effects": "glare,dof",
+    "rtfx_set": "glare.strength=0.6  dof.f_stop=2",
+    "rtfx_module": "bl_ext.user_default.rtfx",
+    "blendfile": "/projects/shot010.blend",
+}
+
+
+def test_job_command_lines_parse_and_cover_the_frames_once(bpy):
+    compiled = _compile(SETTINGS)
+    assert {"frames", "chunk_size", "render_output_root", "blendfile"} <= set(compiled["keys"])
+    covered = []
+    parser = cli.build_parser()
+    for task in compiled["tasks"]:
+        (command,) = task["commands"]
+        params = command["params"]
+        assert command["name"] == "blender-render"
+        assert params["blendfile"] == SETTINGS["blendfile"]
+        args = params["args"]
+        assert args[0] == "--python-expr" and "rtfx.cli as c" in args[1]
+        assert "sys.exit(c.main())" in args[1]
+        ours = args[args.index("--") + 1 :]
+        parsed = parser.parse_args(ours)  # raises UsageError if the CLI refuses it
+        assert parsed.command == "render" and parsed.scene == "-"
+        assert parsed.skip_existing and parsed.output == "/render/shot010"
+        assert parsed.preset == "night_rain_city" and parsed.effects == "glare,dof"
+        assert parsed.overrides == ["glare.strength=0.6", "dof.f_stop=2"]
+        covered += frames.parse_frames(parsed.frames)
+    assert covered == frames.parse_frames("1-23,40")  # every frame once, in order
+
+
+def test_job_without_optional_settings(bpy):
+    settings = {k: v for k, v in SETTINGS.items() if not k.startswith("rtfx_")}
+    settings["chunk_size"] = 100
+    (task,) = _compile(settings)["tasks"]
+    ours = task["commands"][0]["params"]["args"]
+    ours = ours[ours.index("--") + 1 :]
+    assert "--preset" not in ours and "--set" not in ours and "--effects" not in ours
+    assert "bl_ext.user_default.rtfx.cli" in task["commands"][0]["params"]["args"][1]
+    parsed = cli.build_parser().parse_args(ours)
+    assert frames.parse_frames(parsed.frames) == frames.parse_frames("1-23,40")
