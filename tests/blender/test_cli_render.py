@@ -216,3 +216,17 @@ def test_render_never_writes_over_the_scene_file(bpy, tmp_path, capsys):
     assert status == 2
     assert "overwrite" in capsys.readouterr().err
     assert os.stat(scene).st_mtime_ns == before
+
+
+def test_a_failed_frame_exits_1_and_the_others_complete(bpy, scene, tmp_path, capsys):
+    from addon import cli
+
+    out = tmp_path / "out"
+    (out / "tiny_0002.exr").mkdir(parents=True)  # frame 2 cannot be written
+    status = cli.main(["render", scene, "--frames", "1-3", "--effects", "glare", "-o", str(out)])
+    captured = capsys.readouterr()
+    assert status == 1
+    assert "1 of 3 frames failed" in captured.err and "frame 2:" in captured.err
+    assert (out / "tiny_0001.exr").is_file() and (out / "tiny_0003.exr").is_file()
+    assert sorted(os.listdir(out)) == ["tiny_0001.exr", "tiny_0002.exr", "tiny_0003.exr"]
+    assert (out / "tiny_0002.exr").is_dir()  # nothing partial beside it
