@@ -85,7 +85,7 @@ argues against (kept for tests and benchmarks).
 
 import numpy as np
 
-from .image import LUMA, check_image, sanitize
+from .image import CEILING, LUMA, check_image
 from .params import Effect, Param
 
 STRENGTH = Param(
@@ -217,38 +217,149 @@ EFFECTS = (EDGES, ILLUSTRATION, CAMERA, PROJECTOR)
 # --------------------------------------------------------------------------- sampling
 
 
+def _shift_whole(arr, k, axis):
+    """``out[i] = arr[clip(i + k, 0, n - 1)]`` along ``axis``, by slicing (a
+    C-contiguous result, so later arithmetic runs on fast loops)."""
+    n = arr.shape[axis]
+
+    def part(start, stop):
+        index = [slice(None)] * arr.ndim
+        index[axis] = slice(start, stop)
+        return tuple(index)
+
+    out = np.empty(arr.shape, np.float32)
+    if k >= n or k <= -n:
+        out[...] = arr[part(n - 1, n) if k > 0 else part(0, 1)]
+    elif k >= 0:
+        out[part(0, n - k)] = arr[part(k, n)]
+        out[part(n - k, n)] = arr[part(n - 1, n)]
+    else:
+        out[part(-k, n)] = arr[part(0, n + k)]
+        out[part(0, -k)] = arr[part(0, 1)]
+    return out
+
+
+def _clip01(x):
+    """``clamp01(x)`` as a new float32 array."""
+    out = np.maximum(x, np.float32(0.0), out=np.empty(np.shape(x), np.float32))
+    return np.minimum(out, np.float32(1.0), out=out)
+
+
 def shifted(arr, offset, axis):
     """``arr`` sampled at ``position + offset`` pixels along ``axis`` (0: y, 1: x):
     linear interpolation between the two nearest pixels, border pixels repeated
     (a Translate node by ``-offset`` with Bilinear interpolation and Extend)."""
-    n = arr.shape[axis]
     lo = int(np.floor(offset))
     frac = np.float32(offset - lo)
-    idx = np.arange(n) + lo
-    a = np.take(arr, np.clip(idx, 0, n - 1), axis=axis)
+    a = _shift_whole(arr, lo, axis)
     if frac == 0:
         return a
-    b = np.take(arr, np.clip(idx + 1, 0, n - 1), axis=axis)
+    b = _shift_whole(arr, lo + 1, axis)
     b -= a
     b *= frac
     b += a
     return b
 
 
-def _image(image):
+# ------------------------------------------------------------ planar working copies
+
+
+def _planes(image):
+    """The image as a sanitised ``(C, H, W)`` float32 copy: every later operation
+    then runs on contiguous planes (an ``(H, W, 4)`` image's R, G, B are strided
+    and an order of magnitude slower to process). NaN and -Inf become 0, the
+    rest is clamped to +-65504, as :func:`~addon.core.image.sanitize` does."""
     arr = check_image(image, channels=(3, 4))
-    return sanitize(arr)
+    planes = np.ascontiguousarray(np.moveaxis(arr, -1, 0), dtype=np.float32)
+    if planes is arr or np.shares_memory(planes, arr):
+        planes = planes.copy()
+    if planes.size and not (planes.min() >= -CEILING and planes.max() <= CEILING):
+        # Only frames with bad pixels pay for the repair (NaN fails both tests).
+        np.nan_to_num(planes, copy=False, nan=0.0, posinf=CEILING, neginf=0.0)
+        np.clip(planes, -CEILING, CEILING, out=planes)
+    return planes
 
 
-def _finish(image, look, strength):
-    """``mix(image.rgb, look, strength)`` with the image's alpha kept."""
-    out = image.copy()
-    rgb = out[..., :3]
+def _interleave(planes):
+    return np.ascontiguousarray(np.moveaxis(planes, 0, -1))
+
+
+def _finish(planes, look, strength):
+    """``mix(image.rgb, look, strength)`` with the image's alpha kept; returns the
+    ``(H, W, C)`` result."""
+    rgb = planes[:3]
     if strength == 1.0:
         rgb[...] = look
     else:
-        rgb += (look - rgb) * np.float32(strength)
+        look -= rgb
+        look *= np.float32(strength)
+        rgb += look
+    return _interleave(planes)
+
+
+def _difference(c, k, axis):
+    """``c[clip(x + k)] - c[clip(x - k)]`` along ``axis`` for a whole k >= 1: one
+    subtraction of slices inside, a small gather at the borders."""
+    n = c.shape[axis]
+    out = np.empty(c.shape, np.float32)
+    src, dst = np.moveaxis(c, axis, 0), np.moveaxis(out, axis, 0)
+    if 2 * k < n:
+        np.subtract(src[2 * k :], src[: n - 2 * k], out=dst[k : n - k])
+        border = np.r_[0:k, n - k : n]
+    else:
+        border = np.arange(n)
+    hi = np.minimum(border + k, n - 1)
+    lo = np.maximum(border - k, 0)
+    dst[border] = src[hi] - src[lo]
     return out
+
+
+def _pair_difference(c, offset, axis):
+    """``c(x + offset) - c(x - offset)`` with bilinear samples and repeated borders
+    (two Translate nodes and a subtraction), as a blend of whole-pixel differences:
+    with offset = k + f, ``(1 - f) D_k + f D_(k+1)`` (D_0 = 0)."""
+    k = int(np.floor(offset))
+    f = np.float32(offset - k)
+    if f == 0:
+        return _difference(c, k, axis) if k else np.zeros(c.shape, np.float32)
+    d = _difference(c, k + 1, axis)
+    d *= f
+    if k:
+        near = _difference(c, k, axis)
+        near *= np.float32(1.0) - f
+        d += near
+    return d
+
+
+def _edge_value(planes, thickness):
+    """e of the module docstring from ``(3+, H, W)`` planes."""
+    height, width = planes.shape[1:]
+    half = thickness * width / 2.0
+    e = np.zeros((height, width), np.float32)
+    if half == 0:
+        return e
+    for ch in range(3):
+        c = _clip01(planes[ch])
+        for axis in (1, 0):
+            d = _pair_difference(c, half, axis)
+            d *= d
+            e += d
+    return e
+
+
+def _power(c, exponent):
+    """``c ** exponent`` in place (squaring is a multiplication)."""
+    if exponent == 2.0:
+        return np.multiply(c, c, out=c)
+    return np.power(c, np.float32(exponent), out=c)
+
+
+def _ink(planes, thickness, threshold):
+    """``1 - m``: 0 where a full line is drawn, 1 away from edges."""
+    e = _edge_value(planes, thickness)
+    e -= np.float32(threshold)
+    m = _clip01(e)
+    return np.subtract(np.float32(1.0), m, out=m)
 
 
 def edge_strength(rgb, *, thickness):
@@ -256,89 +367,88 @@ def edge_strength(rgb, *, thickness):
     ``dot(dh, dh) + dot(dv, dv)`` of the clamped colour sampled ``+-thickness * W / 2``
     pixels apart horizontally and vertically (see the module docstring, step 1).
 
-    rgb: ``(H, W, 3+)`` image (only R, G, B are used). thickness: fraction of the
-    frame width, [0, 0.02].
+    rgb: ``(H, W, 3 or 4)`` image (only R, G, B are used). thickness: fraction of
+    the frame width, [0, 0.02].
     """
-    arr = _image(rgb)
-    thickness = EDGES.param("thickness").check(thickness, effect="edges")
-    c = np.clip(arr[..., :3], 0.0, 1.0)
-    if c.size == 0:
-        return np.zeros(c.shape[:2], np.float32)
-    half = thickness * c.shape[1] / 2.0
-    e = np.zeros(c.shape[:2], np.float32)
-    for axis in (1, 0):
-        d = shifted(c, half, axis)
-        d -= shifted(c, -half, axis)
-        e += np.einsum("ijk,ijk->ij", d, d)
-    return e
+    thickness = THICKNESS.check(thickness, effect="edges")
+    return _edge_value(_planes(rgb), thickness)
 
 
 def edge_mask(rgb, *, thickness, threshold):
-    """``clamp01(e - threshold)``: 1 where a full line is drawn."""
-    threshold = EDGES.param("threshold").check(threshold, effect="edges")
-    e = edge_strength(rgb, thickness=thickness)
-    e -= np.float32(threshold)
-    return np.clip(e, 0.0, 1.0, out=e)
+    """``m = clamp01(e - threshold)``: 1 where a full line is drawn."""
+    thickness = THICKNESS.check(thickness, effect="edges")
+    threshold = THRESHOLD.check(threshold, effect="edges")
+    ink = _ink(_planes(rgb), thickness, threshold)
+    return np.subtract(np.float32(1.0), ink, out=ink)
 
 
 def pale(rgb, *, paleness):
-    """``1 - (1 - clamp01(rgb)) ^ (1 + 2 paleness)``: the illustration's pale colours."""
-    c = np.clip(np.asarray(rgb, np.float32), 0.0, 1.0)
-    return (1.0 - (1.0 - c) ** np.float32(1.0 + 2.0 * paleness)).astype(np.float32)
+    """``1 - (1 - clamp01(rgb)) ^ (1 + 2 paleness)``: the illustration's pale
+    colours (any shape; float32)."""
+    c = np.atleast_1d(_clip01(rgb))
+    np.subtract(np.float32(1.0), c, out=c)
+    _power(c, 1.0 + 2.0 * paleness)
+    np.subtract(np.float32(1.0), c, out=c)
+    return c.reshape(np.shape(rgb))
 
 
 def apply_edges(image, passes=None, **settings):
     """Colour-difference edges drawn as dark lines (module docstring, step 1)."""
     s = EDGES.settings(settings)
-    arr = _image(image)
-    if arr.size == 0:
-        return arr
-    m = edge_mask(arr, thickness=s["thickness"], threshold=s["threshold"])
-    look = arr[..., :3] * (1.0 - m)[..., None]
-    return _finish(arr, look, s["strength"])
+    planes = _planes(image)
+    if planes.size == 0:
+        return _interleave(planes)
+    look = planes[:3] * _ink(planes, s["thickness"], s["threshold"])
+    return _finish(planes, look, s["strength"])
 
 
 def apply_illustration(image, passes=None, **settings):
     """Pale colours with colour-difference edges (module docstring, step 2)."""
     s = ILLUSTRATION.settings(settings)
-    arr = _image(image)
-    if arr.size == 0:
-        return arr
-    m = edge_mask(arr, thickness=s["thickness"], threshold=s["threshold"])
-    look = pale(arr[..., :3], paleness=s["paleness"]) * (1.0 - m)[..., None]
-    return _finish(arr, look, s["strength"])
+    planes = _planes(image)
+    if planes.size == 0:
+        return _interleave(planes)
+    look = pale(planes[:3], paleness=s["paleness"])
+    look *= _ink(planes, s["thickness"], s["threshold"])
+    return _finish(planes, look, s["strength"])
 
 
 def apply_camera(image, passes=None, **settings):
     """Jitter-softened, contrast-boosted over-exposed look (module docstring, step 3)."""
     s = CAMERA.settings(settings)
-    arr = _image(image)
-    if arr.size == 0:
-        return arr
-    rgb = arr[..., :3]
-    j = s["jitter"] * arr.shape[1]
-    soft = shifted(rgb, -j, 1)
+    planes = _planes(image)
+    if planes.size == 0:
+        return _interleave(planes)
+    rgb = planes[:3]
+    j = s["jitter"] * planes.shape[2]
+    soft = shifted(rgb, -j, 2)
     soft += rgb
-    soft += shifted(rgb, j, 1)
+    soft += shifted(rgb, j, 2)
     soft *= np.float32(1.0 / 3.0)
-    c = np.clip(soft, 0.0, 1.0, out=soft)
-    boost = np.float32(2.0) * c ** np.float32(1.0 + s["contrast"])
-    lum = (c @ LUMA)[..., None]
-    look = boost + lum * (c - boost)
-    return _finish(arr, look, s["strength"])
+    c = _clip01(soft)
+    boost = _power(c.copy(), 1.0 + s["contrast"])
+    boost *= np.float32(2.0)
+    lum = c[0] * LUMA[0] + c[1] * LUMA[1] + c[2] * LUMA[2]
+    c -= boost
+    c *= lum
+    c += boost
+    return _finish(planes, c, s["strength"])
 
 
 def apply_projector(image, passes=None, **settings):
     """R, G and B shifted horizontally by their offsets (module docstring, step 4)."""
     s = PROJECTOR.settings(settings)
-    arr = _image(image)
-    if arr.size == 0:
-        return arr
-    width = arr.shape[1]
-    look = np.empty(arr.shape[:2] + (3,), np.float32)
-    for ch, name in enumerate(("red_offset", "green_offset", "blue_offset")):
-        look[..., ch] = shifted(arr[..., ch], -s[name] * width, 1)
-    return _finish(arr, look, s["strength"])
+    planes = _planes(image)
+    if planes.size == 0:
+        return _interleave(planes)
+    width = planes.shape[2]
+    look = np.stack(
+        [
+            shifted(planes[ch], -s[name] * width, 1)
+            for ch, name in enumerate(("red_offset", "green_offset", "blue_offset"))
+        ]
+    )
+    return _finish(planes, look, s["strength"])
 
 
 def luminance_sobel(image):
@@ -346,8 +456,8 @@ def luminance_sobel(image):
     (border pixels repeated): the grey-scale edge detector that misses edges
     between different colours of equal luminance. Normalised so that a 0 -> 1 step
     gives 1 (the kernel sum of 4 is divided out)."""
-    arr = _image(image)
-    lum = arr[..., :3] @ LUMA
+    planes = _planes(image)
+    lum = planes[0] * LUMA[0] + planes[1] * LUMA[1] + planes[2] * LUMA[2]
     if lum.size == 0:
         return lum
     p = np.pad(lum, 1, mode="edge")
