@@ -20,10 +20,19 @@ from ..core import water as core
 SCRATCH = "RTFX Water scratch"
 
 
+#: (rows, cols) -> reusable RGBA buffer (alpha 1) for the per-frame image writes
+_BUFFERS = {}
+
+
 def _rgba(arr):
-    """(H, W) or (H, W, 3) float -> flat RGBA float32 for ``pixels.foreach_set``."""
+    """(H, W) or (H, W, 3) float -> flat RGBA float32 for ``pixels.foreach_set``
+    (a buffer reused between calls of the same size; foreach_set copies it)."""
     arr = np.asarray(arr, np.float32)
-    out = np.ones(arr.shape[:2] + (4,), np.float32)
+    shape = arr.shape[:2]
+    out = _BUFFERS.get(shape)
+    if out is None:
+        _BUFFERS.clear()  # one size at a time is the common case; do not hoard memory
+        out = _BUFFERS[shape] = np.ones(shape + (4,), np.float32)
     out[..., :3] = arr[..., None] if arr.ndim == 2 else arr
     return out.reshape(-1)
 
