@@ -1,0 +1,416 @@
+"""Glare: parameter table, glow passes and their variance, streak weights and
+directions, the fast path against the exact FFT reference, resolution independence,
+afterimages and hard inputs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from addon.core import glare as gl
+from addon.core import image as im
+
+#: Float32 round-off on sums of a few hundred thousand positive values.
+SUM_TOL = 1e-5
+#: The issue's tolerances: impulse variance within 1 %, composed streak weights 1e-6.
+VARIANCE_TOL = 0.01
+STREAK_TOL = 1e-6
+#: Glow (and glow + 4 streaks) against the exact reference on the test scene at
+#: 960x540; measured 45.9 dB (glow) and 49.6 dB (glare).
+GLOW_PSNR_DB = 44.0
+GLARE_PSNR_DB = 47.0
+#: Resolution independence: the glare of the same scene at 960x540 and 1920x1080,
+#: both area-averaged to 240x135 (the smaller render's glare buffer, the finest
+#: detail a glare has): relative L1 measured 5.7 % (glow + 4 streaks), largest
+#: difference 11 % of the peak. Blender's own Bloom differs by 139 % in L1.
+RES_L1 = 0.08
+RES_PEAK = 0.15
+
+NODE_SOCKETS = (
+    "Alpha Scale", "Alpha Bias", "Threshold", "Strength", "Glow Size", "Glow Passes",
+    "Streaks", "Streak Angle", "Streak Length", "Color Shift", "Buffer Size",
+)
+
+
+def scene(h, w, ss=4):
+    """A dim gradient with four HDR discs placed in frame-relative coordinates (disc
+    coverage supersampled ``ss`` x ``ss`` per pixel), so every resolution renders
+    the same picture."""
+    y = (np.arange(h, dtype=np.float32) + 0.5) / h
+    x = (np.arange(w, dtype=np.float32) + 0.5) / w
+    img = np.empty((h, w, 3), np.float32)
+    img[..., 0] = 0.3 + 0.2 * x[None, :]
+    img[..., 1] = 0.3 + 0.2 * y[:, None]
+    img[..., 2] = 0.4
+    sub = (np.arange(ss, dtype=np.float32) + 0.5) / ss
+    for cx, cy, r, v in [(0.3, 0.4, 0.01, 40), (0.7, 0.6, 0.006, 200), (0.5, 0.2, 0.03, 5),
+                         (0.9, 0.9, 0.02, 20)]:
+        r0, r1 = int((cy - r) * h) - 1, int((cy + r) * h) + 2
+        c0, c1 = int((cx - r * h / w) * w) - 1, int((cx + r * h / w) * w) + 2
+        yy = (np.arange(r0, r1)[:, None] + sub[None, :]).reshape(-1) / h
+        xx = (np.arange(c0, c1)[:, None] + sub[None, :]).reshape(-1) / w
+        inside = np.hypot((xx[None, :] - cx) * w / h, yy[:, None] - cy) < r
+        cover = inside.reshape(r1 - r0, ss, c1 - c0, ss).mean(axis=(1, 3))[..., None]
+        img[r0:r1, c0:c1] = img[r0:r1, c0:c1] * (1 - cover) + v * cover
+    return img
+
+
+def psnr(a, ref):
+    """PSNR in dB with the reference's peak as the signal."""
+    mse = float(np.mean((a.astype(np.float64) - ref) ** 2))
+    return 10.0 * math.log10(float(ref.max()) ** 2 / mse)
+
+
+def moments(resp):
+    """(mean, variance) along rows and columns of a non-negative ``(h, w)`` array."""
+    r = resp.astype(np.float64)
+    tot = r.sum()
+    out = []
+    for axis in (1, 0):
+        prof = r.sum(axis)
+        pos = np.arange(prof.size)
+        mean = (prof * pos).sum() / tot
+        out.append((mean, (prof * (pos - mean) ** 2).sum() / tot))
+    return out
+
+
+def chw_impulse(h, w, y, x, channels=3):
+    buf = np.zeros((channels, h, w), np.float32)
+    buf[:, y, x] = 1.0
+    return buf
+
+
+@pytest.fixture(scope="module")
+def scene1080():
+    return scene(1080, 1920)
+
+
+@pytest.fixture(scope="module")
+def scene540(scene1080):
+    # The same picture at half the resolution, as a renderer would give it.
+    return im.area_downsample(scene1080, 540, 960)
+
+
+# ---------------------------------------------------------------- parameter table
+
+
+def test_effect_declares_the_node_socket_labels_and_passes():
+    labels = [p.label for p in gl.EFFECT.params]
+    for label in NODE_SOCKETS:
+        assert label in labels
+    assert gl.EFFECT.param("streaks").choices == (0, 2, 4, 6, 8)
+    assert gl.EFFECT.strength == "strength"
+    assert "glare_weight" not in gl.EFFECT.needs(gl.EFFECT.defaults())
+    assert "glare_weight" in gl.EFFECT.needs(gl.EFFECT.settings({"weight_source": "aov"}))
+
+
+def test_settings_are_validated_with_named_errors(scene540):
+    img = scene540[:20, :20]
+    for key, bad in [("streaks", 3), ("buffer_size", 0.0), ("streak_length", 1.5),
+                     ("glow_passes", 0), ("strength", -1.0), ("weight_source", "depth"),
+                     ("afterimage", 1.0)]:
+        with pytest.raises(ValueError, match=key):
+            gl.glare(img, **{key: bad})
+    with pytest.raises(ValueError, match="unknown setting"):
+        gl.apply(img, {}, radius=3)
+
+
+# ---------------------------------------------------------------- glow
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 3])
+def test_glow_pass_at_half_texel_offsets_is_the_talks_pass(k):
+    rng = np.random.default_rng(11)
+    img = rng.random((13, 17, 3), dtype=np.float32)
+    fast = gl._hwc(gl.glow_pass(gl._chw(img), k + 0.5))
+    np.testing.assert_allclose(fast, im.kawase_pass(img, k, edge="clamp"), atol=1e-6)
+
+
+@pytest.mark.parametrize("u", [1.0, 0.5, 1.3, 2.2])
+def test_glow_impulse_variance_and_energy(u):
+    series = gl.GLOW_SERIES[:5]
+    buf = chw_impulse(91, 91, 45, 45, channels=1)
+    for k in series:
+        buf = gl.glow_pass(buf, (k + 0.5) * u)
+    assert buf.sum() == pytest.approx(1.0, abs=SUM_TOL)  # energy conserved
+    (my, vy), (mx, vx) = moments(buf[0])
+    expect = gl.glow_variance(series, u)
+    assert vy == pytest.approx(expect, rel=VARIANCE_TOL)
+    assert vx == pytest.approx(expect, rel=VARIANCE_TOL)
+    assert (my, mx) == (pytest.approx(45.0, abs=1e-6), pytest.approx(45.0, abs=1e-6))
+    if u == 1.0:
+        assert expect == sum(k * k + k + 0.5 for k in series) == 28.5
+
+
+def test_glow_offsets_hit_the_target_radius():
+    # 1080 rows, quarter buffer, Glow Size 0.02: sigma 21.6 px = 5.4 texels, which
+    # the classic series gives with u just above 1 (minus the resampling blur).
+    u, h_r = gl.glow_offsets(1080, 270, 0, 0.02, 5)
+    assert h_r == 270 and u == pytest.approx(0.02 * 270 / math.sqrt(28.5), rel=0.01)
+    for level in (1, 2):
+        u2, h2 = gl.glow_offsets(1080, 270, level, 0.02, 5)
+        assert h2 == round(270 / 2**level) and u2 == pytest.approx(u, rel=0.02)
+    assert gl.glow_offsets(1080, 270, 0, 0.0, 5)[0] == 0.0
+
+
+def test_glow_matches_exact_reference(scene540):
+    s = gl.EFFECT.settings({"streaks": 0})
+    _, fast = gl.glare(scene540, **s)
+    ref = gl.glow_reference(scene540, **s)
+    print(f"glow PSNR {psnr(fast, ref):.2f} dB")
+    assert psnr(fast, ref) >= GLOW_PSNR_DB
+    # Both integrate to the bright pass (the fast path loses only what leaves the
+    # frame, the reference extends the edge).
+    total = gl.bright(scene540).sum(axis=(0, 1))
+    np.testing.assert_allclose(fast.sum(axis=(0, 1)), total, rtol=0.02)
+    np.testing.assert_allclose(ref.sum(axis=(0, 1)), total, rtol=0.02)
+
+
+def test_glow_kernel_is_normalised_sum_of_gaussians():
+    k = gl.glow_kernel(100, glow_size=0.02)
+    assert k.sum() == pytest.approx(1.0, abs=1e-12)
+    c = k.shape[0] // 2
+    prof = k.sum(axis=0)
+    x = np.arange(k.shape[0]) - c
+    expect = sum(w * (0.02 * 100 * 2**r) ** 2 for r, w in enumerate(gl.GLOW_WEIGHTS))
+    assert (prof * x * x).sum() == pytest.approx(expect, rel=0.01)
+
+
+# ---------------------------------------------------------------- streaks
+
+
+@pytest.mark.parametrize("a", [0.9, 0.5, 0.97, 1.0])
+@pytest.mark.parametrize("passes", [1, 2, 3, 4])
+def test_composed_streak_weights_are_a_to_the_x(a, passes):
+    kernel = gl.streak_composed(a, passes)
+    x = np.arange(4**passes)
+    ideal = a**x / (a**x).sum()
+    np.testing.assert_allclose(kernel, ideal, atol=STREAK_TOL, rtol=0)
+    np.testing.assert_allclose(gl.streak_weights(a, passes).sum(axis=1), 1.0, atol=1e-12)
+
+
+def test_streak_weights_edge_attenuations():
+    np.testing.assert_array_equal(gl.streak_composed(0.0, 2), np.eye(16)[0])
+    np.testing.assert_allclose(gl.streak_composed(1.0, 2), 1 / 16)
+    with pytest.raises(ValueError, match="a"):
+        gl.streak_weights(1.2)
+
+
+def test_streak_impulse_along_x_is_the_composed_kernel():
+    buf = chw_impulse(9, 80, 4, 3)
+    att = (0.9, 0.8, 0.7)
+    out = gl.streak(buf, direction=(1.0, 0.0), attenuation=att, passes=3, step=1.0)
+    for c, a in enumerate(att):
+        np.testing.assert_allclose(out[c, 4, 3:67], gl.streak_composed(a, 3), atol=STREAK_TOL)
+        assert out[c].sum() == pytest.approx(1.0, abs=SUM_TOL)
+    assert out[:, 4, :3].max() == 0.0 and out[:, :4].max() == 0.0  # only along +x
+
+
+def test_streak_direction_up_is_increasing_rows():
+    buf = chw_impulse(40, 9, 2, 4, channels=1)
+    out = gl.streak(buf, direction=(0.0, 1.0), attenuation=(0.8,), passes=2)
+    np.testing.assert_allclose(out[0, 2:18, 4], gl.streak_composed(0.8, 2), atol=STREAK_TOL)
+
+
+@pytest.mark.parametrize("angle", [30.0, 137.0, -60.0])
+def test_streak_at_any_angle_keeps_energy_and_direction(angle):
+    h = w = 161
+    buf = chw_impulse(h, w, 80, 80, channels=1)
+    t = math.radians(angle)
+    a, step = 0.9, 0.75
+    out = gl.streak(buf, direction=(math.cos(t), math.sin(t)), attenuation=(a,), passes=3,
+                    step=step)
+    assert out.sum() == pytest.approx(1.0, abs=SUM_TOL)
+    (my, _), (mx, _) = moments(out[0])
+    k = gl.streak_composed(a, 3)
+    mean = (k * np.arange(k.size)).sum() * step  # expected distance in texels
+    assert mx - 80 == pytest.approx(mean * math.cos(t), abs=0.01 * mean)
+    assert my - 80 == pytest.approx(mean * math.sin(t), abs=0.01 * mean)
+
+
+def test_color_shift_makes_red_reach_further_than_blue():
+    att = gl.channel_attenuation(0.9, 1.0)
+    assert att[0] > att[1] == 0.9 > att[2]
+    buf = chw_impulse(5, 80, 2, 2)
+    out = gl.streak(buf, direction=(1.0, 0.0), attenuation=att)
+    reach = [(out[c, 2] * np.arange(80)).sum() / out[c, 2].sum() for c in range(3)]
+    assert reach[0] > reach[1] > reach[2]
+
+
+def test_streak_directions_are_evenly_spread():
+    dirs = gl.streak_directions(6, 10.0)
+    assert len(dirs) == 6
+    angles = sorted(math.degrees(math.atan2(dy, dx)) % 360 for dx, dy in dirs)
+    np.testing.assert_allclose(np.diff(angles), 60.0, atol=1e-9)
+    assert angles[0] == pytest.approx(10.0)
+
+
+def test_streak_kernel_is_the_a_to_the_x_line():
+    height, a = 270, 0.9  # one step = 1 px
+    k = gl.streak_kernel(height, streaks=2, streak_angle=0.0, streak_length=a, color_shift=0.0)
+    assert k.shape[0] == 3
+    np.testing.assert_allclose(k.sum(axis=(1, 2)), 1.0, atol=1e-9)
+    c = k.shape[1] // 2
+    row = k[1, c]  # both directions lie on the centre row
+    x = np.arange(1, 40)
+    np.testing.assert_allclose(row[c + x] / row[c + 1], a ** (x - 1), rtol=1e-6)
+    np.testing.assert_allclose(row[c - x], row[c + x], rtol=1e-9)
+
+
+def test_glare_matches_exact_reference(scene540):
+    _, fast = gl.glare(scene540)
+    _, ref = gl.reference(scene540)
+    print(f"glare PSNR {psnr(fast, ref):.2f} dB")
+    assert psnr(fast, ref) >= GLARE_PSNR_DB
+
+
+# ---------------------------------------------------------------- composite
+
+
+def test_composite_is_image_plus_strength_times_glare(scene540):
+    img = np.concatenate([scene540, np.full(scene540.shape[:2] + (1,), 0.25, np.float32)], 2)
+    before = img.copy()
+    comp, glare_only = gl.glare(img, strength=0.7, streaks=2, streak_angle=33.0)
+    np.testing.assert_allclose(comp[..., :3], img[..., :3] + 0.7 * glare_only, atol=1e-5)
+    np.testing.assert_array_equal(comp[..., 3], 0.25)  # alpha passes through
+    np.testing.assert_array_equal(img, before)  # input untouched
+    applied = gl.apply(img, {}, strength=0.7, streaks=2, streak_angle=33.0)
+    np.testing.assert_allclose(applied, comp, atol=1e-5)
+
+
+def test_strength_zero_and_dim_images_change_nothing(scene540):
+    np.testing.assert_array_equal(gl.apply(scene540, {}, strength=0.0), scene540)
+    dim = np.clip(scene540, 0, 1)
+    np.testing.assert_array_equal(gl.apply(dim, {}), dim)  # nothing above white
+
+
+def test_weight_pass_decides_what_glows():
+    img = np.full((54, 96, 3), 0.5, np.float32)
+    weight = np.zeros((54, 96), np.float32)
+    weight[10:14, 70:74] = 4.0  # a "neon sign" in the AOV
+    _, g = gl.glare(img, glare_weight=weight, weight_source="aov")
+    assert g.sum() > 0
+    assert g[:, :40].max() < 1e-3 * g.max()  # the far side stays dark
+    _, none = gl.glare(img, glare_weight=np.zeros_like(weight), weight_source="aov")
+    assert none.max() == 0.0
+    with pytest.raises(ValueError, match="glare_weight"):
+        gl.apply(img, {}, weight_source="aov")
+    with pytest.raises(ValueError, match="glare_weight"):
+        gl.apply(img, {"glare_weight": weight[:-1]}, weight_source="aov")
+    with pytest.raises(ValueError, match="alpha"):
+        gl.apply(img, {}, weight_source="alpha")
+
+
+def test_alpha_weight_source_reads_encoded_alpha():
+    from addon.core import hdr_alpha
+
+    hdr = np.full((27, 48, 3), 0.4, np.float32)
+    hdr[12:15, 20:23] = 6.0
+    enc = hdr_alpha.encode(hdr)
+    _, g = gl.glare(enc, weight_source="alpha", alpha_scale=hdr_alpha.ENCODE_SCALE,
+                    alpha_bias=1.0, threshold=1.0)
+    _, g_hdr = gl.glare(hdr, weight_source="aov", glare_weight=np.ones((27, 48), np.float32),
+                        threshold=1.0)
+    np.testing.assert_allclose(g, g_hdr, rtol=0.02, atol=1e-3 * g_hdr.max())
+
+
+# ---------------------------------------------------------------- resolution
+
+
+def test_glare_is_resolution_independent(scene540, scene1080):
+    _, small_g = gl.glare(scene540)
+    _, big_g = gl.glare(scene1080)
+    a = im.area_downsample(small_g, 135, 240)
+    b = im.area_downsample(big_g, 135, 240)
+    l1 = np.abs(a - b).sum() / np.abs(b).sum()
+    peak = np.abs(a - b).max() / b.max()
+    print(f"resolution independence: L1 {l1:.4f}, peak {peak:.4f}")
+    assert l1 <= RES_L1
+    assert peak <= RES_PEAK
+
+
+# ---------------------------------------------------------------- afterimage
+
+
+def test_afterimage_accumulates_and_decays():
+    state = gl.Afterimage()
+    one = np.ones((3, 4, 5), np.float32)
+    np.testing.assert_array_equal(state.accumulate(one, 0.5), 1.0)
+    np.testing.assert_array_equal(state.accumulate(one * 0, 0.5), 0.5)
+    np.testing.assert_array_equal(state.accumulate(one * 0, 0.5), 0.25)
+    np.testing.assert_array_equal(state.accumulate(np.ones((3, 2, 2), np.float32), 0.5), 1.0)
+    state.reset()
+    assert state.buffer is None
+    with pytest.raises(ValueError, match="decay"):
+        state.accumulate(one, 1.0)
+
+
+def test_moving_light_leaves_a_decaying_trail():
+    # A light jumps 32 px (8 buffer texels) per frame; the glow around each earlier
+    # position holds the light's energy times 0.6 per frame since.
+    state = gl.Afterimage()
+    for x in (16, 48, 80):
+        img = np.full((64, 128, 3), 0.2, np.float32)
+        img[30:34, x : x + 4] = 50.0
+        _, last = gl.glare(img, state=state, afterimage=0.6, streaks=0)
+    energy = [last[:, x - 12 : x + 16, 1].sum() for x in (16, 48, 80)]
+    assert energy[1] / energy[2] == pytest.approx(0.6, rel=0.05)
+    assert energy[0] / energy[2] == pytest.approx(0.36, rel=0.05)
+    # Without a state there is no trail.
+    _, alone = gl.glare(img, afterimage=0.6, streaks=0)
+    assert alone[:, 4:28, 1].sum() < 1e-3 * energy[0]
+
+
+# ---------------------------------------------------------------- hard cases
+
+
+HARD_SHAPES = [(1, 1, 3), (1, 9, 4), (9, 1, 3), (7, 13, 4), (0, 4, 3), (4, 0, 4)]
+
+
+@pytest.mark.parametrize("shape", HARD_SHAPES)
+@pytest.mark.parametrize("fill", [np.nan, np.inf, -np.inf, 1e30, 0.0])
+def test_hard_inputs_give_finite_output(shape, fill):
+    img = np.full(shape, fill, np.float32)
+    if img.size:
+        img.flat[0] = 5.0
+    settings = {"streaks": 6, "streak_angle": 17.0, "buffer_size": 0.01}
+    comp, g = gl.glare(img, **settings)
+    applied = gl.apply(img, {}, **settings)
+    ref_comp, ref_g = gl.reference(img, **settings)
+    for out in (comp, g, applied, ref_comp, ref_g):
+        assert np.isfinite(out).all()
+    assert comp.shape == applied.shape == ref_comp.shape == shape
+    assert g.shape == shape[:2] + (3,)
+    weight = np.full(shape[:2], fill, np.float32)
+    assert np.isfinite(gl.apply(img, {"glare_weight": weight}, weight_source="aov")).all()
+
+
+def test_one_bad_pixel_does_not_poison_the_glare(scene540):
+    img = scene540.copy()
+    img[100, 100] = np.nan
+    img[200, 300] = np.inf
+    comp, g = gl.glare(img)
+    assert np.isfinite(comp).all() and np.isfinite(g).all()
+    _, clean = gl.glare(scene540)
+    far = np.s_[400:, 600:]
+    np.testing.assert_allclose(g[far], clean[far], atol=1e-3 * clean.max())
+
+
+def test_alpha_zero_and_all_zero():
+    img = np.zeros((9, 16, 4), np.float32)
+    comp, g = gl.glare(img)
+    assert (comp == 0).all() and (g == 0).all()
+    img[..., :3] = 3.0  # bright but fully transparent: alpha is not a weight by default
+    assert gl.glare(img)[1].max() > 0
+    assert gl.glare(img, weight_source="alpha")[1].max() == 0.0
+
+
+def test_fast_fft_sizes():
+    for n in (1, 7, 97, 1000, 1781):
+        m = gl._fast_len(n)
+        assert m >= n and m < 1.25 * n + 2
+        r = m
+        for p in (2, 3, 5):
+            while r % p == 0:
+                r //= p
+        assert r == 1
