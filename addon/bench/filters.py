@@ -4,8 +4,8 @@ luminance Sobel the talk argues against), plus the Fresnel error table: the talk
 glass, each evaluated per pixel over a frame of N.E values.
 
 The filters are exact as specified (there is no slower reference to measure them
-against); their rows report time only, and the edge rows say how much of a
-green/magenta equal-luminance boundary each detector sees.
+against): their rows report time only, and the edge rows say in their note how
+much of an equal-luminance green/magenta boundary each detector sees.
 """
 
 import numpy as np
@@ -74,16 +74,18 @@ def run(quick=False):
         effect = next(e for e in filters.EFFECTS if e.name == name)
         t = median_seconds(lambda fn=fn: fn(image, {}), repeats)
         note = "defaults: " + ", ".join(f"{k} {v:g}" for k, v in effect.defaults().items())
-        error = {}
         if name == "edges":
-            error = {"green_magenta_vs_black_white": seen["colour_edge"]}
+            note += (
+                f"; an equal-luminance green/magenta step gives {seen['colour_edge']:.0%} "
+                "of a black/white one"
+            )
         rows.append(
             {
                 "effect": name,
                 "path": "fast",
                 "seconds": t,
                 "size": size,
-                "error": error,
+                "error": {},
                 "note": note,
             }
         )
@@ -94,8 +96,9 @@ def run(quick=False):
             "path": "luminance Sobel (for comparison)",
             "seconds": t,
             "size": size,
-            "error": {"green_magenta_vs_black_white": seen["luminance_sobel"]},
-            "note": "grey-scale 3x3 Sobel: blind to equal-luminance colour edges",
+            "error": {},
+            "note": "grey-scale 3x3 Sobel: an equal-luminance green/magenta step gives "
+            f"{seen['luminance_sobel']:.0%} of a black/white one",
         }
     )
     rows.extend(_fresnel_rows(h, w, repeats))

@@ -142,8 +142,10 @@ class Water:
     seed: seed of :attr:`rng`, the generator :meth:`rain` draws from.
 
     Attributes: ``h`` and ``h_prev`` (current and previous heights, ``(H, W)``
-    float32; assigning to them copies into the simulation's buffers), ``frame``
-    (steps taken), ``rng`` (``np.random.Generator``).
+    float32), ``frame`` (steps taken), ``rng`` (``np.random.Generator``). ``h`` and
+    ``h_prev`` are the simulation's own buffers, which trade places every step
+    (no copying): edit them in place or assign to them (which copies in), and
+    copy them to keep a frame.
     """
 
     def __init__(self, height, width, *, k=0.25, half_life=30.0, edge="wrap", seed=0):
