@@ -67,6 +67,8 @@ class _Cache:
         self.grid = colliders.Grid(lo, hi, rows, cols)
         self.shapes = colliders.shapes(s.collider_collection, obj, depsgraph, s.collider_shape)
         self.plane_name = obj.name
+        #: objects whose edits (transform, geometry) change this simulation
+        self.watched = {obj.name, *(sh.name for sh in self.shapes)}
         self.depth = self._depth(s.start_frame)
         self.keyframes = {0: (self.water.state(), self.depth)}
 
@@ -179,6 +181,31 @@ def _on_frame_change(scene, depsgraph=None):
     update_scene(scene, depsgraph)
 
 
+def edited(depsgraph):
+    """Drop the caches that an edit in ``depsgraph`` makes stale: a moved or
+    reshaped plane or collider, or changed keyframes while colliders exist.
+    Frame changes do not come through here, so playback keeps the caches."""
+    if not _CACHES:
+        return
+    objects, keys = set(), False
+    for update in depsgraph.updates:
+        block = getattr(update.id, "original", update.id)
+        if isinstance(block, bpy.types.Action):
+            keys = True
+        elif isinstance(block, bpy.types.Object) and (
+            update.is_updated_transform or update.is_updated_geometry
+        ):
+            objects.add(block.name)
+    for name, entry in list(_CACHES.items()):
+        if entry.watched & objects or (keys and entry.shapes):
+            del _CACHES[name]
+
+
+@persistent
+def _on_depsgraph_update(_scene, depsgraph):
+    edited(depsgraph)
+
+
 @persistent
 def _on_load(_filepath=None, *_args):
     clear()
@@ -189,6 +216,7 @@ def _on_load(_filepath=None, *_args):
 _HANDLERS = (
     (bpy.app.handlers.frame_change_pre, _on_frame_change),
     (bpy.app.handlers.load_post, _on_load),
+    (bpy.app.handlers.depsgraph_update_post, _on_depsgraph_update),
 )
 
 

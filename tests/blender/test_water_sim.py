@@ -180,3 +180,20 @@ def test_unregister_removes_the_handlers(bpy, water):
     finally:
         package.register()
     assert sim._on_frame_change in bpy.app.handlers.frame_change_pre
+
+
+def test_editing_a_collider_drops_the_cache_and_playing_keeps_it(bpy, plane, water):
+    ops, sim = water
+    scene = bpy.context.scene
+    ball = falling_ball(bpy, scene, plane, [(1, 0.5), (20, -0.5)])
+    ops.add_water(plane, scene)
+    for frame in range(1, 30):
+        scene.frame_set(frame)
+    before = sim.simulate(plane, 29).h.copy()
+    bpy.context.view_layer.update()
+    assert plane.name in sim._CACHES  # frame changes and plain updates keep it
+    ball.location = (0.5, 0.0, -0.5)
+    ball.keyframe_insert("location", frame=20)
+    bpy.context.view_layer.update()
+    assert plane.name not in sim._CACHES
+    assert not np.array_equal(before, sim.simulate(plane, 29).h)
