@@ -389,22 +389,25 @@ class Water:
 
 
 def _central(h, axis, edge):
-    """``h[i+1] - h[i-1]`` along ``axis`` (wrapped or edge-repeated)."""
+    """``h[i+1] - h[i-1]`` along ``axis`` of a 2-D array (wrapped or edge-repeated),
+    by slicing in place (no transposed views: they would walk memory by columns)."""
     n = h.shape[axis]
-    moved = np.moveaxis(h, axis, 0)
-    out = np.empty_like(moved)
+
+    def part(index):
+        return (slice(None), index) if axis == 1 else (index, slice(None))
+
+    out = np.empty(h.shape, np.float32)
     if n < 3:
-        if edge == "wrap":
-            out[...] = np.roll(moved, -1, axis=0) - np.roll(moved, 1, axis=0)
-        else:
-            out[...] = (
-                moved[np.minimum(np.arange(n) + 1, n - 1)] - moved[np.maximum(np.arange(n) - 1, 0)]
-            )
-        return np.moveaxis(out, 0, axis)
-    np.subtract(moved[2:], moved[:-2], out=out[1:-1])
-    np.subtract(moved[1], moved[-1] if edge == "wrap" else moved[0], out=out[0])
-    np.subtract(moved[0] if edge == "wrap" else moved[-1], moved[-2], out=out[-1])
-    return np.moveaxis(out, 0, axis)
+        i = np.arange(n)
+        hi = (i + 1) % n if edge == "wrap" else np.minimum(i + 1, n - 1)
+        lo = (i - 1) % n if edge == "wrap" else np.maximum(i - 1, 0)
+        out[...] = np.take(h, hi, axis=axis) - np.take(h, lo, axis=axis)
+        return out
+    np.subtract(h[part(slice(2, None))], h[part(slice(None, -2))], out=out[part(slice(1, -1))])
+    wrap = edge == "wrap"
+    np.subtract(h[part(1)], h[part(-1 if wrap else 0)], out=out[part(0)])
+    np.subtract(h[part(0 if wrap else -1)], h[part(-2)], out=out[part(-1)])
+    return out
 
 
 def normals(h, *, strength=1.0, edge="wrap"):
@@ -427,7 +430,8 @@ def normals(h, *, strength=1.0, edge="wrap"):
     out = np.empty(arr.shape + (3,), np.float32)
     if arr.size == 0:
         return out
-    arr = sanitize(arr)
+    if not (arr.min() >= -CEILING and arr.max() <= CEILING):  # NaN fails both
+        arr = sanitize(arr)
     half = np.float32(-0.5 * strength)
     gx = _central(arr, 1, edge)
     gx *= half
