@@ -2,7 +2,8 @@
 
 The scene (96x54, Cycles CPU, 2 samples, no denoising, float EXR output): a small,
 very bright emissive sphere ("lamp") that moves right over frames 1-3, in front of a
-dim diffuse wall, and a green sphere 4 m nearer, right of centre (out of focus for DOF).
+dim wall, and a green sphere 4 m nearer, right of centre (out of focus for DOF).
+Every surface only emits, so even 2 samples give a nearly noise-free image.
 """
 
 import os
@@ -36,7 +37,7 @@ def material(name, color, strength):
     if hasattr(m, 'use_nodes') and not m.node_tree:
         m.use_nodes = True
     b = m.node_tree.nodes['Principled BSDF']
-    b.inputs['Base Color'].default_value = (*color, 1)
+    b.inputs['Base Color'].default_value = (0, 0, 0, 1)  # emission only: no sampling noise
     b.inputs['Emission Color'].default_value = (*color, 1)
     b.inputs['Emission Strength'].default_value = strength
     return m
