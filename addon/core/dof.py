@@ -55,13 +55,14 @@ area-scaled to octave ``o``. At full size: ``t_0 = clamp(r / R_1, 0, 1)`` and
 ``out = mix(sharp, up(B), t_0 * (1 - SHARP_FLOOR))``: the talk keeps a little of the sharp
 frame at every blur amount because a 100% weight on a low-resolution image aliases.
 
-Near blur (beyond the talk; ``near_blur`` = 0 adds nothing): the near mask
-``m = clamp(r_near / R_1, 0, 1)`` (``r_near`` the radius of pixels in front of the focus
-plane, 0 elsewhere) and the frame premultiplied by it are scaled and blurred
-with level ``k``'s octave and passes, ``k`` the first level whose radius reaches the
-largest near radius, and scaled back to full size; where the blurred mask
-``M`` exceeds ``m`` the foreground is spread over what lies behind it:
-``out = mix(out, blur(frame * m) / M, near_blur * clamp(2 (M - m), 0, 1))``.
+Near blur (beyond the talk; ``near_blur`` = 0 adds nothing): a premultiplied near-field
+layer in which every pixel in front of the focus plane scatters its colour with the blur
+of its own near radius ``r_near``: for each level ``j = 1 .. n`` the octave's frame times
+the hat weight ``w_j(r_near)`` (and the weight alone, as coverage) is blurred with level
+``j``'s passes, and the levels are summed, coarse to fine, into colour ``N`` and coverage
+``A``. The pixel's own share is ``a = 1 - w_0(r_near)``; where the layer covers more than
+that, the foreground is spread over what lies behind it:
+``out = mix(out, N / A, near_blur * clamp(A - a, 0, 1))``.
 
 Debug view (the talk's tint): ``u = r / (max_blur * W)`` in [0, 1];
 ``out = mix(out, tint, 0.5 u)``, tint purple ``(1, 0, 1)`` in front of the focus plane,
@@ -498,30 +499,56 @@ def blend_levels(sharp, radius):
     return _mix_into(up, sharp, t)
 
 
-def _blurred_at(image, level):
-    """``image`` blurred like level ``level`` and scaled back to its size."""
-    octave, passes = level_spec(level)
-    sizes, scaled = _pyramid(image, octave)
-    arr = _passes(scaled[-1], passes)
-    for size in reversed(sizes[:-1]):
-        arr = _upsample(arr, *size)
-    return arr
+def hat_weight(radius, j, n):
+    """Weight of level ``j`` (0 = sharp) among levels ``0 .. n`` for blur ``radius``
+    (pixels): the piecewise linear hat over the knots ``level_radius(0 .. n)``; level
+    ``n`` takes every radius beyond its own."""
+    mid = level_radius(j)
+    rising = (np.clip((radius - level_radius(j - 1)) / np.float32(mid - level_radius(j - 1)),
+                      0.0, 1.0) if j > 0 else np.ones_like(radius))
+    if j == n:
+        return rising
+    hi = level_radius(j + 1)
+    falling = np.clip((np.float32(hi) - radius) / np.float32(hi - mid), 0.0, 1.0)
+    return np.where(radius <= mid, rising, falling)
+
+
+def _near_layer(sharp, near):
+    """Premultiplied near-field layer: every pixel scatters its colour with the blur
+    levels of its own near radius (hat weights), summed coarse to fine. Returns the
+    layer's colour sum and coverage at full size."""
+    n = levels_needed(float(near.max()))
+    top = level_spec(n)[0]
+    sizes, scaled = _pyramid(sharp, top)
+    _, radii = _pyramid(near, top)
+    colour = coverage = None
+    for octave in range(top, 0, -1):
+        if colour is not None:
+            colour, coverage = _upsample(colour, *sizes[octave]), _upsample(coverage, *sizes[octave])
+        else:
+            colour = np.zeros(sizes[octave] + sharp.shape[2:], np.float32)
+            coverage = np.zeros(sizes[octave], np.float32)
+        for j in range(1, n + 1):
+            if level_spec(j)[0] != octave:
+                continue
+            wgt = hat_weight(radii[octave], j, n)
+            passes = level_spec(j)[1]
+            colour += _passes(scaled[octave] * wgt[..., None], passes)
+            coverage += _passes(wgt, passes)
+    return _upsample(colour, *sizes[0]), _upsample(coverage, *sizes[0])
 
 
 def near_spread(out, sharp, signed_radius, strength):
     """Spread foreground (near-field) blur over what lies behind it (module docstring).
     Returns ``out`` changed in place."""
     near = np.maximum(-signed_radius, 0.0)
-    largest = float(near.max()) if near.size else 0.0
-    if strength <= 0 or largest <= 0:
+    if strength <= 0 or not near.size or not near.max() > 0:
         return out
-    m = np.clip(near * np.float32(1.0 / level_radius(1)), 0.0, 1.0)
-    level = levels_needed(largest)
-    mask = _blurred_at(m, level)
-    colour = _blurred_at(sharp * m[..., None], level)
-    colour /= np.maximum(mask, np.float32(1e-6))[..., None]
-    a = np.clip(np.float32(2.0) * (mask - m), 0.0, 1.0) * np.float32(strength)
-    out += (colour - out) * a[..., None]
+    colour, coverage = _near_layer(sharp, near)
+    own = np.float32(1.0) - hat_weight(near, 0, levels_needed(float(near.max())))
+    excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
+    colour /= np.maximum(coverage, np.float32(1e-6))[..., None]
+    out += (colour - out) * excess[..., None]
     return out
 
 

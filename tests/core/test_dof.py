@@ -216,7 +216,10 @@ def test_near_blur_spreads_the_foreground_over_a_sharp_background():
     off = dof.apply(image, {"depth": depth}, **settings)
     on = dof.apply(image, {"depth": depth}, **settings, near_blur=1.0)
     np.testing.assert_array_equal(off[:, 70:], image[:, 70:])  # the talk: a hard silhouette
-    assert on[:, 62, 0].min() > 0.5  # the foreground's blur now covers the background
+    radius = -dof.signed_radius(depth, dof.EFFECT.settings(settings))[0, 0]  # 4.5 px
+    assert radius > 4.0
+    row = on[48, 60:66, 0]  # the foreground's blur now covers the background next to it
+    assert row[1] > 0.5 and (np.diff(row) < 0).all() and row[-1] > 0.2
     np.testing.assert_allclose(on[:, 120:], image[:, 120:], atol=1e-6)  # only nearby
 
 
