@@ -131,11 +131,17 @@ def frame_path(directory, stem, frame, ext):
     return os.path.join(directory, f"{stem}_{frame:04d}.{ext}")
 
 
-def load_sequence(path, name, frames):
-    """A Blender image sequence starting at file ``path``, for scene frames
-    ``frames`` (first, last); numbered files are named by scene frame."""
+def load_sequence(path, name):
+    """A Blender image sequence starting at file ``path`` (files are named by scene
+    frame). The path is stored relative to the saved .blend where possible, so a
+    farm that mirrors the project folder finds the files."""
     img = bpy.data.images.load(path, check_existing=False)
     img.name = name
     img.source = "SEQUENCE"
     img.colorspace_settings.name = "Non-Color"
+    if bpy.data.filepath:
+        try:
+            img.filepath = bpy.path.relpath(path)
+        except ValueError:  # another drive: keep the absolute path
+            pass
     return img

@@ -98,3 +98,6 @@ def remove(obj):
     s.material = None
     if mat.name in bpy.data.materials:
         bpy.data.materials.remove(mat)
+    group = bpy.data.node_groups.get(shader_spec.SPEC["name"])
+    if group is not None and group.users == 0:  # the last water plane is gone
+        bpy.data.node_groups.remove(group)

@@ -34,6 +34,9 @@ def add_water(obj, scene):
         remove_water(obj)
         return message
     material.create(obj)
+    # The frame-change handler rewrites images while a render runs: Blender asks
+    # handlers that change data during rendering to lock the interface.
+    scene.render.use_lock_interface = True
     return ""
 
 
@@ -78,9 +81,9 @@ def use_bake(obj, directory, first, last):
     s = obj.rtfx_water
     old = _sequence_images(s)
     normal = image.load_sequence(image.frame_path(directory, NORMAL_STEM, first, "exr"),
-                                 f"{obj.name} Normal Baked", (first, last))
+                                 f"{obj.name} Normal Baked")
     height = image.load_sequence(image.frame_path(directory, HEIGHT_STEM, first, "exr"),
-                                 f"{obj.name} Height Baked", (first, last))
+                                 f"{obj.name} Height Baked")
     material.set_images(s.material, normal, height)
     material.use_sequence(s.material, first, last - first + 1)
     for img in old:

@@ -25,6 +25,10 @@ K_DESCRIPTION = (
 )
 
 
+#: Folders may be given relative to the .blend ("//...").
+_RELATIVE = {"PATH_SUPPORTS_BLEND_RELATIVE"}
+
+
 def _invalidate(self, _context):
     from . import sim  # sim imports this module; import here to avoid a cycle
 
@@ -104,11 +108,11 @@ class RTFXWaterSettings(bpy.types.PropertyGroup):
     material: PointerProperty(name="Material", type=bpy.types.Material)
     baked: BoolProperty(name="Baked", description="The material reads the baked image sequences", default=False)
     bake_directory: StringProperty(
-        name="Bake Directory", subtype="DIR_PATH", default="//rtfx_water/",
+        name="Bake Directory", subtype="DIR_PATH", default="//rtfx_water/", options=_RELATIVE,
         description="Folder for the baked height and normal EXR sequences",
     )
     export_directory: StringProperty(
-        name="Export Directory", subtype="DIR_PATH", default="//rtfx_water_export/",
+        name="Export Directory", subtype="DIR_PATH", default="//rtfx_water_export/", options=_RELATIVE,
         description="Folder for the exported tileable normal maps",
     )
     export_format: EnumProperty(

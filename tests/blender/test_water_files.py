@@ -142,3 +142,41 @@ def test_export_needs_wrap_borders(bpy, rainy_plane, water, tmp_path):
     with pytest.raises(RuntimeError, match="Wrap"):
         bpy.ops.rtfx.water_export()
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_the_baked_sequence_renders_like_the_live_simulation(bpy, rainy_plane, water, tmp_path):
+    _, _, image = water
+    scene = bpy.context.scene
+    bpy.ops.object.camera_add(location=(0, -2.5, 1.5), rotation=(1.0, 0, 0))
+    scene.camera = bpy.context.object
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    if world.node_tree is None:
+        world.use_nodes = True
+    tree = world.node_tree
+    checker = tree.nodes.new("ShaderNodeTexChecker")  # something sharp to reflect
+    checker.inputs["Scale"].default_value = 8.0
+    tree.links.new(tree.nodes.new("ShaderNodeTexCoord").outputs["Generated"], checker.inputs["Vector"])
+    tree.links.new(checker.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    r = scene.render
+    r.engine, scene.cycles.samples, scene.cycles.seed = "CYCLES", 2, 0
+    r.resolution_x = r.resolution_y = 24
+    r.image_settings.file_format = "OPEN_EXR"
+
+    def render(name, frame):
+        scene.frame_set(frame)
+        r.filepath = str(tmp_path / f"{name}.exr")
+        bpy.ops.render.render(write_still=True)
+        return load(bpy, r.filepath)
+
+    live = [render(f"live{f}", f) for f in (2, 3)]
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
+    rainy_plane.rtfx_water.bake_directory = "//bake/"
+    bpy.context.view_layer.objects.active = rainy_plane
+    assert bpy.ops.rtfx.water_bake() == {"FINISHED"}
+    node = rainy_plane.rtfx_water.material.node_tree.nodes["RTFX Water Normal"]
+    assert node.image.filepath.startswith("//bake/")  # relative: farms mirror the folder
+    baked = [render(f"baked{f}", f) for f in (2, 3)]
+    assert np.abs(live[0] - live[1]).max() > 0.05  # the frames differ...
+    assert np.array_equal(live[0], baked[0]) and np.array_equal(live[1], baked[1])  # ...the bake does not

@@ -70,6 +70,7 @@ def test_add_creates_settings_image_material_and_remove_removes_them(bpy, plane)
     assert len(bpy.data.images) == images and len(bpy.data.materials) == materials
     assert not plane.is_property_set("rtfx_water") and not plane.rtfx_water.enabled
     assert len(plane.data.materials) == 0
+    assert "RTFX Water" not in bpy.data.node_groups  # no other water plane uses it
 
 
 def test_adding_twice_is_refused(bpy, plane, water):
