@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "apply": ("passes.cli_apply", "apply effects to existing renders (EXR or plain images)"),
     "passes": ("passes.cli_passes", "print which render passes an effect chain needs and why"),
     "bench": ("bench", "print speed and error figures"),
+    "presets": ("presets.cli_presets", "list, check, show, import and export look presets"),
 }
 
 
