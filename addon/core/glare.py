@@ -277,26 +277,34 @@ def streak_directions(streaks, streak_angle):
 def _glow_axis(arr, d, axis):
     # Bilinear taps at +-d along one axis (clamp to edge): with d = n + f the tap at
     # +d weighs texel n by (1 - f) and n + 1 by f, mirrored for -d; 1/2 per tap.
+    # Mirrored texels share a weight, so each pair is added before one multiply.
     n = int(math.floor(d))
     f = d - n
-    taps = {}
-    for o, w in ((-n - 1, f), (-n, 1.0 - f), (n, 1.0 - f), (n + 1, f)):
-        if w > 1e-7:
-            taps[o] = taps.get(o, 0.0) + 0.5 * w
     size = arr.shape[axis]
-    widths = [(0, 0)] * arr.ndim
-    widths[axis] = (n + 1, n + 1)
-    p = np.pad(arr, widths, mode="edge")
-    out = tmp = None
-    for o, w in taps.items():
-        start = n + 1 + o
-        sl = p[(slice(None),) * axis + (slice(start, start + size),)]
-        if out is None:
-            out = sl * np.float32(w)
-            tmp = np.empty_like(out)
-        else:
-            np.multiply(sl, np.float32(w), out=tmp)
-            out += tmp
+    m = n + 1
+    shape = list(arr.shape)
+    shape[axis] = size + 2 * m
+    p = np.empty(shape, np.float32)
+
+    def part(lo, hi):
+        return (slice(None),) * axis + (slice(lo, hi),)
+
+    p[part(m, m + size)] = arr
+    p[part(0, m)] = arr[part(0, 1)]
+    p[part(m + size, None)] = arr[part(size - 1, size)]
+
+    def tap(offset):
+        return p[part(m + offset, m + offset + size)]
+
+    if n == 0:
+        out = tap(0) * np.float32(1.0 - f)
+    else:
+        out = tap(-n) + tap(n)
+        out *= np.float32(0.5 * (1.0 - f))
+    if f > 1e-7:
+        outer = tap(-n - 1) + tap(n + 1)
+        outer *= np.float32(0.5 * f)
+        out += outer
     return out
 
 
@@ -461,7 +469,7 @@ def _finite(arr):
 
 #: Rows processed at a time at full resolution: the intermediates of a band stay
 #: in cache, and no full-frame temporary is ever allocated.
-BAND = 64
+BAND = 32
 
 
 def _gain(lum, a, s, clamp):
