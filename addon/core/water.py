@@ -274,15 +274,13 @@ class Water:
         h = self._h.astype(np.float64)
         p = self._p.astype(np.float64)
         d = self.damping
-        pairs = 0.0
-        for axis in (0, 1):
-            if self.edge == "wrap":
-                dh = h - np.roll(h, -1, axis=axis)
-                dp = p - np.roll(p, -1, axis=axis)
-            else:
-                dh, dp = np.diff(h, axis=axis), np.diff(p, axis=axis)
-            pairs += float(np.sum(dh * dp))
-        return float(np.sum(h * h) + d * np.sum(p * p) - 2 * d * np.sum(h * p) + d * self.k * pairs)
+        pairs = np.vdot(h[1:] - h[:-1], p[1:] - p[:-1])
+        pairs += np.vdot(h[:, 1:] - h[:, :-1], p[:, 1:] - p[:, :-1])
+        if self.edge == "wrap":  # the pairs across the seams
+            pairs += np.vdot(h[0] - h[-1], p[0] - p[-1])
+            pairs += np.vdot(h[:, 0] - h[:, -1], p[:, 0] - p[:, -1])
+        cross = np.vdot(h, p)
+        return float(np.vdot(h, h) + d * np.vdot(p, p) - 2 * d * cross + d * self.k * pairs)
 
     # -- disturbances ---------------------------------------------------------------
 
@@ -362,8 +360,13 @@ class Water:
 
     @classmethod
     def from_state(cls, state):
-        """Rebuild a :class:`Water` from :meth:`state` (validated)."""
+        """Rebuild a :class:`Water` from :meth:`state` (validated; scalars may also
+        be 0-d arrays, as an ``.npz`` file gives them back)."""
         try:
+            state = {
+                key: value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+                for key, value in state.items()
+            }
             h = np.asarray(state["h"])
             water = cls(
                 *h.shape,
@@ -375,13 +378,12 @@ class Water:
             water.h = h
             water.h_prev = state["h_prev"]
             frame = state["frame"]
-            rng_state = state["rng"]
-        except (KeyError, TypeError) as exc:
+            water.rng.bit_generator.state = state["rng"]
+        except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"state: not a Water state ({exc})") from None
-        if isinstance(frame, bool) or int(frame) != frame or frame < 0:
+        if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or frame < 0:
             raise ValueError(f"state: frame must be a whole number >= 0, got {frame!r}")
         water.frame = int(frame)
-        water.rng.bit_generator.state = rng_state
         return water
 
 

@@ -50,14 +50,19 @@ def test_k_half_is_allowed_and_its_checkerboard_grows_linearly_without_damping()
 # -- energy ----------------------------------------------------------------------
 
 
-def test_energy_is_multiplied_by_the_damping_factor_each_step():
-    w = Water(24, 20, k=0.3, half_life=12.0, edge="clamp")
-    w.add_drop(7, 5, radius=4, amount=1.0)
+@pytest.mark.parametrize(
+    "shape, edge",
+    [((24, 20), "clamp"), ((17, 9), "wrap"), ((2, 7), "wrap"), ((1, 5), "wrap"), ((3, 1), "clamp")],
+)
+def test_energy_is_multiplied_by_the_damping_factor_each_step(shape, edge):
+    w = Water(*shape, k=0.3, half_life=12.0, edge=edge)
+    w.h = np.random.default_rng(2).standard_normal(shape)
     w.step()
     for _ in range(40):
         before = w.energy()
         w.step()
         assert w.energy() == pytest.approx(before * w.damping, rel=1e-4)
+        assert w.energy() > 0
 
 
 def test_energy_is_conserved_without_damping():
@@ -244,6 +249,11 @@ def test_rain_is_deterministic_and_state_round_trips():
     assert a.h.any()
     with pytest.raises(ValueError, match="state"):
         Water.from_state({"h": np.zeros((2, 2))})
+    as_arrays = {k: np.asarray(v) if k != "rng" else v for k, v in a.state().items()}
+    assert np.array_equal(Water.from_state(as_arrays).h, a.h)
+    for key, bad in (("frame", 1.5), ("rng", {"state": 1}), ("h", np.zeros(4)), ("k", 0.7)):
+        with pytest.raises(ValueError, match="state|k: "):
+            Water.from_state({**a.state(), key: bad})
 
 
 def test_add_height_and_setters_do_not_alias_inputs():
