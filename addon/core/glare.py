@@ -25,7 +25,8 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
 
 2. Glare buffer: ``bright`` scaled down (area average; a Scale node, relative, by
    ``Buffer Size``) to ``h0 x w0 = round(H * Buffer Size) x round(W * Buffer Size)``
-   texels. All later steps run at this size or smaller.
+   texels, negative channels clamped to 0. All later steps run at this size or
+   smaller.
 
 3. Glow (circular component), ``GLOW_LEVELS`` = 3 levels summed with weights
    ``GLOW_WEIGHTS`` = (0.5, 0.3, 0.2) (a heavy-tailed sum of Gaussians). Level r
@@ -33,18 +34,20 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    (``h_r = max(1, round(h0 / 2^r))``) and applies ``Glow Passes`` = N passes of the
    4-tap jittered filter, pass i using k = ``GLOW_SERIES[i]`` (0, 1, 2, 2, 3, 3, 4, 4;
    the classic 0, 1, 2, 2, 3 for N = 5). A pass averages four bilinear taps (Translate
-   nodes with bilinear filtering, Mix Add, Multiply by 0.25) at offsets::
+   nodes with bilinear filtering, Mix Add, Multiply by 0.25; outside the buffer
+   repeats its edge texels) at offsets::
 
        (+-d, +-d) level-r texels,   d = (k + 0.5) * u
+       u = sqrt(max(S^2 - (T^2 - 1) / 4, 0) / (V(N) * T^2))      (:func:`glow_offsets`)
 
-   ``u = Glow Size * h0 / sqrt(V(N))`` with ``V(N) = sum(k^2 + k + 1/2)`` over the N
-   passes (V(5) = 28.5), so that each level is a near-Gaussian of standard deviation
-   ``Glow Size * H * 2^r`` pixels: Glow Size is the radius (sigma) of the smallest
-   glow as a fraction of the frame height. (The numpy path shrinks u slightly, by
-   less than 1 % at the defaults, to pay for the blur of the resampling itself:
-   :func:`glow_offsets`.) With u = 1 the taps sit exactly on texel corners, as in the
-   talk. Each level is scaled back up (bilinear) to the glare buffer size, weighted
-   and added.
+   with ``S = Glow Size * H * 2^r`` the target standard deviation in pixels,
+   ``T = H / h_r`` pixels per level texel, ``V(N) = sum(k^2 + k + 1/2)`` over the N
+   passes (V(5) = 28.5) and ``(T^2 - 1) / 4`` pixels^2 the blur that the area
+   downsample and the bilinear upsample add by themselves. So Glow Size is the
+   radius (sigma) of the smallest glow as a fraction of the frame height; at 1080
+   rows, Buffer Size 0.25 and Glow Size 0.02, u = 1.007 and the taps sit (almost)
+   exactly on texel corners, as in the talk. Each level is scaled back up
+   (bilinear) to the glare buffer size, weighted and added.
 
 4. Streaks (star component; none when ``Streaks`` = 0). D = ``Streaks`` directions
    at angles ``Streak Angle + j * 360 / D`` degrees (j = 0..D-1), each run on the
@@ -63,9 +66,8 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    with a = ``Streak Length`` (attenuation per step, 0..1). The N passes compose to
    exactly ``a_c^x / sum_{x'<4^N} a_c^x'`` at x = 0 .. 4^N - 1 steps (the base-4
    digits of x pick one tap per pass): streaks reach 64/270 = 0.24 of the frame
-   height. Color Shift > 0 makes red streaks longer
-   and blue ones shorter: the spectral spread of diffraction. The star is the mean of
-   the D streaks.
+   height. Color Shift > 0 makes red streaks longer and blue ones shorter: the
+   spectral spread of diffraction. The star is the mean of the D streaks.
 
 5. Glare = glow + star (each integrates to the bright pass's total, per channel),
    scaled up once (bilinear) to the frame size: the ``Glare`` output.
@@ -76,6 +78,10 @@ Afterimage (render-pass operator only: the compositor has no memory between
 frames): with ``afterimage`` = d > 0, the glare buffer used in steps 3-4 is
 ``B_t = bright_t + d * B_{t-1}`` (an :class:`Afterimage` object carries B across
 frames), i.e. the bright pass of earlier frames, decayed by d per frame.
+
+Cost: the only full-resolution work is the bright pass (computed band by band as
+one gain per pixel and shrunk at once) and the final bilinear upsample fused with
+the add; everything else runs in the small buffer.
 
 Two settings are not node sockets: ``weight_source`` (the node group uses its Glare
 Weight input when it is connected) and ``afterimage`` (see above).
