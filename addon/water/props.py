@@ -68,8 +68,10 @@ class RTFXWaterSettings(bpy.types.PropertyGroup):
         default=0.01, min=0.0005, max=0.5, precision=4, subtype="FACTOR", update=_invalidate,
     )
     drop_amount: FloatProperty(
-        name="Drop Strength", description="Depth a rain drop pushes the surface down at its centre (height units)",
-        default=1.0, min=0.0, soft_max=10.0, max=1000.0, update=_invalidate,
+        name="Drop Strength",
+        description="Depth a rain drop pushes the surface down at its centre, as a fraction of "
+                    "the drop's radius (so drops look the same at any grid resolution)",
+        default=0.5, min=0.0, soft_max=5.0, max=1000.0, update=_invalidate,
     )
     seed: IntProperty(name="Seed", description="Random seed of the rain", default=0, min=0, update=_invalidate)
     collider_collection: PointerProperty(

@@ -56,9 +56,10 @@ class _Cache:
     def __init__(self, obj, s, depsgraph):
         rows, cols = grid_shape(obj, s.resolution)
         self.signature = _signature(obj, s)
+        radius = s.drop_size * max(rows, cols)  # texels
         self.settings = dict(
-            rain_rate=s.rain_rate, drop_radius=s.drop_size * max(rows, cols),
-            drop_amount=-s.drop_amount, strength=s.collider_strength,
+            rain_rate=s.rain_rate, drop_radius=radius,
+            drop_amount=-s.drop_amount * radius, strength=s.collider_strength,
             start=s.start_frame, interval=s.cache_interval,
         )
         self.water = core.Water(rows, cols, k=s.wave_speed, half_life=s.half_life,
@@ -70,7 +71,9 @@ class _Cache:
         #: objects whose edits (transform, geometry) change this simulation
         self.watched = {obj.name, *(sh.name for sh in self.shapes)}
         self.depth = self._depth(s.start_frame)
-        self.keyframes = {0: (self.water.state(), self.depth)}
+        # Kept states only: the collider depths are recomputed from the keyframes
+        # on replay (the same computation, so the same numbers).
+        self.keyframes = {0: self.water.state()}
 
     def _depth(self, frame):
         if not self.shapes:
@@ -93,7 +96,7 @@ class _Cache:
             w.add_height(push.astype(np.float32))
             self.depth = depth
         if w.frame % st["interval"] == 0:
-            self.keyframes[w.frame] = (w.state(), self.depth)
+            self.keyframes[w.frame] = w.state()
 
     def field(self, frame, *, cancel=None):
         """The Water at scene ``frame`` (frames before the start are flat)."""
@@ -102,9 +105,8 @@ class _Cache:
             base = max(f for f in self.keyframes if f <= target)
             if not base <= self.water.frame <= target:
                 # Behind us, or a kept state is closer: replay from the kept state.
-                state, depth = self.keyframes[base]
-                self.water = core.Water.from_state(state)
-                self.depth = None if depth is None else depth.copy()
+                self.water = core.Water.from_state(self.keyframes[base])
+                self.depth = self._depth(self.settings["start"] + base)
             while self.water.frame < target:
                 if cancel is not None and cancel():
                     return None
