@@ -26,14 +26,23 @@ Fast path (Kawase's blend of blur images, generalised to as many levels as neede
 ----------------------------------------------------------------------------------
 Octave ``o >= 1`` is the frame area-scaled to half the size of octave ``o - 1`` (octave 0
 is the frame): ``max(1, round(h / 2)) x max(1, round(w / 2))`` of the previous size (node:
-Scale, Relative, X = Y = 0.5, chained). Blur level ``i`` is octave ``o(i)`` blurred with
-4-tap jittered passes (each pass ``k``: the mean of four bilinear taps at
-``(+-(k + 0.5), +-(k + 0.5))`` texels of that buffer; node: four Translate nodes with
-bilinear interpolation, offsets in buffer pixels, averaged):
+Scale, Relative, X = Y = 0.5, chained); the radius map ``r`` is scaled the same way
+(``r_o``). Blur level ``i`` is octave ``o(i)`` blurred with 4-tap jittered passes (each
+pass ``k``: the mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))`` texels of that
+buffer; node: four Translate nodes with bilinear interpolation, offsets in buffer pixels,
+averaged), as a weighted blur that keeps sharp pixels out of blurred neighbours (an
+in-focus highlight must not halo over the blurred background behind it, which is what a
+thin lens does and Kawase's plain blur does not):
+
+    w_i = clamp((r_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
+    L_i = blur_i(octave * w_i) / blur_i(w_i)
+
+(node: Map Range of the scaled radius, Multiply, the Translate chain on colour and
+weight, which can ride in the alpha channel, then Divide), with these passes:
 
     level 1:       octave 1, passes 0
     level 2m:      octave m, passes 0, 1          (m >= 1)
-    level 2m + 1:  octave m, passes 0, 1, 0, 1    (level 2m blurred again with 0, 1)
+    level 2m + 1:  octave m, passes 0, 1, 0, 1
 
 Level ``i`` stands for a disc of radius ``R_i = 2 sigma_i`` (a uniform disc of radius R
 has standard deviation R/2 per axis), ``sigma_i^2 = 4^o (V + 1/12 + 1/6) - 1/12`` px^2
@@ -145,7 +154,7 @@ def level_spec(i):
     """``(octave, passes)`` of blur level ``i >= 1``: its buffer is the frame scaled by
     ``2**-octave`` and blurred with :func:`kawase_pass` for each k in ``passes``.
     Level 1: octave 1, (0,); level 2m: octave m, (0, 1); level 2m + 1: octave m,
-    (0, 1, 0, 1) (level 2m blurred once more with 0, 1)."""
+    (0, 1, 0, 1)."""
     if i == 1:
         return 1, (0,)
     return i // 2, ((0, 1) if i % 2 == 0 else (0, 1, 0, 1))
@@ -445,20 +454,43 @@ def _passes(image, passes):
     return image
 
 
-class _Levels:
-    """Blur level images, each built once, from its octave's buffer or from the level
-    below it in the same octave (which is the same blur with fewer passes)."""
+#: Weight of pixels sharper than a level in that level (keeps the division defined).
+LEAK = 1e-3
 
-    def __init__(self, scaled):
-        self.scaled, self.cache = scaled, {}
+
+def level_weight(radius, j):
+    """How much a pixel of blur ``radius`` (pixels) takes part in level ``j``: 0 up to
+    ``R_(j-1)``, rising linearly to 1 at ``R_j``, plus :data:`LEAK`."""
+    lo, hi = level_radius(j - 1), level_radius(j)
+    return np.clip((radius - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0) + \
+        np.float32(LEAK)
+
+
+def _weighted_blur(image, weight, passes):
+    """``blur(image * weight) / blur(weight)``: a blur in which low-weight pixels give
+    (almost) nothing to their neighbours."""
+    c = image.shape[2]
+    if c == 3:  # colour and weight in one RGBA buffer
+        both = _passes(np.concatenate([image * weight[..., None], weight[..., None]], axis=2),
+                       passes)
+        colour, total = both[..., :c], both[..., c]
+    else:
+        colour, total = _passes(image * weight[..., None], passes), _passes(weight, passes)
+    colour /= total[..., None]
+    return colour
+
+
+class _Levels:
+    """Blur level images, each built once from its octave's buffer and radius map."""
+
+    def __init__(self, scaled, radii):
+        self.scaled, self.radii, self.cache = scaled, radii, {}
 
     def __getitem__(self, i):
         if i not in self.cache:
             octave, passes = level_spec(i)
-            below = i - 1 if i > 1 and level_spec(i - 1)[0] == octave else 0
-            start = self[below] if below else self.scaled[octave]
-            done = level_spec(below)[1] if below else ()
-            self.cache[i] = _passes(start, passes[len(done):])
+            weight = level_weight(self.radii[octave], i)
+            self.cache[i] = _weighted_blur(self.scaled[octave], weight, passes)
         return self.cache[i]
 
 
@@ -484,7 +516,7 @@ def blend_levels(sharp, radius):
     top = level_spec(n)[0]
     sizes, scaled = _pyramid(sharp, top)
     _, radii = _pyramid(radius, top)
-    levels = _Levels(scaled)
+    levels = _Levels(scaled, radii)
     blend, octave = levels[n].copy(), top
     for j in range(n - 1, 0, -1):
         while octave > level_spec(j)[0]:
