@@ -198,3 +198,48 @@ def test_editing_a_collider_drops_the_cache_and_playing_keeps_it(bpy, plane, wat
     bpy.context.view_layer.update()
     assert plane.name not in sim._CACHES
     assert not np.array_equal(before, sim.simulate(plane, 29).h)
+
+
+class _Layout:
+    """Stands in for a UILayout: records props and operators, checks the props exist."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def __getattr__(self, name):
+        return lambda *a, **k: _Layout(self.log)
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+
+    def prop(self, data, name, **_):
+        assert name in data.bl_rna.properties, name
+        self.log.append(name)
+
+    def operator(self, idname, **_):
+        self.log.append(idname)
+
+    def label(self, text="", **_):
+        self.log.append(f"label:{text}")
+
+
+def test_the_panel_draws_every_setting_and_operator(bpy, plane, water):
+    from addon.water import panel, props
+
+    ops, sim = water
+    context = type("Context", (), {"object": plane})()
+    log = []
+    panel.RTFX_PT_water.draw(type("P", (), {"layout": _Layout(log)})(), context)
+    assert log == ["rtfx.water_add"]
+    ops.add_water(plane, bpy.context.scene)
+    plane.rtfx_water.wave_speed = 0.7
+    sim.update_object(plane, 3)
+    log.clear()
+    panel.RTFX_PT_water.draw(type("P", (), {"layout": _Layout(log)})(), context)
+    settings = {n for n in props.RTFXWaterSettings.__annotations__}
+    internal = {"enabled", "height_image", "normal_image", "material", "baked"}
+    assert settings - internal <= set(log)
+    for op in ("rtfx.water_bake", "rtfx.water_export", "rtfx.water_remove"):
+        assert op in log
+    shown = " ".join(entry for entry in log if entry.startswith("label:"))
+    assert "above 1/2" in shown  # the refusal is shown where the artist looks
