@@ -414,3 +414,32 @@ def test_fast_fft_sizes():
             while r % p == 0:
                 r //= p
         assert r == 1
+
+
+@pytest.mark.parametrize("shape", [(3, 1, 1), (3, 1, 9), (3, 9, 1), (1, 2, 3)])
+def test_small_buffers_keep_energy_or_lose_it_only_off_the_edge(shape):
+    buf = np.ones(shape, np.float32)
+    glow = gl.glow_pass(buf, 2.7)
+    np.testing.assert_allclose(glow, 1.0, rtol=1e-6)  # clamp: a constant stays constant
+    att = (0.9,) * shape[0]
+    out = gl.streak(buf, direction=(0.6, 0.8), attenuation=att, step=0.5)
+    assert out.shape == shape and np.isfinite(out).all()
+    assert 0.0 < out.sum() <= buf.sum() + SUM_TOL  # black outside: light only leaves
+    with pytest.raises(ValueError, match="attenuation"):
+        gl.streak(buf, direction=(1.0, 0.0), attenuation=(0.9,) * (shape[0] + 1))
+    with pytest.raises(ValueError, match="step"):
+        gl.streak(buf, direction=(1.0, 0.0), attenuation=att, step=0.0)
+
+
+def test_outputs_are_float32():
+    rng = np.random.default_rng(12)
+    img = rng.random((20, 30, 4), dtype=np.float32) * 5
+    weight = rng.random((20, 30), dtype=np.float32)
+    outs = [
+        *gl.glare(img, streak_angle=13.0),
+        gl.apply(img, {}, threshold=0.5, alpha_bias=0.2),
+        gl.apply(img, {"glare_weight": weight}, weight_source="aov", alpha_scale=2.0),
+        *gl.reference(img),
+        gl.bright(img, threshold=1.0),
+    ]
+    assert all(o.dtype == np.float32 for o in outs)
