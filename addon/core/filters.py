@@ -297,38 +297,44 @@ def _finish(planes, look, strength):
     return _interleave(planes)
 
 
-def _difference(c, k, axis):
-    """``c[clip(x + k)] - c[clip(x - k)]`` along ``axis`` for a whole k >= 1: one
-    subtraction of slices inside, a small gather at the borders."""
+def _pair(c, k, axis, op):
+    """``op(c[clip(x + k)], c[clip(x - k)])`` along ``axis`` for a whole k >= 0
+    (op: np.add or np.subtract): one operation on slices inside, a small gather
+    at the borders."""
     n = c.shape[axis]
     out = np.empty(c.shape, np.float32)
     src, dst = np.moveaxis(c, axis, 0), np.moveaxis(out, axis, 0)
     if 2 * k < n:
-        np.subtract(src[2 * k :], src[: n - 2 * k], out=dst[k : n - k])
+        op(src[2 * k :], src[: n - 2 * k], out=dst[k : n - k])
         border = np.r_[0:k, n - k : n]
     else:
         border = np.arange(n)
     hi = np.minimum(border + k, n - 1)
     lo = np.maximum(border - k, 0)
-    dst[border] = src[hi] - src[lo]
+    dst[border] = op(src[hi], src[lo])
     return out
 
 
-def _pair_difference(c, offset, axis):
-    """``c(x + offset) - c(x - offset)`` with bilinear samples and repeated borders
-    (two Translate nodes and a subtraction), as a blend of whole-pixel differences:
-    with offset = k + f, ``(1 - f) D_k + f D_(k+1)`` (D_0 = 0)."""
+def _pair_blend(c, offset, axis, op):
+    """``op(c(x + offset), c(x - offset))`` with bilinear samples and repeated
+    borders (two Translate nodes and an Add or Subtract), as a blend of whole-pixel
+    pairs: with offset = k + f, ``(1 - f) P_k + f P_(k+1)``."""
     k = int(np.floor(offset))
     f = np.float32(offset - k)
     if f == 0:
-        return _difference(c, k, axis) if k else np.zeros(c.shape, np.float32)
-    d = _difference(c, k + 1, axis)
+        return _pair(c, k, axis, op)
+    d = _pair(c, k + 1, axis, op)
     d *= f
-    if k:
-        near = _difference(c, k, axis)
+    if k or op is np.add:  # P_0 is 0 for a difference, 2c for a sum
+        near = _pair(c, k, axis, op)
         near *= np.float32(1.0) - f
         d += near
     return d
+
+
+def _pair_difference(c, offset, axis):
+    """``c(x + offset) - c(x - offset)`` (see :func:`_pair_blend`)."""
+    return _pair_blend(c, offset, axis, np.subtract)
 
 
 def _edge_value(planes, thickness):
@@ -421,9 +427,8 @@ def apply_camera(image, passes=None, **settings):
         return _interleave(planes)
     rgb = planes[:3]
     j = s["jitter"] * planes.shape[2]
-    soft = shifted(rgb, -j, 2)
+    soft = _pair_blend(rgb, j, 2, np.add)
     soft += rgb
-    soft += shifted(rgb, j, 2)
     soft *= np.float32(1.0 / 3.0)
     c = _clip01(soft)
     boost = _power(c.copy(), 1.0 + s["contrast"])

@@ -92,11 +92,15 @@ def test_edge_pairs_equal_two_bilinear_samples_subtracted():
     # The fast whole-pixel blend must equal what two Translate nodes and a Subtract
     # compute, at fractional, whole and larger-than-image offsets.
     c = np.random.default_rng(0).random((37, 41)).astype(np.float32)
-    for offset in (0.3, 1.0, 1.7, 2.5, 20.2, 40.0):
+    for offset in (0.0, 0.3, 1.0, 1.7, 2.5, 20.2, 40.0):
         for axis in (0, 1):
             two_taps = filters.shifted(c, offset, axis) - filters.shifted(c, -offset, axis)
             fast = filters._pair_difference(c, offset, axis)
             assert np.abs(fast - two_taps).max() < EPS, (offset, axis)
+            two_taps = filters.shifted(c, offset, axis) + filters.shifted(c, -offset, axis)
+            fast = filters._pair_blend(c, offset, axis, np.add)
+            assert np.abs(fast - two_taps).max() < 2 * EPS, (offset, axis)
+    assert np.array_equal(filters._pair_blend(c, 0.0, 1, np.add), 2 * c)
 
 
 # -- illustration -------------------------------------------------------------------------
