@@ -17,7 +17,10 @@ groups rebuild; socket names are the Param labels in capitals)
 does not change with the render resolution. ``I(x + a, y + b)`` is the image moved
 by (-a, -b) pixels: a Translate node with X = -a, Y = -b, Interpolation Bilinear,
 Extension X and Y = Extend (border pixels repeat; fractional offsets interpolate
-linearly between the two nearest pixels). +y is up (row 0 at the bottom).
+linearly between the two nearest pixels). Blender 4.5's Translate has no Extend
+(only a wrap axis setting; Interpolation is a property there, not a socket), so on
+4.5 the pixels within one offset of the frame border may differ from this
+definition. +y is up (row 0 at the bottom).
 ``clamp01(v) = min(max(v, 0), 1)``; ``lum(c) = 0.2126 c.r + 0.7152 c.g + 0.0722 c.b``
 (Rec. 709). Colour maths is per channel (Separate Color, Math, Combine Color, or a
 Mix node where one exists). ``mix(a, b, t) = a + t (b - a)`` (Mix node, Factor t).
