@@ -37,6 +37,9 @@ thin lens does and Kawase's plain blur does not):
     w_i = clamp((r_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
     L_i = blur_i(octave * w_i) / blur_i(w_i)
 
+except that an odd level ``2m + 1`` uses the weight of level ``2m`` and continues its
+blurred sums with the two extra passes (a chain, as before the divide),
+
 (node: Map Range of the scaled radius, Multiply, the Translate chain on colour and
 weight, which can ride in the alpha channel, then Divide), with these passes:
 
@@ -415,19 +418,18 @@ def _downsample(arr, height, width):
 
 
 def _double_axis(arr, axis):
-    # Bilinear x2 with GPU pixel centres: output 2i samples 0.75 a[i] + 0.25 a[i-1],
-    # output 2i+1 samples 0.75 a[i] + 0.25 a[i+1] (edges clamp).
+    # Bilinear x2 with GPU pixel centres: output 2i samples a[i] - (a[i] - a[i-1]) / 4,
+    # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp).
     n = arr.shape[axis]
     pair = np.empty(arr.shape[:axis] + (n, 2) + arr.shape[axis + 1 :], np.float32)
     a, p = np.moveaxis(arr, axis, 0), np.moveaxis(pair, (axis, axis + 1), (0, 1))
     even, odd = p[:, 0], p[:, 1]
-    np.multiply(a, np.float32(0.75), out=even)
-    odd[...] = even
-    quarter = a * np.float32(0.25)
-    even[1:] += quarter[:-1]
-    even[:1] += quarter[:1]
-    odd[:-1] += quarter[1:]
-    odd[-1:] += quarter[-1:]
+    step = a[1:] - a[:-1]
+    step *= np.float32(0.25)
+    np.subtract(a[1:], step, out=even[1:])
+    np.add(a[:-1], step, out=odd[:-1])
+    even[:1] = a[:1]
+    odd[-1:] = a[-1:]
     return pair.reshape(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :])
 
 
@@ -466,31 +468,48 @@ def level_weight(radius, j):
         np.float32(LEAK)
 
 
-def _weighted_blur(image, weight, passes):
-    """``blur(image * weight) / blur(weight)``: a blur in which low-weight pixels give
-    (almost) nothing to their neighbours."""
-    c = image.shape[2]
-    if c == 3:  # colour and weight in one RGBA buffer
-        both = _passes(np.concatenate([image * weight[..., None], weight[..., None]], axis=2),
-                       passes)
-        colour, total = both[..., :c], both[..., c]
-    else:
-        colour, total = _passes(image * weight[..., None], passes), _passes(weight, passes)
-    colour /= total[..., None]
-    return colour
+def _weighted(image, weight):
+    """The premultiplied pair ``(image * weight, weight)``; RGB and weight share one
+    RGBA buffer so that one blur pass serves both."""
+    if image.shape[2] == 3:
+        return np.concatenate([image * weight[..., None], weight[..., None]], axis=2), None
+    return image * weight[..., None], weight
+
+
+def _blur_pair(pair, passes):
+    colour, weight = pair
+    return _passes(colour, passes), (None if weight is None else _passes(weight, passes))
+
+
+def _normalised(pair):
+    colour, weight = pair
+    if weight is None:
+        colour, weight = colour[..., :3], colour[..., 3]
+    return colour / weight[..., None]
 
 
 class _Levels:
-    """Blur level images, each built once from its octave's buffer and radius map."""
+    """Blur level images, each built once from its octave's buffer and radius map:
+    ``blur(octave * w) / blur(w)``. An odd level ``2m + 1`` continues the blurred sums of
+    level ``2m`` (same weight) with two more passes."""
 
     def __init__(self, scaled, radii):
-        self.scaled, self.radii, self.cache = scaled, radii, {}
+        self.scaled, self.radii, self.sums, self.cache = scaled, radii, {}, {}
+
+    def _sums(self, i):
+        if i not in self.sums:
+            octave, passes = level_spec(i)
+            if i > 1 and i % 2 == 1:
+                done = level_spec(i - 1)[1]
+                self.sums[i] = _blur_pair(self._sums(i - 1), passes[len(done):])
+            else:
+                weight = level_weight(self.radii[octave], i)
+                self.sums[i] = _blur_pair(_weighted(self.scaled[octave], weight), passes)
+        return self.sums[i]
 
     def __getitem__(self, i):
         if i not in self.cache:
-            octave, passes = level_spec(i)
-            weight = level_weight(self.radii[octave], i)
-            self.cache[i] = _weighted_blur(self.scaled[octave], weight, passes)
+            self.cache[i] = _normalised(self._sums(i))
         return self.cache[i]
 
 

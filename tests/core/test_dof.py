@@ -186,7 +186,7 @@ def test_only_the_levels_the_largest_blur_needs_are_built(monkeypatch):
     monkeypatch.setattr(dof, "kawase_pass", lambda img, k, **kw: calls.append(k) or real(img, k))
     image = np.random.default_rng(1).random((64, 96, 3), dtype=np.float32)
     below = [dof.level_radius(i) - 1e-3 for i in (1, 2, 3, 4)]
-    for largest, passes in zip(below, (1, 3, 7, 9), strict=True):
+    for largest, passes in zip(below, (1, 3, 5, 7), strict=True):
         calls.clear()
         radius = np.zeros((64, 96), np.float32)
         radius[10, 10] = largest
