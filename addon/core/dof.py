@@ -106,6 +106,7 @@ import math
 import numpy as np
 
 from .image import (
+    CEILING,
     area_downsample,
     bilinear_upsample,
     check_image,
@@ -620,8 +621,10 @@ def debug_tint(out, signed_radius, limit):
 
 
 def _finite_image(image):
+    """``image`` itself when it is already finite and within the sanitising ceiling
+    (two reductions, no copy; NaN fails both comparisons), else a sanitised copy."""
     arr = check_image(image)
-    if arr.size and np.isfinite(arr).all() and float(np.abs(arr).max()) <= 65504.0:
+    if arr.size and -CEILING <= float(arr.min()) and float(arr.max()) <= CEILING:
         return arr
     return sanitize(arr)
 
