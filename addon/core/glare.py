@@ -29,25 +29,32 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    smaller.
 
 3. Glow (circular component), ``GLOW_LEVELS`` = 3 levels summed with weights
-   ``GLOW_WEIGHTS`` = (0.5, 0.3, 0.2) (a heavy-tailed sum of Gaussians). Level r
-   (r = 0, 1, 2) works on the glare buffer scaled down by a further 2^r per axis
-   (``h_r = max(1, round(h0 / 2^r))``) and applies ``Glow Passes`` = N passes of the
-   4-tap jittered filter, pass i using k = ``GLOW_SERIES[i]`` (0, 1, 2, 2, 3, 3, 4, 4;
-   the classic 0, 1, 2, 2, 3 for N = 5). A pass averages four bilinear taps (Translate
-   nodes with bilinear filtering, Mix Add, Multiply by 0.25; outside the buffer
-   repeats its edge texels) at offsets::
+   ``GLOW_WEIGHTS`` = (0.5, 0.3, 0.2) (a heavy-tailed sum of Gaussians of radius
+   1x, 2x and 4x). The levels form a cascade: level 0 blurs the glare buffer;
+   level r (r = 1, 2) takes level r-1's *blurred result*, scales it down to
+   ``h_r x w_r = max(1, round(h0 / 2^r)) x max(1, round(w0 / 2^r))`` and blurs it
+   further, so that its tail is the convolution of every earlier pass (round; a
+   single short series of 4-tap passes has a square-edged tail). Each level
+   applies ``Glow Passes`` = N passes of the 4-tap jittered filter, pass i using
+   k = ``GLOW_SERIES[i]`` (0, 1, 2, 2, 3, 3, 4, 4; the classic 0, 1, 2, 2, 3 for
+   N = 5). A pass averages four bilinear taps (Translate nodes with bilinear
+   filtering, Mix Add, Multiply by 0.25; outside the buffer repeats its edge
+   texels) at offsets::
 
-       (+-d, +-d) level-r texels,   d = (k + 0.5) * u
-       u = sqrt(max(S^2 - (T^2 - 1) / 4, 0) / (V(N) * T^2))      (:func:`glow_offsets`)
+       (+-d, +-d) level-r texels,   d = (k + 0.5) * u_r
+       u_r = sqrt(max(S_r^2 - S_{r-1}^2 - (T_r^2 - T_{r-1}^2) / 4, 0) / (V(N) T_r^2))
 
-   with ``S = Glow Size * H * 2^r`` the target standard deviation in pixels,
-   ``T = H / h_r`` pixels per level texel, ``V(N) = sum(k^2 + k + 1/2)`` over the N
-   passes (V(5) = 28.5) and ``(T^2 - 1) / 4`` pixels^2 the blur that the area
-   downsample and the bilinear upsample add by themselves. So Glow Size is the
-   radius (sigma) of the smallest glow as a fraction of the frame height; at 1080
-   rows, Buffer Size 0.25 and Glow Size 0.02, u = 1.007 and the taps sit (almost)
-   exactly on texel corners, as in the talk. Each level is scaled back up
-   (bilinear) to the glare buffer size, weighted and added.
+   refined by two fixed-point steps for the exact variance of fractional bilinear
+   taps (:func:`glow_offsets`: Math nodes with FRACT; at whole u nothing changes),
+   with ``S_r = Glow Size * H * 2^r`` the target standard
+   deviation of level r in pixels (``S_{-1} = 0``), ``T_r = H / h_r`` pixels per
+   level texel (``T_{-1} = 1``), ``V(N) = sum(k^2 + k + 1/2)`` over the N passes
+   (V(5) = 28.5), and ``(T^2 - 1) / 4`` pixels^2 the blur that the area downsample
+   and the bilinear upsample add by themselves. So Glow Size is the radius (sigma)
+   of the smallest glow as a fraction of the frame height; at 1080 rows, Buffer
+   Size 0.25 and Glow Size 0.02, u_0 = 1.007 and the taps sit (almost) exactly on
+   texel corners, as in the talk (u_1 = u_2 = 0.87). Each level's result is scaled
+   up (bilinear) to the glare buffer size, weighted and added.
 
 4. Streaks (star component; none when ``Streaks`` = 0). D = ``Streaks`` directions
    at angles ``Streak Angle + j * 360 / D`` degrees (j = 0..D-1), each run on the
@@ -220,17 +227,45 @@ def glow_offsets(height, h0, level, glow_size, glow_passes):
 
     height: frame height H in pixels; h0: glare buffer height in texels.
     Returns ``(u, h_r)``: the scale of the offsets ``(k + 0.5) * u`` in level
-    texels, and the level's height in texels. The target standard deviation is
-    ``glow_size * H * 2^level`` pixels; the area downsample and the bilinear
-    upsample already blur by about ``(T^2 - 1) / 4`` pixels^2 (T = pixels per
-    level texel), which is subtracted.
+    texels, and the level's height in texels. Level r blurs the previous level's
+    result, so it adds only the variance that is still missing to reach the target
+    standard deviation ``S_r = glow_size * H * 2^r`` pixels; the area downsample
+    and the bilinear upsample blur by about ``(T^2 - 1) / 4`` pixels^2 by
+    themselves (T = pixels per level texel), which is also subtracted::
+
+        u_r = sqrt(max(S_r^2 - S_{r-1}^2 - (T_r^2 - T_{r-1}^2) / 4, 0) / (V(N) T_r^2))
+
+    with ``S_{-1} = 0`` and ``T_{-1} = 1``. That closed form treats every pass as
+    having the variance ``u^2 (k^2 + k + 1/2)``, exact for whole u; a bilinear tap
+    at a fractional offset really adds ``f (1 - f)`` (f = frac((k + 1/2) u))
+    instead of ``u^2 / 4``. Two fixed-point refinements fix that::
+
+        u <- sqrt(max(m - F(u), 0) / P),   F(u) = sum f (1 - f),   P = sum (k + 1/2)^2
+
+    (m = the missing variance in level texels^2), and of the three candidates the
+    one whose exact variance ``P u^2 + F(u)`` (:func:`glow_variance`) is closest to
+    m is kept. This makes each level's radius right within about 1 % down to
+    frames of 540 rows (the closed form alone is 4-6 % wide there).
     """
-    h_r = max(1, round(h0 / 2**level))
-    t = height / h_r
     series = GLOW_SERIES[:glow_passes]
-    target = (glow_size * height * 2**level) ** 2 - (t * t - 1.0) / 4.0
-    u = math.sqrt(max(target, 0.0) / (sum(k * k + k + 0.5 for k in series) * t * t))
-    return u, h_r
+    var = sum(k * k + k + 0.5 for k in series)
+    squares = sum((k + 0.5) ** 2 for k in series)
+
+    def s_t(r):
+        if r < 0:
+            return 0.0, 1.0
+        return glow_size * height * 2**r, height / max(1, round(h0 / 2**r))
+
+    s_r, t_r = s_t(level)
+    s_p, t_p = s_t(level - 1)
+    m = max(s_r**2 - s_p**2 - (t_r**2 - t_p**2) / 4.0, 0.0) / t_r**2
+    candidates = [math.sqrt(m / var)]
+    for _ in range(2):
+        u = candidates[-1]
+        frac = sum(((k + 0.5) * u % 1.0) * (1.0 - (k + 0.5) * u % 1.0) for k in series)
+        candidates.append(math.sqrt(max(m - frac, 0.0) / squares))
+    u = min(candidates, key=lambda c: abs(glow_variance(series, c) - m))
+    return u, max(1, round(h0 / 2**level))
 
 
 def streak_weights(a, passes=STREAK_PASSES):
@@ -369,15 +404,18 @@ def _glow_buffer(buf, height, s):
     _, h0, w0 = buf.shape
     series = GLOW_SERIES[: s["glow_passes"]]
     glow = np.zeros_like(buf)
+    lev = buf
     for level in range(GLOW_LEVELS):
         u, h_r = glow_offsets(height, h0, level, s["glow_size"], s["glow_passes"])
         w_r = max(1, round(w0 / 2**level))
-        lev = buf if level == 0 else _chw(area_downsample(_hwc(buf), h_r, w_r))
+        if level:
+            # Each level continues from the previous one: its tail is the
+            # convolution of all earlier passes, rounder than one short series.
+            lev = _chw(area_downsample(_hwc(lev), h_r, w_r))
         for k in series:
             lev = glow_pass(lev, (k + 0.5) * u)
-        if lev.shape[1:] != (h0, w0):
-            lev = _chw(bilinear_upsample(_hwc(lev), h0, w0))
-        glow += np.float32(GLOW_WEIGHTS[level]) * lev
+        up = lev if level == 0 else _chw(bilinear_upsample(_hwc(lev), h0, w0))
+        glow += np.float32(GLOW_WEIGHTS[level]) * up
     return glow
 
 

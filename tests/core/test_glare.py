@@ -16,15 +16,17 @@ SUM_TOL = 1e-5
 VARIANCE_TOL = 0.01
 STREAK_TOL = 1e-6
 #: Glow (and glow + 4 streaks) against the exact reference on the test scene at
-#: 960x540; measured 45.9 dB (glow) and 49.6 dB (glare).
-GLOW_PSNR_DB = 44.0
+#: 960x540; measured 51.2 dB (glow) and 49.7 dB (glare).
+GLOW_PSNR_DB = 49.0
 GLARE_PSNR_DB = 47.0
+#: Radius of each glow level through the whole fast path; measured within 1.1 %.
+SIGMA_TOL = 0.02
 #: Resolution independence: the glare of the same scene at 960x540 and 1920x1080,
 #: both area-averaged to 240x135 (the smaller render's glare buffer, the finest
-#: detail a glare has): relative L1 measured 5.7 % (glow + 4 streaks), largest
-#: difference 11 % of the peak. Blender's own Bloom differs by 139 % in L1.
-RES_L1 = 0.08
-RES_PEAK = 0.15
+#: detail a glare has): relative L1 measured 4.6 % (glow + 4 streaks), largest
+#: difference 10 % of the peak. Blender's own Bloom differs by 139 % in L1.
+RES_L1 = 0.06
+RES_PEAK = 0.13
 
 NODE_SOCKETS = (
     "Alpha Scale", "Alpha Bias", "Threshold", "Strength", "Glow Size", "Glow Passes",
@@ -142,15 +144,32 @@ def test_glow_impulse_variance_and_energy(u):
         assert expect == sum(k * k + k + 0.5 for k in series) == 28.5
 
 
-def test_glow_offsets_hit_the_target_radius():
+def test_glow_offsets_at_the_classic_setting():
     # 1080 rows, quarter buffer, Glow Size 0.02: sigma 21.6 px = 5.4 texels, which
     # the classic series gives with u just above 1 (minus the resampling blur).
     u, h_r = gl.glow_offsets(1080, 270, 0, 0.02, 5)
     assert h_r == 270 and u == pytest.approx(0.02 * 270 / math.sqrt(28.5), rel=0.01)
+    # Later levels add the missing variance only: (2^2 - 1) times level 0's.
     for level in (1, 2):
         u2, h2 = gl.glow_offsets(1080, 270, level, 0.02, 5)
-        assert h2 == round(270 / 2**level) and u2 == pytest.approx(u, rel=0.02)
+        assert h2 == round(270 / 2**level) and u2 == pytest.approx(u * math.sqrt(3) / 2, rel=0.02)
     assert gl.glow_offsets(1080, 270, 0, 0.0, 5)[0] == 0.0
+
+
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_each_glow_level_has_its_target_radius(level, monkeypatch):
+    # At 540 rows u is about 0.5: the taps are fractional and the radius rests on
+    # the refined offsets. The impulse response of one level through the whole fast
+    # path (bright pass, shrink, cascade, upsample) has sigma = 0.02 * 540 * 2^level.
+    monkeypatch.setattr(gl, "GLOW_WEIGHTS", tuple(float(r == level) for r in range(3)))
+    h, w = 540, 960
+    img = np.zeros((h, w, 3), np.float32)
+    img[h // 2, w // 2] = 1000.0
+    _, out = gl.glare(img, streaks=0)
+    (_, vy), (_, vx) = moments(out[..., 1])
+    target = 0.02 * h * 2**level
+    assert math.sqrt(vy) == pytest.approx(target, rel=SIGMA_TOL)
+    assert math.sqrt(vx) == pytest.approx(target, rel=SIGMA_TOL)
 
 
 def test_glow_matches_exact_reference(scene540):
