@@ -26,9 +26,12 @@ EDGES = {"WRAP": "wrap", "CLOSED": "clamp"}
 
 def grid_shape(obj, resolution):
     """(rows, cols) of the grid on ``obj``: ``resolution`` cells along the plane's
-    longer side, square cells."""
+    longer side, cells square in the world (the object's scale included), so that
+    waves run at the same speed in every direction."""
     lo, hi = plane_bounds(obj)
-    sx, sy = max(hi[0] - lo[0], 1e-12), max(hi[1] - lo[1], 1e-12)
+    scale = obj.matrix_world.to_scale()
+    sx = max((hi[0] - lo[0]) * abs(scale[0]), 1e-12)
+    sy = max((hi[1] - lo[1]) * abs(scale[1]), 1e-12)
     if sx >= sy:
         return max(1, round(resolution * sy / sx)), resolution
     return resolution, max(1, round(resolution * sx / sy))

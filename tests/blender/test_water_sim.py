@@ -243,3 +243,11 @@ def test_the_panel_draws_every_setting_and_operator(bpy, plane, water):
         assert op in log
     shown = " ".join(entry for entry in log if entry.startswith("label:"))
     assert "above 1/2" in shown  # the refusal is shown where the artist looks
+
+
+def test_cells_stay_square_on_a_stretched_plane(bpy, plane, water):
+    ops, _ = water
+    plane.scale = (2.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    ops.add_water(plane, bpy.context.scene)
+    assert tuple(plane.rtfx_water.height_image.size) == (GRID, GRID // 2)  # (width, height)
