@@ -526,15 +526,16 @@ def _mix_into(b, a, t):
     return b
 
 
-def blend_levels(sharp, radius):
+def blend_levels(sharp, radius, pyramid=None):
     """The fast path's blend (module docstring): ``sharp`` (H, W, C) float32 finite,
     ``radius`` (H, W) blur radius in pixels, >= 0. Builds only the levels the largest
-    radius needs. Returns a new (H, W, C) float32 image."""
+    radius needs. ``pyramid``: ``(sizes, scaled)`` of ``sharp`` from :func:`_pyramid`
+    when already built (deep enough). Returns a new (H, W, C) float32 image."""
     n = levels_needed(float(radius.max()) if radius.size else 0.0)
     if n == 0:
         return sharp.copy()
     top = level_spec(n)[0]
-    sizes, scaled = _pyramid(sharp, top)
+    sizes, scaled = pyramid or _pyramid(sharp, top)
     _, radii = _pyramid(radius, top)
     levels = _Levels(scaled, radii)
     blend, octave = levels[n].copy(), top
@@ -565,38 +566,42 @@ def hat_weight(radius, j, n):
     return np.where(radius <= mid, rising, falling)
 
 
-def _near_layer(sharp, near):
+def _near_layer(near, sizes, scaled):
     """Premultiplied near-field layer: every pixel scatters its colour with the blur
-    levels of its own near radius (hat weights), summed coarse to fine. Returns the
-    layer's colour sum and coverage at full size."""
+    levels of its own near radius (hat weights), summed coarse to fine. ``sizes`` and
+    ``scaled``: the frame's pyramid (at least as deep as the near levels need).
+    Returns the layer's colour sum and coverage at full size."""
     n = levels_needed(float(near.max()))
     top = level_spec(n)[0]
-    sizes, scaled = _pyramid(sharp, top)
     _, radii = _pyramid(near, top)
-    colour = coverage = None
+    total = None
     for octave in range(top, 0, -1):
-        if colour is not None:
-            colour, coverage = _upsample(colour, *sizes[octave]), _upsample(coverage, *sizes[octave])
-        else:
-            colour = np.zeros(sizes[octave] + sharp.shape[2:], np.float32)
-            coverage = np.zeros(sizes[octave], np.float32)
+        if total is not None:
+            total = tuple(None if a is None else _upsample(a, *sizes[octave]) for a in total)
         for j in range(1, n + 1):
             if level_spec(j)[0] != octave:
                 continue
-            wgt = hat_weight(radii[octave], j, n)
-            passes = level_spec(j)[1]
-            colour += _passes(scaled[octave] * wgt[..., None], passes)
-            coverage += _passes(wgt, passes)
-    return _upsample(colour, *sizes[0]), _upsample(coverage, *sizes[0])
+            pair = _blur_pair(_weighted(scaled[octave], hat_weight(radii[octave], j, n)),
+                              level_spec(j)[1])
+            if total is None:
+                total = pair
+            else:
+                for acc, add in zip(total, pair, strict=True):
+                    if acc is not None:
+                        acc += add
+    colour, weight = (None if a is None else _upsample(a, *sizes[0]) for a in total)
+    if weight is None:
+        return colour[..., :3], colour[..., 3]
+    return colour, weight
 
 
-def near_spread(out, sharp, signed_radius, strength):
+def near_spread(out, signed_radius, strength, sizes, scaled):
     """Spread foreground (near-field) blur over what lies behind it (module docstring).
-    Returns ``out`` changed in place."""
+    ``sizes``, ``scaled``: the frame's pyramid. Returns ``out`` changed in place."""
     near = np.maximum(-signed_radius, 0.0)
     if strength <= 0 or not near.size or not near.max() > 0:
         return out
-    colour, coverage = _near_layer(sharp, near)
+    colour, coverage = _near_layer(near, sizes, scaled)
     own = np.float32(1.0) - hat_weight(near, 0, levels_needed(float(near.max())))
     excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
     colour /= np.maximum(coverage, np.float32(1e-6))[..., None]
@@ -674,8 +679,11 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
     if arr.size == 0:
         return arr.copy()
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
-    out = blend_levels(arr, np.abs(r))
-    near_spread(out, arr, r, s["near_blur"])
+    radius = np.abs(r)
+    n = levels_needed(float(radius.max()))
+    pyramid = _pyramid(arr, level_spec(n)[0] if n else 0)
+    out = blend_levels(arr, radius, pyramid)
+    near_spread(out, r, s["near_blur"], *pyramid)
     if s["debug_view"]:
         debug_tint(out, r, s["max_blur"] * arr.shape[1])
     return out
