@@ -24,6 +24,8 @@ def _plan(scene, animation):
     pipeline.normalise(chain)
     if scene.camera is None:
         raise ValueError(f"scene {scene.name!r} has no camera")
+    if scene.render.is_movie_format:
+        raise ValueError("the output is a movie; choose an image format to render RTFX frames")
     if animation:
         frames = list(range(scene.frame_start, scene.frame_end + 1, scene.frame_step))
     else:

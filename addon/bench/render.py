@@ -64,6 +64,7 @@ def run(quick=False):
         out = os.path.join(folder, "out" + scene.render.file_extension)
         write_s = _median(lambda: write_image(passes["image"], out, scene), repeats)
         for label, chain in CHAINS:
+            pipeline.run(chain, passes)  # warm-up: first-call imports and allocations
             post_s = _median(lambda chain=chain: pipeline.run(chain, passes), repeats)
             total = read_s + post_s + write_s
             rows.append(dict(

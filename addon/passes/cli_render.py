@@ -110,6 +110,9 @@ def run(args):
     if scene.camera is None:
         raise UsageError(f"SCENE {args.scene!r}: the scene {scene.name!r} has no camera")
     apply_overrides(scene, args, size)
+    if scene.render.is_movie_format:
+        raise UsageError(f"SCENE {args.scene!r}: the output is a movie; RTFX writes image "
+                         "files, choose an image format in the scene's output settings")
     if frame_list is None:
         frame_list = list(range(scene.frame_start, scene.frame_end + 1, scene.frame_step))
     if chunk:

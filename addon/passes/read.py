@@ -2,7 +2,8 @@
 compositor Image node, because bpy reads a multilayer EXR's pixels as empty),
 single-layer EXRs and plain images.
 
-Arrays come back top row first, float32, linear scene-referred: float files are
+Arrays come back in Blender's pixel order (row 0 is the bottom row, as the numpy
+core expects), float32, linear scene-referred: float files are
 linear already; 8-bit files tagged sRGB are decoded with the sRGB curve.
 """
 
@@ -116,7 +117,7 @@ def _srgb_to_linear(x):
 
 
 def load_pixels(path):
-    """An image file as ``(H, W, C)`` float32, top row first, linear.
+    """An image file as ``(H, W, C)`` float32, row 0 at the bottom, linear.
 
     Raises ValueError when Blender cannot read it as an image."""
     import bpy
@@ -132,7 +133,7 @@ def load_pixels(path):
             raise ValueError(f"{path}: not an image Blender can read (no pixels)")
         flat = np.empty(width * height * channels, np.float32)
         image.pixels.foreach_get(flat)
-        pixels = flat.reshape(height, width, channels)[::-1]
+        pixels = flat.reshape(height, width, channels)
         if not image.is_float and image.colorspace_settings.name == "sRGB":
             pixels = np.concatenate(
                 [_srgb_to_linear(pixels[..., :3]), pixels[..., 3:]], axis=-1

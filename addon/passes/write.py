@@ -22,7 +22,7 @@ FORMATS = {
 
 
 def write_image(pixels, path, scene):
-    """Save ``pixels`` (``(H, W, 3|4)`` linear float, top row first) to ``path``
+    """Save ``pixels`` (``(H, W, 3|4)`` linear float, row 0 at the bottom) to ``path``
     with ``scene``'s output settings. Non-float formats get the scene's view
     transform, as a render would. Returns ``path``."""
     import bpy
@@ -35,7 +35,7 @@ def write_image(pixels, path, scene):
         pixels = np.concatenate([pixels, np.ones((height, width, 1), np.float32)], axis=2)
     image = bpy.data.images.new(".rtfx-write", width, height, alpha=True, float_buffer=True)
     try:
-        image.pixels.foreach_set(np.ascontiguousarray(pixels[::-1]).ravel())
+        image.pixels.foreach_set(np.ascontiguousarray(pixels).ravel())
         with atomic_path(path) as tmp:
             image.save_render(tmp, scene=scene)
     finally:

@@ -69,3 +69,36 @@ def test_operator_reports_a_bad_scene_and_writes_nothing(registered, tmp_path):
     with pytest.raises(RuntimeError, match="no camera"):  # how bpy.ops surfaces an ERROR report
         bpy.ops.rtfx.render_passes()
     assert not (tmp_path / "out").exists()
+
+
+#: The node-group tests hold the RTFX Glare group to the core within 15% of the
+#: glare's energy. Per pixel, a point lamp is harder than their test image: Blender
+#: places odd-sized glare buffers half a texel off centre, which shifts a point's
+#: glow by about two frame pixels here (measured mean error 0.35-0.45 of the glare's
+#: mean, against their 0.25 on smooth content).
+GLARE_ENERGY_REL = 0.15
+POINT_LAMP_MEAN_REL = 0.5
+
+
+def test_operator_matches_the_compositor_node_group(registered, tmp_path):
+    bpy = registered
+    from addon import api, chain
+    from addon.nodes import run
+    from addon.passes.read import load_pixels, read_inputs
+
+    blend = make_scene(tmp_path / "nodes.blend")
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    chain.chain_to_scene(scene, [("glare", {"streaks": 0, "strength": 0.7})])
+    scene.render.filepath = str(tmp_path / "out" / "f_####")
+    scene.frame_current = 2
+    assert bpy.ops.rtfx.render_passes(keep_passes=True) == {"FINISHED"}
+    ours = load_pixels(str(tmp_path / "out" / "f_0002.exr"))
+    image = read_inputs(str(tmp_path / "out" / "passes" / "f_0002.exr"), ["image"])["image"]
+    group = api.ensure_node_group("RTFX Glare", streaks=0)
+    theirs = run.run_group(group, {"Image": image, "Streaks": 0, "Strength": 0.7})
+    glare = ours[..., :3] - image[..., :3]
+    assert glare.mean() > 0.01  # the glare is there to compare
+    assert abs((theirs[..., :3] - image[..., :3]).sum() - glare.sum()) <= GLARE_ENERGY_REL * glare.sum()
+    err = np.abs(ours[..., :3] - theirs[..., :3])
+    assert err.mean() <= POINT_LAMP_MEAN_REL * glare.mean()
