@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 
 import pytest
 
@@ -107,3 +108,32 @@ def test_job_without_optional_settings(bpy):
     assert "bl_ext.user_default.rtfx.cli" in task["commands"][0]["params"]["args"][1]
     parsed = cli.build_parser().parse_args(ours)
     assert frames.parse_frames(parsed.frames) == frames.parse_frames("1-23,40")
+
+
+INSTALLED = r"""
+import sys, bpy
+from addon import build
+zip_path = build.build(sys.argv[-2])
+assert bpy.ops.extensions.package_install_files(
+    filepath=str(zip_path), repo="user_default", enable_on_install=True) == {"FINISHED"}
+bpy.ops.wm.open_mainfile(filepath=sys.argv[-1])
+sys.argv = [sys.argv[0], "--", "render", "-", "--frame", "1", "--effects", "glare,dof",
+            "-o", sys.argv[-2] + "/frames", "--skip-existing"]
+# The expression the job type hands to Blender, word for word.
+exec(EXPR)
+"""
+
+
+def test_the_job_expression_runs_the_installed_extension(bpy, tmp_path):
+    from tests.blender._cli_scene import make_scene
+
+    compiled = _compile({**SETTINGS, "frames": "1", "rtfx_preset": "", "rtfx_set": ""})
+    expr = compiled["tasks"][0]["commands"][0]["params"]["args"][1]
+    scene = make_scene(tmp_path / "shot.blend")
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")}
+    script = f"EXPR = {expr!r}\n" + INSTALLED
+    proc = subprocess.run([sys.executable, "-c", script, "--", str(tmp_path), scene],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert proc.returncode == 0, proc.stdout[-1500:] + proc.stderr[-1500:]
+    assert "frame 1: render" in proc.stdout
+    assert (tmp_path / "frames" / "shot_0001.exr").is_file()
