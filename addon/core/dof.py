@@ -34,9 +34,12 @@ averaged), as a weighted blur that keeps sharp pixels out of blurred neighbours 
 in-focus highlight must not halo over the blurred background behind it, which is what a
 thin lens does and Kawase's plain blur does not):
 
-    w_i = clamp((r_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
+    w_i = clamp((m_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
     L_i = blur_i(octave * w_i) / blur_i(w_i)
 
+where ``m_o`` is the radius map scaled to octave ``o`` by the MINIMUM of the pixels each
+texel covers (a texel holding any part of a sharp highlight counts as sharp; node: the
+Scale of ``-r`` through a Max-filter, or Blender's Dilate/Erode on the radius),
 except that an odd level ``2m + 1`` uses the weight of level ``2m`` and continues its
 blurred sums with the two extra passes (a chain, as before the divide),
 
@@ -442,6 +445,31 @@ def _upsample(arr, height, width):
     return bilinear_upsample(arr, height, width)
 
 
+def _min_axis(arr, n_out, axis):
+    # Each output pixel takes the minimum of the (at most three) input pixels its
+    # interval [i * n_in / n_out, (i + 1) * n_in / n_out) touches.
+    n_in = arr.shape[axis]
+    if n_in == n_out:
+        return arr
+    step = n_in / n_out
+    i = np.arange(n_out)
+    lo = np.floor(i * step).astype(np.intp)
+    hi = np.clip(np.ceil((i + 1) * step).astype(np.intp) - 1, lo, n_in - 1)
+    mid = np.minimum(lo + 1, hi)
+    take = lambda idx: np.take(arr, idx, axis=axis)  # noqa: E731
+    return np.minimum(np.minimum(take(lo), take(mid)), take(hi))
+
+
+def _min_pyramid(radius, octaves):
+    """Radius maps of octaves 0 .. ``octaves`` scaled by the minimum instead of the
+    mean: a texel that holds any sharper pixel counts as that sharp."""
+    out = [radius]
+    for _ in range(octaves):
+        h, w = _half_size(*out[-1].shape)
+        out.append(_min_axis(_min_axis(out[-1], h, 0), w, 1))
+    return out
+
+
 def _pyramid(image, octaves):
     """Sizes and area-scaled buffers of octaves 0 (the input) .. ``octaves``."""
     sizes, scaled = [image.shape[:2]], [image]
@@ -537,7 +565,7 @@ def blend_levels(sharp, radius, pyramid=None):
     top = level_spec(n)[0]
     sizes, scaled = pyramid or _pyramid(sharp, top)
     _, radii = _pyramid(radius, top)
-    levels = _Levels(scaled, radii)
+    levels = _Levels(scaled, _min_pyramid(radius, top))
     blend, octave = levels[n].copy(), top
     for j in range(n - 1, 0, -1):
         while octave > level_spec(j)[0]:

@@ -16,12 +16,12 @@ CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", ima
 #: float32 CoC against a float64 hand computation.
 COC_RTOL = 1e-5
 #: The fast path against the exact disc scatter on the benchmark scene at 480x270
-#: (measured 31.9 dB; doing nothing gives 19.4 dB).
+#: (measured 32.0 dB; doing nothing gives 19.4 dB).
 SCENE_PSNR_DB = 30.0
 #: A uniform blur of exactly a level's radius (measured 35.2 dB: Gaussian against disc
 #: on HDR dots).
 LEVEL_PSNR_DB = 33.0
-#: 960x540 against 1920x1080 area-scaled to 960x540, tone-mapped (measured 39.1 dB; the
+#: 960x540 against 1920x1080 area-scaled to 960x540, tone-mapped (measured 38.5 dB; the
 #: sharp inputs themselves differ by 29.7 dB, sampling their edges differently).
 RESOLUTION_PSNR_DB = 36.0
 
@@ -204,6 +204,19 @@ def test_sharp_frame_keeps_a_floor_weight():
     spike = out[48, 48, 0] - out[48, 47, 0]  # the sharp frame's share stands out
     assert spike == pytest.approx(dof.SHARP_FLOOR * 1000.0, rel=0.1)
     assert out.sum() == pytest.approx(image.sum(), rel=1e-4)  # every level keeps energy
+
+
+def test_sharp_highlight_does_not_halo_over_the_blurred_background():
+    image = np.full((64, 64, 3), 0.2, np.float32)
+    image[31:34, 31:34] = 100.0  # an in-focus highlight
+    radius = np.full((64, 64), 10.0, np.float32)
+    radius[31:34, 31:34] = 0.0
+    out = dof.blend_levels(image, radius)
+    ring = out[32, 38:44]  # 5-11 px away: the background, blurred, without the highlight
+    np.testing.assert_allclose(ring, 0.2, atol=0.02)
+    np.testing.assert_array_equal(out[32, 32], image[32, 32])
+    # A plain blur of the same radius spreads the highlight there (0.65 to 2.96).
+    assert dof.blend_levels(image, np.full((64, 64), 10.0, np.float32))[32, 38:44].min() > 0.5
 
 
 def test_near_blur_spreads_the_foreground_over_a_sharp_background():
