@@ -26,29 +26,28 @@ Fast path (Kawase's blend of blur images, generalised to as many levels as neede
 ----------------------------------------------------------------------------------
 Octave ``o >= 1`` is the frame area-scaled to half the size of octave ``o - 1`` (octave 0
 is the frame): ``max(1, round(h / 2)) x max(1, round(w / 2))`` of the previous size (node:
-Scale, Relative, X = Y = 0.5, chained); the radius map ``r`` is scaled the same way
-(``r_o``). Blur level ``i`` is octave ``o(i)`` blurred with 4-tap jittered passes (each
-pass ``k``: the mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))`` texels of that
-buffer; node: four Translate nodes with bilinear interpolation, offsets in buffer pixels,
-averaged), as a weighted blur that keeps sharp pixels out of blurred neighbours (an
-in-focus highlight must not halo over the blurred background behind it, which is what a
-thin lens does and Kawase's plain blur does not):
+Scale, Relative, X = Y = 0.5, chained). The radius map ``r`` is scaled the same way twice:
+by the mean (``r_o``, which chooses the levels) and by the minimum of the pixels under each
+texel (``m_o``, which weights them; node: Dilate/Erode, erode 1 px, before each Scale).
 
-    w_i = clamp((m_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
-    L_i = blur_i(octave * w_i) / blur_i(w_i)
-
-where ``m_o`` is the radius map scaled to octave ``o`` by the MINIMUM of the pixels each
-texel covers (a texel holding any part of a sharp highlight counts as sharp; node: the
-Scale of ``-r`` through a Max-filter, or Blender's Dilate/Erode on the radius),
-except that an odd level ``2m + 1`` uses the weight of level ``2m`` and continues its
-blurred sums with the two extra passes (a chain, as before the divide),
-
-(node: Map Range of the scaled radius, Multiply, the Translate chain on colour and
-weight, which can ride in the alpha channel, then Divide), with these passes:
+Blur level ``i`` is octave ``o(i)`` blurred with 4-tap jittered passes (pass ``k``: the
+mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))`` texels of that buffer; node:
+four Translate nodes with bilinear interpolation, offsets in buffer pixels, averaged):
 
     level 1:       octave 1, passes 0
     level 2m:      octave m, passes 0, 1          (m >= 1)
     level 2m + 1:  octave m, passes 0, 1, 0, 1
+
+as a weighted blur that keeps sharper pixels out of blurrier neighbours (an in-focus
+highlight must not halo over the blurred background behind it: a thin lens does not do
+that, Kawase's plain blur does):
+
+    w_i = clamp((m_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
+    L_i = blur_i(octave * w_i) / blur_i(w_i)
+
+(node: Map Range of ``m_o``, Multiply, the Translate chain on colour and weight, which can
+ride in the alpha channel, then Divide). An odd level ``2m + 1`` keeps the weight of level
+``2m`` and continues its blurred sums with the two extra passes before dividing.
 
 Level ``i`` stands for a disc of radius ``R_i = 2 sigma_i`` (a uniform disc of radius R
 has standard deviation R/2 per axis), ``sigma_i^2 = 4^o (V + 1/12 + 1/6) - 1/12`` px^2
