@@ -88,6 +88,16 @@ def run(quick=False):
     err = {"psnr_db": psnr(fast, ref), "max_abs": max_abs(fast, ref)}
     none = {"psnr_db": psnr(image, ref), "max_abs": max_abs(image, ref)}
     camera = f"50 mm f/1 focus 5 m, max blur {limit:.0f} px radius"
+    lens = dict(focal_length_mm=50.0, sensor_width_mm=36.0, image_width=w, image_height=h,
+                f_stop=SETTINGS["f_stop"], focus_distance_m=SETTINGS["focus_distance"])
+    tables = []
+    for kind, label in (("w", "w-linear (the talk's)"), ("z", "z-linear (1/z)")):
+        t0 = time.perf_counter()
+        e = dof.table_error(kind, near_m=0.5, far_m=1000.0, **lens)
+        tables.append({"effect": "dof", "path": f"256-entry table, {label}",
+                       "seconds": time.perf_counter() - t0, "size": size,
+                       "error": {"max_px": e["max_px"], "far_max_px": e["far_max_px"]},
+                       "note": "CoC diameter error against the exact thin lens, 0.5-1000 m"})
     return [
         {"effect": "dof", "path": "fast", "seconds": t_fast, "size": size, "error": err,
          "note": f"{levels} levels; {camera}; {t_ref / t_fast:.0f}x faster than reference"},
@@ -97,4 +107,5 @@ def run(quick=False):
          "note": "disc scatter-as-gather of the exact CoC"},
         {"effect": "dof", "path": "none (sharp frame)", "seconds": 0.0, "size": size,
          "error": none, "note": "doing nothing, for scale"},
+        *tables,
     ]
