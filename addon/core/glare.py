@@ -516,22 +516,27 @@ def _finite(arr):
 BAND = 32
 
 
-def _gain(lum, a, s, clamp):
+def _gain(lum, a, s, own):
     # b = RGB * w and lum(b) = w * lum(RGB) because w is a scalar per pixel, so the
-    # whole bright pass is one per-pixel gain on RGB.
-    gain = a * np.float32(s["alpha_scale"]) if s["alpha_scale"] != 1.0 else a.copy()
+    # whole bright pass is one per-pixel gain on RGB. ``own``: ``a`` is the
+    # fallback weight (a temporary, >= 0, and > 0 only where lum > 1).
+    if s["alpha_scale"] != 1.0:
+        gain = a * np.float32(s["alpha_scale"])
+    else:
+        gain = a if own else a.copy()
     if s["alpha_bias"] != 0.0:
         gain += np.float32(s["alpha_bias"])
-    if clamp or s["alpha_bias"] < 0.0:
+    if not own or s["alpha_bias"] < 0.0:
         np.maximum(gain, 0.0, out=gain)
-    lum_b = lum * gain
     threshold = np.float32(s["threshold"])
     if threshold:
+        lum_b = lum * gain
         soft = np.maximum(lum_b - threshold, 0.0)
         soft /= np.maximum(lum_b, np.float32(hdr_alpha.EPS))
-    else:
-        soft = (lum_b > 0).astype(np.float32)
-    gain *= soft
+        gain *= soft
+    elif not own or s["alpha_bias"] != 0.0:
+        # max(L, 0) / max(L, EPS) with L = lum * gain: 1 where lit, else 0.
+        gain *= lum * gain > 0
     return gain
 
 
@@ -582,7 +587,7 @@ def _bright_buffer(arr, weight, s, h0, w0):
         band = arr[r0 : r0 + BAND]
         lum = band @ luma
         a = _excess(lum) if weight is None else weight[r0 : r0 + BAND]
-        gain = _gain(lum, a, s, clamp=weight is not None)
+        gain = _gain(lum, a, s, own=weight is None)
         b = band[..., :3] * np.repeat(gain[..., None], 3, axis=2)
         rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
     small = _shrink(rows, h0, 0)

@@ -117,6 +117,26 @@ def test_settings_are_validated_with_named_errors(scene540):
         gl.apply(img, {}, radius=3)
 
 
+@pytest.mark.parametrize("source", ["image", "aov", "alpha"])
+@pytest.mark.parametrize(
+    "settings",
+    [{}, {"alpha_bias": 0.3}, {"alpha_bias": -0.3}, {"threshold": 0.7},
+     {"alpha_scale": 2.0, "threshold": 0.2, "alpha_bias": 0.1}],
+)
+def test_fast_bright_buffer_is_the_shrunk_exact_bright_pass(source, settings):
+    # The fast path folds the bright pass into one gain per pixel, band by band,
+    # and shrinks at once; for non-negative colour that is exactly the area
+    # average of the exact bright pass.
+    rng = np.random.default_rng(13)
+    img = rng.random((70, 90, 4), dtype=np.float32) * 5
+    weight = (rng.random((70, 90), dtype=np.float32) - 0.2) * 3
+    s = gl.EFFECT.settings(dict(settings, weight_source=source))
+    wt = weight if source == "aov" else None
+    exact = im.area_downsample(gl.bright(img, glare_weight=wt, **s), 18, 22)
+    fast = gl._hwc(gl._bright_buffer(img, gl._weight_from(img, wt, source), s, 18, 22))
+    np.testing.assert_allclose(fast, exact, rtol=1e-5, atol=1e-6 * exact.max())
+
+
 # ---------------------------------------------------------------- glow
 
 
