@@ -314,9 +314,15 @@ def test_small_and_odd_sizes(shape):
     image = np.random.default_rng(3).random(shape + (4,), dtype=np.float32)
     depth = np.geomspace(0.3, 1e10, shape[0] * shape[1]).reshape(shape).astype(np.float32)
     _finite(image, depth, max_blur=0.25, near_blur=1.0)
-    single = _finite(image[..., :1], depth, max_blur=0.25)
+    single = _finite(image[..., :1], depth, max_blur=0.25, near_blur=1.0, debug_view=True)
     assert single.shape == shape + (1,)
     assert np.isfinite(dof.reference(image, {"depth": depth}, **bench.SETTINGS)).all()
+
+
+def test_orthographic_camera_leaves_the_frame_sharp():
+    image, depth = bench.scene(45, 80)
+    out = dof.apply(image, {"depth": depth}, ortho=True, near_blur=1.0, **bench.SETTINGS)
+    np.testing.assert_array_equal(out, image)
 
 
 def test_empty_image():
