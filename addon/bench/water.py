@@ -109,7 +109,7 @@ def run(quick=False):
             "seconds": t_ref,
             "size": label,
             "error": {"max_abs": diff},
-            "note": "np.roll neighbours; the fast path matches it bit for bit",
+            "note": "np.roll neighbours; same sums as the fast path, which also flushes |h| < 1e-20",
         }
     )
     n = water.normals(fast.h, strength=4.0)
