@@ -7,8 +7,12 @@ ground and sky).
 Error is measured on the glare alone (what the effect adds): PSNR with the
 reference's peak as the signal, and the largest absolute difference as a fraction
 of that peak; ``psnr_tm_db`` is the composite's PSNR after the ``x / (1 + x)`` tone
-map, as for depth of field.
+map, as for depth of field. Each note also gives the fast path's mean CPU time
+(process time), which a machine shared with other work inflates less than the
+wall-clock median in ``seconds``.
 """
+
+import time
 
 import numpy as np
 
@@ -44,13 +48,16 @@ def run(quick=False):
     repeats = 3 if quick else 9
     rows = []
     for path, settings, note in CASES:
+        cpu = time.process_time()
         t_fast, fast_comp = _timed(lambda s=settings: glare.apply(image, {}, **s), repeats)
+        cpu = (time.process_time() - cpu) / repeats
         _, fast = glare.glare(image, composite=False, **settings)
         t_ref, (ref_comp, ref) = _timed(lambda s=settings: glare.reference(image, **s), 1)
         rows.append({
             "effect": "glare", "path": path, "seconds": t_fast, "size": size,
             "error": errors(fast, ref, fast_comp, ref_comp),
-            "note": f"{note}; reference {t_ref:.2f} s, {t_ref / t_fast:.0f}x faster",
+            "note": f"{note}; CPU {cpu:.3f} s; reference {t_ref:.2f} s, "
+            f"{t_ref / t_fast:.0f}x faster",
         })
         if path == "fast":
             rows.append({
