@@ -14,7 +14,8 @@ A spec is a dict:
               ``options`` (version-dependent options for :func:`compat.set_option`,
               e.g. ``{"interpolation": "BILINEAR"}``), ``values`` (unlinked input
               defaults by socket reference), ``outputs`` (output defaults, as a
-              Value node's number) and ``label``.
+              Value node's number), ``group`` (the spec of a nested group, for a
+              group node) and ``label``.
 ``links``     list of ``(from_ref, to_ref)``. A reference is ``"key.Socket"``, with
               ``:KIND`` to choose among same-named sockets (``"mix.A:RGBA"``) or
               ``#n`` for the n-th socket (``"math.#1"``). The group's own sockets are
@@ -120,6 +121,11 @@ def _fill(tree, spec):
         except RuntimeError as exc:
             raise SpecError(f"{spec['name']}: cannot add node {idname!r}: {exc}") from None
         node.name = key
+        if "group" in settings:
+            # A nested group, given as its own spec (built first, idempotently):
+            # every node write costs time in proportion to the tree's size, so
+            # repeated parts are groups of their own, and readable as such.
+            node.node_tree = ensure(settings["group"])
         node.label = settings.get("label", "")
         for prop, value in settings.get("props", {}).items():
             setattr(node, prop, value)
@@ -132,9 +138,10 @@ def _fill(tree, spec):
             _socket(nodes, f"{key}.{ref}", "outputs", spec).default_value = value
     for src, dst in spec.get("links", ()):
         tree.links.new(
-            _socket(nodes, src, "outputs", spec), _socket(nodes, dst, "inputs", spec)
+            _socket(nodes, src, "outputs", spec), _socket(nodes, dst, "inputs", spec),
+            verify_limits=False,
         )
-    _layout(tree, nodes)
+    _layout(spec, nodes)
 
 
 def _socket(nodes, ref, side, spec):
@@ -153,23 +160,28 @@ def _socket(nodes, ref, side, spec):
         raise SpecError(f"{spec['name']}: no socket {ref!r}") from None
 
 
-def _layout(tree, nodes):
-    """Place nodes left to right by link depth so the group is readable."""
-    depth = {node.name: 0 for node in tree.nodes}
-    for _ in range(len(depth)):
-        changed = False
-        for link in tree.links:
-            d = depth[link.from_node.name] + 1
-            if d > depth[link.to_node.name]:
-                depth[link.to_node.name] = d
-                changed = True
-        if not changed:
-            break
-    last = max(depth.values(), default=0) + 1
-    depth[nodes["out"].name] = max(depth[nodes["out"].name], last)
+def _layout(spec, nodes):
+    """Place nodes left to right by link depth so the group is readable (computed
+    from the spec: asking Blender for a link's nodes is slow in big trees)."""
+    incoming = {key: [] for key in nodes}
+    for src, dst in spec.get("links", ()):
+        incoming[dst.partition(".")[0]].append(src.partition(".")[0])
+    depth = {}
+    for start in nodes:
+        # Iterative depth-first walk: specs can be hundreds of nodes deep.
+        stack = [start]
+        while stack:
+            top = stack[-1]
+            pending = [k for k in incoming[top] if k not in depth]
+            if pending:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            depth[top] = 1 + max((depth[k] for k in incoming[top]), default=-1)
+    depth["out"] = max(depth.values(), default=0) + 1
     rows = {}
-    for node in tree.nodes:
-        d = depth[node.name]
+    for key, node in nodes.items():
+        d = depth[key]
         node.location = (d * 220.0, -rows.get(d, 0) * 180.0)
         rows[d] = rows.get(d, 0) + 1
 

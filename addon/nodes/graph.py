@@ -9,6 +9,11 @@ becomes the input's unlinked value.
 
 from ..core.params import Param
 
+#: Options of a Scale node that resizes to absolute pixels and, when it magnifies,
+#: repeats the border texel (the numpy core's clamp-to-edge upsample).
+SCALE_ABSOLUTE = {"scale_type": "ABSOLUTE", "interpolation": "BILINEAR",
+                  "extension_x": "EXTEND", "extension_y": "EXTEND"}
+
 
 def _is_ref(value):
     return isinstance(value, str)
@@ -47,6 +52,13 @@ class Graph:
         if values:
             settings["values"] = values
         self.nodes.append((key, idname, settings))
+        return key
+
+    def group(self, spec, inputs=None, *, label=""):
+        """A group node running the nested group ``spec``; returns its key."""
+        idname = "ShaderNodeGroup" if self.kind == "shader" else "CompositorNodeGroup"
+        key = self.node(idname, inputs, label=label or spec["name"].lstrip("."))
+        self.nodes[-1][2]["group"] = spec
         return key
 
     def link(self, src, dst):
@@ -145,7 +157,8 @@ class Graph:
     def scale(self, image, x=1.0, y=1.0, *, mode="RELATIVE", interpolation="BILINEAR"):
         key = self.node(
             "CompositorNodeScale", {"Image": image, "X": x, "Y": y},
-            options={"scale_type": mode, "interpolation": interpolation},
+            options={"scale_type": mode, "interpolation": interpolation,
+                     "extension_x": "EXTEND", "extension_y": "EXTEND"},
         )
         return f"{key}.Image"
 

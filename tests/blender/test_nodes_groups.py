@@ -6,7 +6,9 @@ import pytest
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
-H, W = 54, 96  # small: every test composites in well under a second
+#: Small, and even at every buffer level (glare buffer 16x32 and its halves, defocus
+#: octaves): Blender places odd-sized buffers half a texel off (see nodes.specs.common).
+H, W = 64, 128
 
 #: The HDR-alpha groups are Math-node copies of the core: decoding is exact; encoded
 #: values may differ by one 8-bit step where 255 * value is an exact tie (Blender's

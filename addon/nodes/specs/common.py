@@ -11,7 +11,7 @@ nodes whose first input is the untranslated buffer, which keeps every pass on th
 buffer's own texel grid exactly as the numpy core does.
 """
 
-from ..graph import Graph
+from ..graph import SCALE_ABSOLUTE, Graph, socket
 
 LUMA = (0.2126, 0.7152, 0.0722)
 EPS = 1e-6
@@ -34,9 +34,10 @@ def realize(g: Graph, image):
 
 
 def halve(g: Graph, image, times):
-    """Shrink by 2 per axis ``times`` times, each an exact 2x2 box average."""
+    """Shrink to half the size (rounded) per axis ``times`` times: an exact 2x2 box
+    average where the size is even."""
     for _ in range(times):
-        image = realize(g, g.scale(image, 0.5, 0.5))
+        image = resize(g, image, size_of(g, image, 0.5))
     return image
 
 
@@ -52,14 +53,32 @@ def scale_colour(g: Graph, image, weight):
     return g.mix(image, w, 1.0, blend="MULTIPLY")
 
 
-def kawase_pass(g: Graph, image, d, *, extension="EXTEND"):
-    """Mean of four bilinear taps at (+-d, +-d) texels; ``d`` a number or reference."""
-    neg = -d if isinstance(d, (int, float)) else g.mul(d, -1.0)
+def _kawase_spec():
+    g = Graph()
+    d, image = "in.Offset", "in.Image"
+    neg = g.mul(d, -1.0)
     acc = None
     for x, y in ((d, d), (neg, d), (d, neg), (neg, neg)):
-        tap = g.translate(image, x, y, extension=extension)
+        tap = g.translate(image, x, y, extension="EXTEND")
         acc = onto(g, image, tap) if acc is None else g.mix(acc, tap, 1.0, blend="ADD")
-    return scale_colour(g, acc, 0.25)
+    g.link(scale_colour(g, acc, 0.25), "out.Image")
+    return g.spec(
+        KAWASE_PASS, version=1,
+        inputs=[socket("Image", "RGBA"), socket("Offset", "VALUE", default=0.5, min=0.0,
+                                                doc="Tap offset d in texels")],
+        outputs=[socket("Image", "RGBA")],
+    )
+
+
+#: Nested groups are named with a leading dot, which keeps them out of the Add menu.
+KAWASE_PASS = ".RTFX Kawase Pass"
+
+
+def kawase_pass(g: Graph, image, d):
+    """Mean of four bilinear taps at (+-d, +-d) texels (border texels repeat, 5.x;
+    4.5 reads zero outside); ``d`` a number or reference."""
+    key = g.group(_kawase_spec(), {"Image": image, "Offset": d})
+    return f"{key}.Image"
 
 
 def to_pixels(g: Graph, relative, image, axis="Y"):
@@ -80,9 +99,25 @@ def size_of(g: Graph, image, fraction=1.0):
 
 
 def resize(g: Graph, image, size):
-    """``image`` resampled (bilinear) to exactly ``size`` = (width, height) pixels."""
-    key = g.node(
-        "CompositorNodeScale", {"Image": image, "X": size[0], "Y": size[1]},
-        options={"scale_type": "ABSOLUTE", "interpolation": "BILINEAR"},
-    )
+    """``image`` resampled (bilinear point samples) to ``size`` = (width, height).
+
+    Exact (a 2x2 box per halving, the core's area average) when both sizes are
+    even. Blender realises an odd-sized scaled image on a bounding box one texel
+    larger and half a texel off, so odd buffer sizes land up to half a texel away
+    from the core's placement."""
+    key = g.node("CompositorNodeScale", {"Image": image, "X": size[0], "Y": size[1]},
+                 options=SCALE_ABSOLUTE)
     return realize(g, f"{key}.Image")
+
+
+def magnify(g: Graph, image, size):
+    """``image`` scaled to cover ``size`` = (width, height) pixels, resampled
+    (bilinear, clamp to edge) by the Mix that puts it on a grid of that size."""
+    key = g.node("CompositorNodeScale", {"Image": image, "X": size[0], "Y": size[1]},
+                 options=SCALE_ABSOLUTE)
+    return f"{key}.Image"
+
+
+def upscale_onto(g: Graph, grid, image):
+    """``image`` bilinearly magnified onto the grid of ``grid`` (clamp to edge)."""
+    return onto(g, grid, magnify(g, image, size_of(g, grid)))

@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 1
+VERSION = 6
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -69,9 +69,7 @@ def _glow(g, buf, passes):
         for k in series:
             img = common.kawase_pass(g, img, g.mul(u, k + 0.5))
         if r:
-            key = g.node("CompositorNodeScale", {"Image": img, "X": w0, "Y": h0},
-                         options={"scale_type": "ABSOLUTE", "interpolation": "BILINEAR"})
-            img = f"{key}.Image"
+            img = common.magnify(g, img, (w0, h0))
         if total is None:
             total = common.scale_colour(g, common.onto(g, buf, img), weight)
         else:
@@ -92,23 +90,46 @@ def _streak_weights(g, n):
     return [g.combine(*(per_channel[c][s] for c in range(3)), 1.0) for s in range(4)]
 
 
+STREAK_PASS = ".RTFX Streak Pass"
+
+
+def _streak_pass_spec():
+    """One streak pass: sum of four taps at s * (X, Y) texels, s = 0..3, each times
+    its per-channel weight (black outside the buffer)."""
+    g = Graph()
+    acc = common.scale_colour(g, "in.Image", "in.W0")
+    for s in range(1, 4):
+        tap = g.translate("in.Image", g.mul("in.X", float(s)), g.mul("in.Y", float(s)),
+                          extension="CLIP")
+        acc = g.mix(acc, common.scale_colour(g, tap, f"in.W{s}"), 1.0, blend="ADD")
+    g.link(acc, "out.Image")
+    weights = [socket(f"W{s}", "RGBA", default=(0.25, 0.25, 0.25, 1.0),
+                      doc=f"Weight of tap {s} per channel") for s in range(4)]
+    return g.spec(
+        STREAK_PASS, version=1,
+        inputs=[socket("Image", "RGBA"), socket("X", doc="Tap spacing, texels"),
+                socket("Y", doc="Tap spacing, texels"), *weights],
+        outputs=[socket("Image", "RGBA")],
+    )
+
+
 def _streaks(g, buf, built):
     count = g.max(1.0, "in.Streaks")
     weights = [_streak_weights(g, n) for n in range(1, core.STREAK_PASSES + 1)]
+    # A step is 1/STREAK_STEPS of the frame height: h0 / STREAK_STEPS buffer texels.
+    step = g.div(common.to_pixels(g, 1.0, buf), float(core.STREAK_STEPS))
+    sub = _streak_pass_spec()
     star = None
     for j in range(built):
         angle = g.math("RADIANS", g.add("in.Streak Angle", g.mul(g.div(360.0, count), j)))
-        cos, sin = g.math("COSINE", angle), g.math("SINE", angle)
+        cos = g.mul(g.math("COSINE", angle), step)
+        sin = g.mul(g.math("SINE", angle), step)
         img = buf
         for n in range(1, core.STREAK_PASSES + 1):
-            b = 4 ** (n - 1)
-            acc = common.scale_colour(g, img, weights[n - 1][0])
-            for s in range(1, 4):
-                tap = g.translate(img, g.mul(cos, s * b), g.mul(sin, s * b),
-                                  extension="CLIP")
-                acc = g.mix(acc, common.scale_colour(g, tap, weights[n - 1][s]), 1.0,
-                            blend="ADD")
-            img = acc
+            b = float(4 ** (n - 1))
+            inputs = {"Image": img, "X": g.mul(cos, b), "Y": g.mul(sin, b)}
+            inputs.update({f"W{s}": weights[n - 1][s] for s in range(4)})
+            img = f"{g.group(sub, inputs)}.Image"
         lit = g.div(g.math("LESS_THAN", float(j), "in.Streaks"), count)
         star = (common.scale_colour(g, img, g.combine(lit, lit, lit, 1.0)) if star is None
                 else g.mix(star, img, lit, blend="ADD"))
@@ -122,9 +143,8 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
     glare = _glow(g, buf, glow_passes)
     if streaks:
         glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
-    up = g.scale(glare, mode="RENDER_SIZE")
     # The bright pass is finite and on the frame's grid (Mix multiplies A by 0).
-    frame = common.onto(g, bright, up)
+    frame = common.upscale_onto(g, bright, glare)
     r, gr, b, _ = g.separate(frame)
     g.link(g.combine(r, gr, b, 1.0), "out.Glare")
     r0, g0, b0, a0 = common.clean_rgb(g, "in.Image")
