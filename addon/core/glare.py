@@ -236,7 +236,7 @@ def glow_offsets(height, h0, level, glow_size, glow_passes):
         u_r = sqrt(max(S_r^2 - S_{r-1}^2 - (T_r^2 - T_{r-1}^2) / 4, 0) / (V(N) T_r^2))
 
     with ``S_{-1} = 0`` and ``T_{-1} = 1``. That closed form treats every pass as
-    having the variance ``u^2 (k^2 + k + 1/2)``, exact for whole u; a bilinear tap
+    having the variance ``u^2 (k^2 + k + 1/2)``, exact for u = 1; a bilinear tap
     at a fractional offset really adds ``f (1 - f)`` (f = frac((k + 1/2) u))
     instead of ``u^2 / 4``. Two fixed-point refinements fix that::
 
@@ -247,6 +247,12 @@ def glow_offsets(height, h0, level, glow_size, glow_passes):
     m is kept. This makes each level's radius right within about 1 % down to
     frames of 540 rows (the closed form alone is 4-6 % wide there).
     """
+    if not (height >= 1 and h0 >= 1 and level >= 0):
+        raise ValueError(f"height, h0: must be >= 1 and level >= 0, got {height}, {h0}, {level}")
+    if not 0.0 <= glow_size <= 1.0:
+        raise ValueError(f"glow_size: must be in [0, 1], got {glow_size!r}")
+    if glow_passes not in range(1, len(GLOW_SERIES) + 1):
+        raise ValueError(f"glow_passes: must be in [1, {len(GLOW_SERIES)}], got {glow_passes!r}")
     series = GLOW_SERIES[:glow_passes]
     var = sum(k * k + k + 0.5 for k in series)
     squares = sum((k + 0.5) ** 2 for k in series)
