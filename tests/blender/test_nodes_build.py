@@ -1,0 +1,123 @@
+"""Building RTFX node groups: idempotent, rebuilt in place when stale, nothing left
+behind on failure; the scripting API wires effects in and out of the compositor."""
+
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
+
+
+@pytest.fixture
+def api(bpy, empty_scene):
+    from addon import api as module
+
+    return module
+
+
+def _groups(bpy):
+    return sorted(g.name for g in bpy.data.node_groups)
+
+
+def test_every_group_builds(api, bpy):
+    for name in api.group_names():
+        group = api.ensure_node_group(name)
+        assert group.name == name
+        assert any(s.name == "Image" for s in group.interface.items_tree
+                   if getattr(s, "in_out", "") == "OUTPUT")
+
+
+def test_ensure_is_idempotent(api, bpy):
+    first = api.ensure_node_group("RTFX Glare", streaks=0)
+    before = _groups(bpy)
+    again = api.ensure_node_group("RTFX Glare", streaks=0, strength=2.0)
+    assert again == first
+    assert _groups(bpy) == before
+
+
+def test_stale_group_is_rebuilt_in_place_keeping_users(api, bpy):
+    from addon import compat
+
+    scene = bpy.context.scene
+    node = api.add_effect(scene, "RTFX Glare", streaks=0, strength=0.8)
+    group = node.node_tree
+    small = len(group.nodes)
+    rebuilt = api.ensure_node_group("RTFX Glare", streaks=2)
+    assert rebuilt.name == "RTFX Glare"
+    assert len(rebuilt.nodes) > small
+    assert node.node_tree == rebuilt
+    assert node.inputs["Strength"].default_value == pytest.approx(0.8)
+    out = compat.output_socket(compat.compositor_tree(scene))
+    assert out.links[0].from_node == node
+    assert node.inputs["Image"].is_linked
+    assert [g.name for g in bpy.data.node_groups].count("RTFX Glare") == 1
+
+
+def test_failure_leaves_no_half_built_group(api, bpy):
+    from addon.nodes import builder
+
+    before = _groups(bpy)
+    spec = {"name": "RTFX Broken", "kind": "compositor", "version": 1,
+            "inputs": [{"name": "Image", "kind": "RGBA"}],
+            "outputs": [{"name": "Image", "kind": "RGBA"}],
+            "nodes": [("m", "ShaderNodeMath", {})],
+            "links": [("in.Image", "m.#0"), ("m.Value", "nowhere.Image")]}
+    with pytest.raises(builder.SpecError, match="nowhere"):
+        builder.ensure(spec)
+    assert _groups(bpy) == before
+
+
+def test_failed_rebuild_keeps_the_old_group(api, bpy):
+    from addon.nodes import builder
+
+    good = builder.ensure({"name": "RTFX Probe", "version": 1,
+                           "inputs": [{"name": "Image", "kind": "RGBA"}],
+                           "outputs": [{"name": "Image", "kind": "RGBA"}],
+                           "links": [("in.Image", "out.Image")]})
+    bad = {"name": "RTFX Probe", "version": 2, "nodes": [("x", "NoSuchNode", {})]}
+    with pytest.raises(builder.SpecError, match="NoSuchNode"):
+        builder.ensure(bad)
+    assert bpy.data.node_groups["RTFX Probe"] == good
+    assert len(good.nodes) == 2
+
+
+def test_add_and_remove_restore_the_tree(api, bpy):
+    from addon import compat
+
+    scene = bpy.context.scene
+    view_layer = scene.view_layers[0]
+    tree = compat.compositor_tree(scene)
+    rl = tree.nodes.new("CompositorNodeRLayers")
+    tree.links.new(rl.outputs["Image"], compat.output_socket(tree))
+
+    def state():
+        return (sorted(n.name for n in tree.nodes),
+                sorted((lk.from_node.name, lk.from_socket.name, lk.to_node.name)
+                       for lk in tree.links),
+                view_layer.use_pass_z, [a.name for a in view_layer.aovs])
+
+    before = state()
+    assert not view_layer.use_pass_z
+    dof = api.add_effect(scene, "RTFX Z Defocus", f_stop=2.0)
+    assert view_layer.use_pass_z
+    assert dof.inputs["Depth"].is_linked
+    glare = api.add_effect(scene, "RTFX Glare", weight_source="aov", streaks=0)
+    assert [a.name for a in view_layer.aovs] == [api.GLARE_AOV]
+    assert glare.inputs["Image"].links[0].from_node == dof
+    passes = {row[0] for row in api.effect_passes(scene)}
+    assert {"Depth", api.GLARE_AOV} <= passes
+    api.remove_effect(scene, glare)
+    api.remove_effect(scene, dof)
+    assert state() == before
+
+
+def test_add_effect_without_weight_enables_no_aov(api, bpy):
+    scene = bpy.context.scene
+    api.add_effect(scene, "RTFX Glare", streaks=0)
+    assert len(scene.view_layers[0].aovs) == 0
+    assert not scene.view_layers[0].use_pass_z
+
+
+def test_unknown_names_are_clear_errors(api, bpy):
+    with pytest.raises(ValueError, match="unknown RTFX node group"):
+        api.ensure_node_group("RTFX Nothing")
+    with pytest.raises(ValueError, match="no input 'bogus'"):
+        api.add_effect(bpy.context.scene, "RTFX Glare", streaks=0, bogus=1.0)
