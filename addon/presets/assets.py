@@ -4,8 +4,10 @@
 (description, tags, author, licence) in the catalog "RTFX", writes them to
 ``rtfx_node_groups.blend`` in a folder and writes (or extends) the folder's catalog
 file ``blender_assets.cats.txt`` beside it. Add the folder under Preferences > File
-Paths > Asset Libraries and the groups appear in the Asset Browser and the
-compositor's Add menu under "RTFX".
+Paths > Asset Libraries and the groups appear in the Asset Browser (and the
+compositor's asset shelf in the versions that have one) under the catalog "RTFX".
+Blender reads files written by a newer version only partly: write the library
+with the oldest Blender that will use it.
 
 The open file is left as it was: groups the export had to build are removed again,
 groups that were not assets are unmarked, and existing assets get their metadata
