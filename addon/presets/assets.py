@@ -262,7 +262,7 @@ class RTFX_OT_export_assets(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             result = export_library(bpy.path.abspath(self.directory))
-        except ValueError as exc:
+        except (ValueError, RuntimeError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self.report({"INFO"}, f"{len(result['groups'])} RTFX node groups -> {result['blend']}")

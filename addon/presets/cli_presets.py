@@ -245,7 +245,10 @@ def _export(args):
 
     scene, registered_here = _open(args)
     try:
-        items = chain.chain_from_scene(scene, include_disabled=True)
+        try:
+            items = chain.chain_from_scene(scene, include_disabled=True)
+        except ValueError as exc:
+            raise UsageError(f"SCENE {args.scene!r}: scene {scene.name!r}: {exc}") from None
         if not items:
             raise UsageError(
                 f"SCENE {args.scene!r}: scene {scene.name!r} has no RTFX effects to export"
