@@ -119,3 +119,50 @@ def test_glare_without_streaks_builds_no_streak_branch(nodes):
     with_streaks = len(api.ensure_node_group("RTFX Glare", streaks=4).nodes)
     without = len(api.ensure_node_group("RTFX Glare", streaks=0).nodes)
     assert without < with_streaks / 2
+
+
+#: The filters are the core's formulas node for node; only float rounding differs
+#: (4.5 reads zero outside the frame where 5.x repeats the border: interior only).
+FILTER_TOL = 1e-3
+EDGE_MARGIN = 4
+
+FILTERS = [("RTFX Edges", "apply_edges", "EDGES"),
+           ("RTFX Illustration", "apply_illustration", "ILLUSTRATION"),
+           ("RTFX Camera", "apply_camera", "CAMERA"),
+           ("RTFX Projector", "apply_projector", "PROJECTOR")]
+
+
+def _filter_image():
+    img = _scene_image()
+    img[:, 70:, :3] = (0.0, 0.398, 0.0)  # green | magenta of equal luminance
+    img[:, 100:, :3] = (1.0, 0.0, 1.0)
+    return img
+
+
+@pytest.mark.parametrize("name, fn, effect", FILTERS)
+def test_filters_match_core(nodes, name, fn, effect):
+    from addon.core import filters
+
+    api, _, run = nodes
+    eff = getattr(filters, effect)
+    settings = {p.name: p.default for p in eff.params}
+    for p in eff.params:  # wide enough to reach past one pixel
+        if p.name in ("thickness", "jitter") or p.name.endswith("_offset"):
+            settings[p.name] = p.default * 3
+    inputs = {"Image": _filter_image()}
+    inputs.update({p.label: settings[p.name] for p in eff.params})
+    out = run.run_group(api.ensure_node_group(name), inputs)
+    ref = getattr(filters, fn)(inputs["Image"], {}, **settings)
+    m = EDGE_MARGIN
+    err = np.abs(out[m:-m, m:-m, :3] - ref[m:-m, m:-m, :3])
+    assert err.max() <= FILTER_TOL * max(1.0, float(np.abs(ref).max()))
+    assert np.abs(out[m:-m, m:-m, :3] - inputs["Image"][m:-m, m:-m, :3]).max() > 0.05
+
+
+@pytest.mark.parametrize("name, fn, effect", FILTERS)
+def test_filters_hard_inputs_are_finite(nodes, name, fn, effect):
+    api, _, run = nodes
+    img = _filter_image()
+    img[5, 5, 0], img[6, 6, 1], img[7, 7, 2], img[8, 8, :3] = np.nan, np.inf, -np.inf, 1e30
+    out = run.run_group(api.ensure_node_group(name), {"Image": img})
+    assert np.isfinite(out).all()

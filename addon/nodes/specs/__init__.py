@@ -3,7 +3,7 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, glare, hdr_alpha
+from . import dof, filters, glare, hdr_alpha
 
 
 def _no_variant(**settings):
@@ -13,13 +13,13 @@ def _no_variant(**settings):
 SPECS = {
     glare.NAME: glare.spec,
     dof.NAME: dof.spec,
+    filters.EDGES: lambda **variant: filters.edges_spec(),
+    filters.ILLUSTRATION: lambda **variant: filters.illustration_spec(),
+    filters.CAMERA: lambda **variant: filters.camera_spec(),
+    filters.PROJECTOR: lambda **variant: filters.projector_spec(),
     hdr_alpha.ENCODE: lambda **variant: hdr_alpha.encode_spec(),
     hdr_alpha.DECODE: lambda **variant: hdr_alpha.decode_spec(),
 }
 
-VARIANTS = {
-    glare.NAME: glare.variant,
-    dof.NAME: dof.variant,
-    hdr_alpha.ENCODE: _no_variant,
-    hdr_alpha.DECODE: _no_variant,
-}
+VARIANTS = {name: _no_variant for name in SPECS}
+VARIANTS.update({glare.NAME: glare.variant, dof.NAME: dof.variant})

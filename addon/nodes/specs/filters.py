@@ -1,0 +1,104 @@
+"""RTFX Edges, Illustration, Camera and Projector: the image filters of
+:mod:`addon.core.filters` (its "Conventions" section is the recipe), as nodes.
+Offsets are fractions of the frame width, turned into pixels in the group."""
+
+from ...core import filters as core
+from ..graph import Graph, param_socket, socket
+from . import common
+
+EDGES = "RTFX Edges"
+ILLUSTRATION = "RTFX Illustration"
+CAMERA = "RTFX Camera"
+PROJECTOR = "RTFX Projector"
+VERSION = 1
+
+
+def _moved(g, image, x, y):
+    """``image`` translated and resampled (bilinear, border repeats) onto its own
+    grid: without the Mix, later nodes would inherit the moved placement."""
+    return common.onto(g, image, g.translate(image, x, y))
+
+
+def _clamp01(g, channels):
+    # NaN to 0 and +Inf to 1 (sanitise first, then clamp).
+    return [g.min(1.0, g.max(0.0, c)) for c in channels]
+
+
+def _edge_mask(g, c_img):
+    """m = clamp01(dot(dh, dh) + dot(dv, dv) - Threshold) from a clamped image."""
+    o = g.mul(common.to_pixels(g, "in.Thickness", "in.Image", "X"), 0.5)
+    neg = g.mul(o, -1.0)
+    taps = [g.separate(_moved(g, c_img, x, y)) for x, y in
+            ((neg, 0.0), (o, 0.0), (0.0, neg), (0.0, o))]
+    terms = []
+    for a, b in ((taps[0], taps[1]), (taps[2], taps[3])):
+        for ch in range(3):
+            d = g.sub(a[ch], b[ch])
+            terms.append(g.mul(d, d))
+    e = g.sum(terms)
+    return g.math("SUBTRACT", e, "in.Threshold", clamp=True)
+
+
+def _finish(g, rgb, alpha, look):
+    out = [g.add(c, g.mul("in.Strength", g.sub(lk, c))) for c, lk in zip(rgb, look,
+                                                                        strict=True)]
+    g.link(g.combine(*out, alpha), "out.Image")
+
+
+def _spec(name, effect, g):
+    inputs = [socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour")]
+    inputs += [param_socket(p) for p in effect.params]
+    return g.spec(name, version=VERSION, inputs=inputs,
+                  outputs=[socket("Image", "RGBA", doc="The filtered image")])
+
+
+def _edges_or_illustration(name, effect, pale):
+    g = Graph()
+    r, gr, b, a = common.clean_rgb(g, "in.Image")
+    c = _clamp01(g, (r, gr, b))
+    m = _edge_mask(g, g.combine(*c, 1.0))
+    keep = g.sub(1.0, m)
+    if pale:
+        power = g.add(1.0, g.mul("in.Paleness", 2.0))
+        base = [g.sub(1.0, g.math("POWER", g.sub(1.0, ch), power)) for ch in c]
+    else:
+        base = [r, gr, b]
+    _finish(g, (r, gr, b), a, [g.mul(ch, keep) for ch in base])
+    return _spec(name, effect, g)
+
+
+def edges_spec():
+    return _edges_or_illustration(EDGES, core.EDGES, pale=False)
+
+
+def illustration_spec():
+    return _edges_or_illustration(ILLUSTRATION, core.ILLUSTRATION, pale=True)
+
+
+def camera_spec():
+    g = Graph()
+    r, gr, b, a = common.clean_rgb(g, "in.Image")
+    clean = g.combine(r, gr, b, 1.0)
+    j = common.to_pixels(g, "in.Jitter", "in.Image", "X")
+    left = g.separate(_moved(g, clean, j, 0.0))
+    right = g.separate(_moved(g, clean, g.mul(j, -1.0), 0.0))
+    soft = [g.div(g.sum([left[i], ch, right[i]]), 3.0) for i, ch in enumerate((r, gr, b))]
+    c = _clamp01(g, soft)
+    power = g.add(1.0, "in.Contrast")
+    boost = [g.mul(2.0, g.math("POWER", ch, power)) for ch in c]
+    lum = common.luminance(g, *c)
+    look = [g.add(bo, g.mul(lum, g.sub(ch, bo))) for bo, ch in zip(boost, c, strict=True)]
+    _finish(g, (r, gr, b), a, look)
+    return _spec(CAMERA, core.CAMERA, g)
+
+
+def projector_spec():
+    g = Graph()
+    r, gr, b, a = common.clean_rgb(g, "in.Image")
+    clean = g.combine(r, gr, b, 1.0)
+    look = []
+    for i, label in enumerate(("in.Red Offset", "in.Green Offset", "in.Blue Offset")):
+        dx = common.to_pixels(g, label, "in.Image", "X")
+        look.append(g.separate(_moved(g, clean, dx, 0.0))[i])
+    _finish(g, (r, gr, b), a, look)
+    return _spec(PROJECTOR, core.PROJECTOR, g)
