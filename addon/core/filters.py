@@ -103,7 +103,7 @@ STRENGTH = Param(
 THICKNESS = Param(
     "thickness",
     "float",
-    0.001,
+    0.0025,
     0.0,
     0.02,
     unit="fraction of frame width",
