@@ -157,8 +157,13 @@ def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, m
     from addon.presets import assets
 
     monkeypatch.setattr(assets.api, "group_names", lambda: SMALL)
+
+    def in_export_menu():
+        return assets._menu in getattr(bpy.types.TOPBAR_MT_file_export.draw, "_draw_funcs", [])
+
     assets.register()
     try:
+        assert in_export_menu()
         target = tmp_path / "lib"
         assert bpy.ops.rtfx.export_assets(directory=str(target)) == {"FINISHED"}
         assert (target / assets.LIBRARY_FILE).is_file()
@@ -170,7 +175,7 @@ def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, m
         assert len(bpy.data.node_groups) == 0
     finally:
         assets.unregister()
-    assert not hasattr(bpy.types, "RTFX_OT_export_assets")
+    assert not hasattr(bpy.types, "RTFX_OT_export_assets") and not in_export_menu()
 
     status = cli.main(["presets", "assets", "-o", str(tmp_path / "cli")])
     out = capsys.readouterr()
