@@ -54,7 +54,7 @@ for fc in lamp.animation_data.action.fcurves if hasattr(lamp.animation_data.acti
     for k in fc.keyframe_points:
         k.interpolation = 'LINEAR'
 bpy.ops.mesh.primitive_uv_sphere_add(radius=0.3, location=(0.55, -4.0, -0.15))
-bpy.context.object.data.materials.append(material('near', (0.2, 0.6, 0.2), 1.0))
+bpy.context.object.data.materials.append(material('near', (0.2, 0.6, 0.2), 4.0))
 sc.world = bpy.data.worlds.new('dark')
 bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
 """

@@ -35,8 +35,9 @@ def _read(bpy, path):
 def plain_and_glare(scene, tmp_path_factory):
     out = tmp_path_factory.mktemp("render")
     plain = rtfx("render", scene, "--frame", 2, "--effects", "", "-o", out / "plain")
+    # Threshold 5: only the lamp (emission 200) glows, not the green sphere (about 2.4).
     glare = rtfx("render", scene, "--frame", 2, "--effects", "glare", "--set", "glare.streaks=0",
-                 "-o", out / "glare", "--keep-passes")
+                 "--set", "glare.threshold=5", "-o", out / "glare", "--keep-passes")
     return out, plain, glare
 
 
