@@ -16,11 +16,13 @@ H, W = 64, 128
 HDR_TOL = 1e-5
 STEP_TOL = 1.0 / 255.0 + 1e-6
 TIE_MEAN_TOL = 1e-4
-#: Glare: Blender places odd-sized buffers half a texel off centre and samples the
-#: glare buffer with point bilinear taps where the core area-averages, so single
-#: pixels differ; the mean error stays a few percent of the glare's mean.
-GLARE_MEAN_REL = 0.25
-GLARE_ENERGY_REL = 0.15
+#: Glare on 5.x: the core's passes node for node, float rounding only (relative to
+#: the glare's peak). On 4.5 the Translate reads zero outside the buffer where the
+#: core repeats the border texel, which dims the glow near the frame edges: there the
+#: mean error is held to a fraction of the glare's mean instead.
+GLARE_PEAK_REL = 1e-4
+GLARE_MEAN_REL_45 = 0.1
+GLARE_ENERGY_REL = 0.02
 
 
 def _scene_image():
@@ -84,9 +86,14 @@ def test_glare_close_to_core(nodes, streaks):
     img = _scene_image()
     group = api.ensure_node_group("RTFX Glare", streaks=streaks)
     out = run.run_group(group, {"Image": img, "Streaks": streaks}, output="Glare")[..., :3]
+    from addon import compat
+
     _, ref = glare.glare(img, streaks=streaks)
     err = np.abs(out - ref)
-    assert err.mean() <= GLARE_MEAN_REL * ref.mean()
+    if compat.has_extend():
+        assert err.max() <= GLARE_PEAK_REL * ref.max()
+    else:
+        assert err.mean() <= GLARE_MEAN_REL_45 * ref.mean()
     assert abs(out.sum() - ref.sum()) <= GLARE_ENERGY_REL * ref.sum()
 
 
@@ -115,10 +122,16 @@ def test_glare_hard_inputs_are_finite(nodes):
 
 
 def test_glare_without_streaks_builds_no_streak_branch(nodes):
+    from addon.nodes.specs import glare
+
     api, _, _ = nodes
-    with_streaks = len(api.ensure_node_group("RTFX Glare", streaks=4).nodes)
-    without = len(api.ensure_node_group("RTFX Glare", streaks=0).nodes)
-    assert without < with_streaks / 2
+
+    def streak_passes(group):
+        return sum(1 for n in group.nodes if getattr(n, "node_tree", None)
+                   and n.node_tree.name == glare.STREAK_PASS)
+
+    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=4)) == 4 * 3
+    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=0)) == 0
 
 
 #: The filters are the core's formulas node for node; only float rounding differs

@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 6
+VERSION = 7
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -49,27 +49,82 @@ def _buffer(g, bright, halvings):
     return common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size"))
 
 
-def _glow(g, buf, passes):
-    """Three levels; level r's offset scale u is :func:`addon.core.glare.glow_offsets`
-    computed from the frame height H and the level height h_r in the nodes."""
-    series = core.GLOW_SERIES[:passes]
+def _frac_sum(g, series, u):
+    """F(u) = sum over the passes of f (1 - f), f = frac((k + 1/2) u): the variance a
+    bilinear tap at a fractional offset adds beyond u^2 (k + 1/2)^2."""
+    terms = []
+    for k in series:
+        f = g.math("FRACT", g.mul(u, k + 0.5))
+        terms.append(g.mul(f, g.sub(1.0, f)))
+    return g.sum(terms)
+
+
+def _glow_offset_spec(series):
+    """Nested group: u of :func:`addon.core.glare.glow_offsets` from the target and
+    previous standard deviations S, S_prev (pixels) and pixels per texel T, T_prev:
+    the closed form, two fixed-point refinements, and the candidate whose exact
+    variance is closest to the missing one."""
+    g = Graph()
     var = sum(k * k + k + 0.5 for k in series)
+    squares = sum((k + 0.5) ** 2 for k in series)
+    missing = g.sub(g.mul("in.S", "in.S"), g.mul("in.S Prev", "in.S Prev"))
+    missing = g.sub(missing, g.div(g.sub(g.mul("in.T", "in.T"),
+                                         g.mul("in.T Prev", "in.T Prev")), 4.0))
+    m = g.div(g.max(0.0, missing), g.mul("in.T", "in.T"))
+    candidates = [g.math("SQRT", g.div(m, var))]
+    for _ in range(2):
+        rest = g.max(0.0, g.sub(m, _frac_sum(g, series, candidates[-1])))
+        candidates.append(g.math("SQRT", g.div(rest, squares)))
+    best, best_err = None, None
+    for c in candidates:
+        err = g.math("ABSOLUTE", g.sub(g.add(g.mul(g.mul(c, c), squares),
+                                              _frac_sum(g, series, c)), m))
+        if best is None:
+            best, best_err = c, err
+            continue
+        # Strictly closer wins, as min() keeps the first of equal candidates.
+        take = g.math("LESS_THAN", err, best_err)
+        best = g.add(best, g.mul(take, g.sub(c, best)))
+        best_err = g.min(best_err, err)
+    g.link(best, "out.U")
+    names = (("S", "target standard deviation, px"), ("S Prev", "previous level's, px"),
+             ("T", "pixels per level texel"), ("T Prev", "previous level's"))
+    return g.spec(
+        f".RTFX Glow Offset {len(series)}", version=1,
+        inputs=[socket(n, doc=d) for n, d in names],
+        outputs=[socket("U", doc="Tap offset scale, level texels")],
+    )
+
+
+def _glow_offset(g, series, height, t_r, t_p, r):
+    size = g.mul("in.Glow Size", height)
+    s_r = g.mul(size, float(2 ** r))
+    s_p = g.mul(size, float(2 ** (r - 1))) if r else 0.0
+    key = g.group(_glow_offset_spec(series),
+                  {"S": s_r, "S Prev": s_p, "T": t_r, "T Prev": t_p})
+    return f"{key}.U"
+
+
+def _glow(g, buf, passes):
+    """Three levels in a cascade: level r continues from level r-1's blurred
+    result, scaled down to h0 / 2^r, with the offset scale u_r of
+    :func:`addon.core.glare.glow_offsets` (computed in the nodes from the frame
+    height H and the level heights)."""
+    series = core.GLOW_SERIES[:passes]
     height = common.to_pixels(g, 1.0, "in.Image")
     total = None
     level = buf
     w0, h0 = common.size_of(g, buf)
+    t_p = 1.0
     for r, weight in enumerate(core.GLOW_WEIGHTS[: core.GLOW_LEVELS]):
         if r:
             level = common.resize(g, level, common.size_of(g, buf, 0.5 ** r))
-        t = g.div(height, g.max(1.0, common.to_pixels(g, 1.0, level)))
-        sigma = g.mul(g.mul("in.Glow Size", height), float(2 ** r))
-        target = g.sub(g.mul(sigma, sigma), g.div(g.sub(g.mul(t, t), 1.0), 4.0))
-        u = g.math("SQRT", g.div(g.max(0.0, target), g.mul(g.mul(t, t), var)))
-        img = level
+        t_r = g.div(height, g.max(1.0, common.to_pixels(g, 1.0, level)))
+        u = _glow_offset(g, series, height, t_r, t_p, r)
+        t_p = t_r
         for k in series:
-            img = common.kawase_pass(g, img, g.mul(u, k + 0.5))
-        if r:
-            img = common.magnify(g, img, (w0, h0))
+            level = common.kawase_pass(g, level, g.mul(u, k + 0.5))
+        img = common.magnify(g, level, (w0, h0)) if r else level
         if total is None:
             total = common.scale_colour(g, common.onto(g, buf, img), weight)
         else:
@@ -77,8 +132,10 @@ def _glow(g, buf, passes):
     return total
 
 
-def _streak_weights(g, n):
-    """Per-channel tap weights (colour refs) of pass n: a_c^(b s) normalised."""
+def _streak_weights_spec(n):
+    """Nested group: the per-channel tap weights of streak pass n,
+    a_c^(b s) / sum_s' a_c^(b s') with a_c = a^(1 + Color Shift * SHIFT_c)."""
+    g = Graph()
     b = 4 ** (n - 1)
     per_channel = []
     for shift in core.STREAK_SHIFT:
@@ -87,7 +144,20 @@ def _streak_weights(g, n):
         taps = [g.math("POWER", a_c, float(b * s)) for s in range(4)]
         norm = g.sum(taps)
         per_channel.append([g.div(t, g.max(1e-12, norm)) for t in taps])
-    return [g.combine(*(per_channel[c][s] for c in range(3)), 1.0) for s in range(4)]
+    for s in range(4):
+        g.link(g.combine(*(per_channel[c][s] for c in range(3)), 1.0), f"out.W{s}")
+    return g.spec(
+        f".RTFX Streak Weights {n}", version=1,
+        inputs=[socket("Streak Length"), socket("Color Shift")],
+        outputs=[socket(f"W{s}", "RGBA") for s in range(4)],
+    )
+
+
+def _streak_weights(g, n):
+    """Per-channel tap weights (colour refs) of pass n."""
+    key = g.group(_streak_weights_spec(n),
+                  {"Streak Length": "in.Streak Length", "Color Shift": "in.Color Shift"})
+    return [f"{key}.W{s}" for s in range(4)]
 
 
 STREAK_PASS = ".RTFX Streak Pass"
