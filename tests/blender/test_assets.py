@@ -23,15 +23,17 @@ with bpy.data.libraries.load(path, assets_only=True) as (data_from, data_to):
     listed = sorted(data_from.node_groups)
 bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
 groups = {}
+used = {}
 for g in bpy.data.node_groups:
     a = g.asset_data
+    used[g.name] = g.users
     groups[g.name] = None if a is None else {
         "catalog_id": a.catalog_id, "description": a.description, "author": a.author,
         "tags": [t.name for t in a.tags], "fake_user": g.use_fake_user,
         "inputs": len([i for i in g.interface.items_tree if getattr(i, "in_out", "") == "INPUT"]),
-        "nodes": len(g.nodes),
+        "nodes": len(g.nodes), "kind": g.bl_idname,
     }
-print("RESULT " + json.dumps({"listed": listed, "groups": groups}))
+print("RESULT " + json.dumps({"listed": listed, "groups": groups, "used": used}))
 """
 
 
@@ -43,30 +45,38 @@ def library(bpy, tmp_path_factory):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     folder = tmp_path_factory.mktemp("assets")
     result = assets.export_library(str(folder))
+    left = sorted(g.name for g in bpy.data.node_groups)
     proc = subprocess.run(
         [sys.executable, "-c", FRESH_SESSION, "--", result["blend"]],
         capture_output=True, text=True, timeout=180, check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT "))
-    return folder, result, json.loads(line[len("RESULT "):])
+    return folder, result, json.loads(line[len("RESULT "):]), left
 
 
 def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
     from addon import api
     from addon.presets import assets
 
-    folder, result, fresh = library
+    folder, result, fresh, left = library
+    assert left == []  # the groups built for the export, nested ones too, are gone again
     names = sorted(api.group_names())
     assert sorted(result["groups"]) == names and len(names) >= 3
     assert fresh["listed"] == names  # the Asset Browser's view: assets only
-    assert sorted(fresh["groups"]) == names  # nothing else was written
+    assets_written = sorted(n for n, data in fresh["groups"].items() if data is not None)
+    assert assets_written == names
+    # Anything else in the file is a group the assets are built from, and in use.
     for name, data in fresh["groups"].items():
-        assert data is not None, f"{name} is not an asset"
+        if data is None:
+            assert name not in names and fresh["used"][name] > 0, name
+    for name in names:
+        data = fresh["groups"][name]
         assert data["catalog_id"] == assets.CATALOG_ID
-        assert "RTFX" in data["tags"] and "Compositor" in data["tags"]
+        kind = {"CompositorNodeTree": "Compositor", "ShaderNodeTree": "Shader"}[data["kind"]]
+        assert data["tags"] == ["RTFX", kind]
         assert data["author"] == assets.AUTHOR
-        assert data["description"].startswith(name) and "Inputs: Image" in data["description"]
+        assert data["description"].startswith(name) and "Inputs: " in data["description"]
         assert data["fake_user"]  # kept when the library file is saved again
         assert data["inputs"] >= 1 and data["nodes"] > 2  # a built group, not an empty shell
 
@@ -74,7 +84,7 @@ def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
 def test_the_catalog_file_is_valid_and_defines_the_rtfx_catalog(library):
     from addon.presets import assets
 
-    folder, result, _ = library
+    folder, result, _, _ = library
     assert result["catalogs"] == str(folder / "blender_assets.cats.txt")
     text = (folder / "blender_assets.cats.txt").read_text(encoding="utf-8")
     entries = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
