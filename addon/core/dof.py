@@ -464,8 +464,15 @@ def _min_pyramid(radius, octaves):
     mean: a texel that holds any sharper pixel counts as that sharp."""
     out = [radius]
     for _ in range(octaves):
-        h, w = _half_size(*out[-1].shape)
-        out.append(_min_axis(_min_axis(out[-1], h, 0), w, 1))
+        prev = out[-1]
+        h, w = _half_size(*prev.shape)
+        if prev.shape == (2 * h, 2 * w):  # exact halving: the minimum of each 2x2 block
+            low = np.minimum(prev[0::2, 0::2], prev[1::2, 0::2])
+            np.minimum(low, prev[0::2, 1::2], out=low)
+            np.minimum(low, prev[1::2, 1::2], out=low)
+            out.append(low)
+        else:
+            out.append(_min_axis(_min_axis(prev, h, 0), w, 1))
     return out
 
 
@@ -500,7 +507,10 @@ def _weighted(image, weight):
     """The premultiplied pair ``(image * weight, weight)``; RGB and weight share one
     RGBA buffer so that one blur pass serves both."""
     if image.shape[2] == 3:
-        return np.concatenate([image * weight[..., None], weight[..., None]], axis=2), None
+        out = np.empty(image.shape[:2] + (4,), np.float32)
+        np.multiply(image, weight[..., None], out=out[..., :3])
+        out[..., 3] = weight
+        return out, None
     return image * weight[..., None], weight
 
 
