@@ -243,17 +243,21 @@ def coc_coefficients(*, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", ima
     return scale * inv_zf, -scale, f
 
 
-def signed_coc_px(depth, **camera):
+def signed_coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", image_width,
+                  image_height, f_stop, focus_distance_m, ortho=False):
     """Signed circle of confusion DIAMETER in pixels: negative in front of the focus
     plane, positive behind it, zero on it. Same shape as ``depth``, float32.
 
     depth: view depth in metres (Blender's Z pass), any shape. NaN counts as background
     (+Inf), depth below the focal length (z <= 0, -Inf included) as the focal length.
-    camera: the keyword arguments of :func:`coc_coefficients` (focal_length_mm,
-    sensor_width_mm, sensor_fit, image_width, image_height, f_stop, focus_distance_m,
-    ortho). Thin lens: ``c = A f (z - zf) / (z (zf - f))``, ``A = f / N``.
+    The camera arguments are those of :func:`coc_coefficients` (lens in mm, focus in
+    metres, image size in pixels). Thin lens: ``c = A f (z - zf) / (z (zf - f))``,
+    ``A = f / N``; orthographic cameras give 0.
     """
-    a, b, f = coc_coefficients(**camera)
+    a, b, f = coc_coefficients(
+        focal_length_mm=focal_length_mm, sensor_width_mm=sensor_width_mm,
+        sensor_fit=sensor_fit, image_width=image_width, image_height=image_height,
+        f_stop=f_stop, focus_distance_m=focus_distance_m, ortho=ortho)
     z = np.asarray(depth, dtype=np.float32)
     if z.dtype.kind not in "f":
         z = z.astype(np.float32)
@@ -263,9 +267,13 @@ def signed_coc_px(depth, **camera):
     return (np.float32(a) + np.float32(b) * inv).astype(np.float32)
 
 
-def coc_px(depth, **camera):
-    """Circle of confusion DIAMETER in pixels, ``>= 0``: ``abs(signed_coc_px(...))``.
-    See :func:`signed_coc_px` for the arguments."""
+def coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", image_width,
+           image_height, f_stop, focus_distance_m, ortho=False):
+    """Circle of confusion DIAMETER in pixels, ``>= 0``: ``abs(signed_coc_px(...))``,
+    same arguments."""
+    camera = dict(focal_length_mm=focal_length_mm, sensor_width_mm=sensor_width_mm,
+                  sensor_fit=sensor_fit, image_width=image_width, image_height=image_height,
+                  f_stop=f_stop, focus_distance_m=focus_distance_m, ortho=ortho)
     return np.abs(signed_coc_px(depth, **camera))
 
 
