@@ -20,8 +20,11 @@ const JOB_TYPE = {
       evalInfo: { showLinkButton: true, description: "Scene frame range" },
       description: "Frames to render. Examples: '47', '1-30', '3, 5-10, 47-327'" },
     { key: "chunk_size", type: "int32", default: 10, propargs: { min: 1 },
-      description: "Frames per task (afterimages restart at each task's first frame)",
-      visible: "submission" },
+      description: "Frames per task", visible: "submission" },
+    { key: "afterimage_preroll", type: "int32", default: 0, propargs: { min: 0 },
+      visible: "submission",
+      description: "Frames rendered before each task's first frame only to build up glare " +
+                   "afterimages (not written); 0 when the chain has no afterimage" },
     { key: "render_output_root", type: "string", subtype: "dir_path", required: true,
       visible: "submission", description: "Folder the finished frames are written to" },
     { key: "rtfx_preset", type: "string", subtype: "file_path", default: "",
@@ -49,6 +52,9 @@ function compileJob(job) {
 function rtfxArgs(settings, chunk) {
   const args = ["render", "-", "--frames", chunk.replace(/\s+/g, ""),
                 "-o", settings.render_output_root, "--skip-existing"];
+  if (settings.afterimage_preroll > 0) {
+    args.push("--afterimage-preroll", String(settings.afterimage_preroll));
+  }
   if (settings.rtfx_preset) {
     args.push("--preset", settings.rtfx_preset);
   }

@@ -8,7 +8,10 @@ machines split a range without overlap). Output: ``-o DIR`` writes
 ``DIR/<blend name>_####.<ext>`` in the scene's output format, otherwise the
 scene's own output path; ``--skip-existing`` leaves frames already written (a
 finished frame is only ever renamed into place whole, so an existing file is
-complete). One line per frame is printed; a failed frame makes the exit status 1
+complete). Afterimages need the earlier frames: existing frames before a missing
+one are rendered again for the afterimage only, and ``--afterimage-preroll N``
+renders the N frames before a chunk's first (from the scene's start on) the same
+way, so a chunked or resumed run writes the frames an uninterrupted run would. One line per frame is printed; a failed frame makes the exit status 1
 after the others finish, and the failures are listed at the end.
 SCENE ``-`` (or omitted) is the file already open in Blender.
 """
@@ -37,6 +40,9 @@ def add_arguments(parser):
     size.add_argument("--percent", type=int, default=None, help="resolution percentage")
     parser.add_argument("--skip-existing", action="store_true",
                         help="do not render frames whose output file exists")
+    parser.add_argument("--afterimage-preroll", type=int, default=0, metavar="N",
+                        help="render the N frames before the first one (not before the "
+                        "scene's start) only to build up afterimages; for farm chunks")
     parser.add_argument("--keep-passes", action="store_true",
                         help="also keep each frame's passes as OUTPUT_DIR/passes/NAME.exr")
 
@@ -62,6 +68,8 @@ def check_arguments(args):
         raise UsageError(f"--percent: must be in [1, 32767], got {args.percent}")
     if args.samples is not None and not 1 <= args.samples <= 16_777_216:
         raise UsageError(f"--samples: must be at least 1, got {args.samples}")
+    if not 0 <= args.afterimage_preroll <= 10_000:
+        raise UsageError(f"--afterimage-preroll: must be in [0, 10000], got {args.afterimage_preroll}")
     if args.output and os.path.isfile(args.output):
         raise UsageError(f"-o {args.output!r}: is a file; give a folder")
     return frame_list, chunk, size
@@ -129,8 +137,10 @@ def run(args):
     if not frame_list:
         print("rtfx: no frames to render (empty chunk)")
         return 0
+    first = frame_list[0]
+    preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []
-    for result in job.frames(scene, chain, frame_list, path_of,
+    for result in job.frames(scene, chain, frame_list, path_of, preroll=preroll,
                              keep_passes=args.keep_passes, skip_existing=args.skip_existing):
         print(result.line(), flush=True)
         if result.error:

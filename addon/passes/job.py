@@ -29,6 +29,7 @@ class FrameResult:
     write_seconds: float = 0.0
     error: str = ""
     skipped: bool = False
+    history: bool = False  # rendered only to feed the afterimage, not written
 
     def line(self):
         """One line for logs: frame, render time, post time."""
@@ -36,6 +37,9 @@ class FrameResult:
             return f"frame {self.frame}: skipped, {self.path} exists"
         if self.error:
             return f"frame {self.frame}: FAILED: {self.error}"
+        if self.history:
+            return (f"frame {self.frame}: afterimage history only (not written), render "
+                    f"{self.render_seconds:.2f} s, post {self.post_seconds:.3f} s")
         return (
             f"frame {self.frame}: render {self.render_seconds:.2f} s, "
             f"post {self.post_seconds:.3f} s, write {self.write_seconds:.3f} s -> {self.path}"
@@ -88,12 +92,15 @@ def passes_path(path):
 
 
 def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=False,
-           skip_existing=False):
+           skip_existing=False, preroll=()):
     """Render, post-process and write each frame of ``frame_list`` in order.
 
     path_of(frame) -> output path. With ``skip_existing`` a frame whose output
-    exists is not rendered (outputs are only ever renamed into place complete).
-    Restores the scene's current frame at the end."""
+    exists is not written again (outputs are only ever renamed into place
+    complete). Afterimages need every earlier frame, so when the chain keeps one,
+    the frames of ``preroll`` (rendered before the list: a farm chunk's lead-in)
+    and existing frames that precede a missing one are rendered for the afterimage
+    only, never written. Restores the scene's current frame at the end."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -101,20 +108,31 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     afterimage = new_afterimage(chain)
     extra = camera_extra(scene, chain)
     start_frame = scene.frame_current
+    paths = [path_of(f) for f in frame_list]
+    exists = [skip_existing and os.path.isfile(p) for p in paths]
+    last_missing = max((i for i, e in enumerate(exists) if not e), default=-1)
+    jobs = [(f, "", False) for f in (preroll if afterimage is not None else ())]
+    for i, (frame, path) in enumerate(zip(frame_list, paths, strict=True)):
+        if not exists[i]:
+            jobs.append((frame, path, True))
+        elif afterimage is not None and i < last_missing:
+            jobs.append((frame, path, False))
+        else:
+            jobs.append((frame, path, None))
     try:
-        for frame in frame_list:
-            path = path_of(frame)
-            if skip_existing and os.path.isfile(path):
+        for frame, path, write in jobs:
+            if write is None:
                 yield FrameResult(frame, path, skipped=True)
                 continue
             yield _one(scene, chain, frame, path, names, view_layer, afterimage, extra,
-                       keep_passes)
+                       keep_passes and write, write)
     finally:
         scene.frame_set(start_frame)
 
 
-def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_passes):
-    result = FrameResult(frame, path)
+def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_passes,
+         write=True):
+    result = FrameResult(frame, path, history=not write)
     try:
         with tempfile.TemporaryDirectory(prefix="rtfx-frame-") as folder:
             passes, exr, result.render_seconds = render_frame(
@@ -123,6 +141,8 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
             started = time.perf_counter()
             image = pipeline.run(chain, passes, afterimage=afterimage, extra=extra)
             result.post_seconds = time.perf_counter() - started
+            if not write:
+                return result
             started = time.perf_counter()
             write_image(image, path, scene)
             if keep_passes:

@@ -66,6 +66,7 @@ def _compile(settings):
 SETTINGS = {
     "frames": "1-23, 40",
     "chunk_size": 5,
+    "afterimage_preroll": 20,
     "render_output_root": "/render/shot010",
     "rtfx_preset": "night_rain_city",
     "rtfx_effects": "glare,dof",
@@ -94,17 +95,20 @@ def test_job_command_lines_parse_and_cover_the_frames_once(bpy):
         assert parsed.skip_existing and parsed.output == "/render/shot010"
         assert parsed.preset == "night_rain_city" and parsed.effects == "glare,dof"
         assert parsed.overrides == ["glare.strength=0.6", "dof.f_stop=2"]
+        assert parsed.afterimage_preroll == 20
         covered += frames.parse_frames(parsed.frames)
     assert covered == frames.parse_frames("1-23,40")  # every frame once, in order
 
 
 def test_job_without_optional_settings(bpy):
     settings = {k: v for k, v in SETTINGS.items() if not k.startswith("rtfx_")}
+    settings["afterimage_preroll"] = 0
     settings["chunk_size"] = 100
     (task,) = _compile(settings)["tasks"]
     ours = task["commands"][0]["params"]["args"]
     ours = ours[ours.index("--") + 1 :]
-    assert "--preset" not in ours and "--set" not in ours and "--effects" not in ours
+    for option in ("--preset", "--set", "--effects", "--afterimage-preroll"):
+        assert option not in ours
     assert "bl_ext.user_default.rtfx.cli" in task["commands"][0]["params"]["args"][1]
     parsed = cli.build_parser().parse_args(ours)
     assert frames.parse_frames(parsed.frames) == frames.parse_frames("1-23,40")

@@ -231,3 +231,32 @@ def test_a_failed_frame_exits_1_and_the_others_complete(bpy, scene, tmp_path, ca
     assert (out / "tiny_0001.exr").is_file() and (out / "tiny_0003.exr").is_file()
     assert sorted(os.listdir(out)) == ["tiny_0001.exr", "tiny_0002.exr", "tiny_0003.exr"]
     assert (out / "tiny_0002.exr").is_dir()  # nothing partial beside it
+
+
+#: Cycles with a fixed seed renders the same frame identically; float32 EXR output.
+SAME_TOL = 1e-5
+
+
+def test_chunked_and_resumed_runs_keep_the_afterimage(bpy, scene, tmp_path):
+    trail = ["--effects", "glare", "--set", "glare.afterimage=0.8", "--set", "glare.streaks=0"]
+    full = rtfx("render", scene, "--frames", "1-3", *trail, "-o", tmp_path / "full")
+    cold = rtfx("render", scene, "--frames", "1-3", "--chunk", "2/2", *trail, "-o", tmp_path / "c")
+    warm = rtfx("render", scene, "--frames", "1-3", "--chunk", "2/2", "--afterimage-preroll", 5,
+                *trail, "-o", tmp_path / "w")
+    for proc in (full, cold, warm):
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    assert sorted(os.listdir(tmp_path / "w")) == ["tiny_0002.exr", "tiny_0003.exr"]
+    assert frame_lines(warm.stdout)[0].startswith("frame 1: afterimage history only")
+    ref = _read(bpy, tmp_path / "full" / "tiny_0003.exr")
+    assert np.abs(_read(bpy, tmp_path / "w" / "tiny_0003.exr") - ref).max() <= SAME_TOL
+    assert np.abs(_read(bpy, tmp_path / "c" / "tiny_0003.exr") - ref).max() > 0.01
+    # Resume after losing frame 2: frame 1 feeds the afterimage, frame 3 is left alone.
+    os.remove(tmp_path / "full" / "tiny_0002.exr")
+    again = rtfx("render", scene, "--frames", "1-3", *trail, "-o", tmp_path / "full",
+                 "--skip-existing", "--keep-passes")
+    lines = frame_lines(again.stdout)
+    assert lines[0].startswith("frame 1: afterimage history only")
+    assert lines[1].startswith("frame 2: render") and lines[2].startswith("frame 3: skipped")
+    expected = _read(bpy, tmp_path / "w" / "tiny_0002.exr")
+    assert np.abs(_read(bpy, tmp_path / "full" / "tiny_0002.exr") - expected).max() <= SAME_TOL
+    assert os.listdir(tmp_path / "full" / "passes") == ["tiny_0002.exr"]
