@@ -76,7 +76,8 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    height. Color Shift > 0 makes red streaks longer and blue ones shorter: the
    spectral spread of diffraction. The star is the mean of the D streaks.
 
-5. Glare = glow + star (each integrates to the bright pass's total, per channel),
+5. Glare = glow + star (each integrates to the bright pass's total per channel,
+   less what streaks carry out of the frame),
    scaled up once (bilinear) to the frame size: the ``Glare`` output.
 
 6. Composite: ``image + Strength * glare`` on RGB; alpha passes through.
