@@ -43,18 +43,24 @@ def _argv_after_blender_separator(argv):
     return sys.argv[1:]
 
 
-def build_parser():
+def _command_of(argv):
+    """The subcommand named in ``argv`` (its first word not starting with "-")."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(only=None):
+    """The parser. With ``only`` (a subcommand name) just that subcommand's module is
+    imported, so a subcommand that needs no Blender (``presets check``, ``bench
+    core``) runs on plain Python; the others are listed by their help line
+    (``only=""`` imports none: enough for ``--help`` and ``--version``)."""
     parser = _Parser(prog="rtfx", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"rtfx {VERSION}")
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
-        try:
-            module = importlib.import_module(f"{__package__}.{module_name}")
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.startswith(__package__):
-                continue  # not part of this build
-            raise
         p = sub.add_parser(name, help=help_text, description=help_text)
+        if only is not None and name != only:
+            continue
+        module = importlib.import_module(f"{__package__}.{module_name}")
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
@@ -64,7 +70,8 @@ def main(argv=None):
     """Run the CLI with ``argv`` (default: the command line) and return its exit status."""
     argv = _argv_after_blender_separator(argv)
     try:
-        args = build_parser().parse_args(argv)
+        command = _command_of(argv)
+        args = build_parser(command or "").parse_args(argv)
         if not getattr(args, "_run", None):
             raise UsageError("choose a subcommand: " + ", ".join(SUBCOMMANDS))
         return int(args._run(args) or 0)
