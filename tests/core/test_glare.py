@@ -19,6 +19,8 @@ STREAK_TOL = 1e-6
 #: 960x540; measured 51.2 dB (glow) and 49.7 dB (glare).
 GLOW_PSNR_DB = 49.0
 GLARE_PSNR_DB = 47.0
+#: The star alone (4 streaks at 0 and 30 degrees): measured 48.2 and 48.1 dB.
+STAR_PSNR_DB = 46.0
 #: Radius of each glow level through the whole fast path; measured within 1.1 %.
 SIGMA_TOL = 0.02
 #: Resolution independence: the glare of the same scene at 960x540 and 1920x1080,
@@ -294,6 +296,16 @@ def test_streak_kernel_is_the_a_to_the_x_line():
     x = np.arange(1, 40)
     np.testing.assert_allclose(row[c + x] / row[c + 1], a ** (x - 1), rtol=1e-6)
     np.testing.assert_allclose(row[c - x], row[c + x], rtol=1e-9)
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0])
+def test_star_matches_exact_reference(scene540, angle):
+    s = gl.EFFECT.settings({"streak_angle": angle})
+    buf = gl._bright_buffer(scene540, None, s, 135, 240)
+    star = gl._upsample(gl._star_buffer(buf, s), 540, 960)
+    ref = gl.streak_reference(scene540, **s)
+    assert psnr(star, ref) >= STAR_PSNR_DB
+    assert star.sum() == pytest.approx(ref.sum(), rel=0.01)
 
 
 def test_glare_matches_exact_reference(scene540):
