@@ -47,7 +47,8 @@ that, Kawase's plain blur does):
 
 (node: Map Range of ``m_o``, Multiply, the Translate chain on colour and weight, which can
 ride in the alpha channel, then Divide). An odd level ``2m + 1`` keeps the weight of level
-``2m`` and continues its blurred sums with the two extra passes before dividing.
+``2m`` and continues its blurred sums with the two extra passes before dividing. Level 1
+(one pass, 1.7 px) is a plain blur: too small to carry a visible halo.
 
 Level ``i`` stands for a disc of radius ``R_i = 2 sigma_i`` (a uniform disc of radius R
 has standard deviation R/2 per axis), ``sigma_i^2 = 4^o (V + 1/12 + 1/6) - 1/12`` px^2
@@ -258,13 +259,15 @@ def signed_coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO",
         focal_length_mm=focal_length_mm, sensor_width_mm=sensor_width_mm,
         sensor_fit=sensor_fit, image_width=image_width, image_height=image_height,
         f_stop=f_stop, focus_distance_m=focus_distance_m, ortho=ortho)
-    z = np.asarray(depth, dtype=np.float32)
-    if z.dtype.kind not in "f":
-        z = z.astype(np.float32)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        z_mm = np.where(np.isnan(z), np.float32(np.inf), z * np.float32(1000.0))
-        inv = np.float32(1.0) / np.maximum(z_mm, np.float32(f))
-    return (np.float32(a) + np.float32(b) * inv).astype(np.float32)
+    inv = np.array(depth, dtype=np.float32)  # a copy: the input is never touched
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        inv *= np.float32(1000.0)  # mm
+        np.maximum(inv, np.float32(f), out=inv)  # NaN stays NaN
+        np.divide(np.float32(1.0), inv, out=inv)
+    inv[np.isnan(inv)] = 0.0  # NaN depth: background
+    inv *= np.float32(b)
+    inv += np.float32(a)
+    return inv
 
 
 def coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", image_width,
@@ -555,7 +558,11 @@ class _Levels:
 
     def __getitem__(self, i):
         if i not in self.cache:
-            self.cache[i] = _normalised(self._sums(i))
+            if i == 1:  # too small a blur to carry a halo: a plain blur
+                octave, passes = level_spec(1)
+                self.cache[i] = _passes(self.scaled[octave], passes)
+            else:
+                self.cache[i] = _normalised(self._sums(i))
         return self.cache[i]
 
 
