@@ -595,8 +595,16 @@ def _bright_buffer(arr, weight, s, h0, w0):
         lum = band @ luma
         a = _excess(lum) if weight is None else weight[r0 : r0 + BAND]
         gain = _gain(lum, a, s, own=weight is None)
-        b = band[..., :3] * np.repeat(gain[..., None], 3, axis=2)
-        rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
+        if width % w0 == 0:
+            # Whole factor f: weight and sum each run of f pixels in one einsum.
+            f = width // w0
+            n = band.shape[0]
+            rgb = band[..., :3].reshape(n, w0, f, 3)
+            np.einsum("rwpc,rwp->rwc", rgb, gain.reshape(n, w0, f), out=rows[r0 : r0 + n])
+            rows[r0 : r0 + n] *= np.float32(1.0 / f)
+        else:
+            b = band[..., :3] * np.repeat(gain[..., None], 3, axis=2)
+            rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
     small = _shrink(rows, h0, 0)
     np.clip(small, 0.0, CEILING, out=small)
     return _chw(small)

@@ -119,19 +119,23 @@ def test_settings_are_validated_with_named_errors(scene540):
         gl.apply(img, {}, radius=3)
 
 
-@pytest.mark.parametrize("source", ["image", "aov", "alpha"])
+@pytest.mark.parametrize(
+    "source, shape",
+    [(src, shp) for src in ("image", "aov", "alpha") for shp in ((70, 90, 4), (72, 88, 4))]
+    + [("image", (72, 88, 3)), ("aov", (72, 88, 3))],
+)
 @pytest.mark.parametrize(
     "settings",
     [{}, {"alpha_bias": 0.3}, {"alpha_bias": -0.3}, {"threshold": 0.7},
      {"alpha_scale": 2.0, "threshold": 0.2, "alpha_bias": 0.1}],
 )
-def test_fast_bright_buffer_is_the_shrunk_exact_bright_pass(source, settings):
+def test_fast_bright_buffer_is_the_shrunk_exact_bright_pass(source, shape, settings):
     # The fast path folds the bright pass into one gain per pixel, band by band,
-    # and shrinks at once; for non-negative colour that is exactly the area
-    # average of the exact bright pass.
+    # and shrinks at once (whole and fractional factors); for non-negative colour
+    # that is exactly the area average of the exact bright pass.
     rng = np.random.default_rng(13)
-    img = rng.random((70, 90, 4), dtype=np.float32) * 5
-    weight = (rng.random((70, 90), dtype=np.float32) - 0.2) * 3
+    img = rng.random(shape, dtype=np.float32) * 5
+    weight = (rng.random(shape[:2], dtype=np.float32) - 0.2) * 3
     s = gl.EFFECT.settings(dict(settings, weight_source=source))
     wt = weight if source == "aov" else None
     exact = im.area_downsample(gl.bright(img, glare_weight=wt, **s), 18, 22)
