@@ -599,8 +599,8 @@ def blend_levels(sharp, radius, pyramid=None):
         t = np.clip((radii[octave] - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
         blend = _mix_into(blend, levels[j], t)
     up = _upsample(blend, *sizes[0])
-    t = np.clip(radius * np.float32((1.0 - SHARP_FLOOR) / level_radius(1)), 0.0,
-                1.0 - SHARP_FLOOR)
+    t = radius * np.float32((1.0 - SHARP_FLOOR) / level_radius(1))
+    np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
     return _mix_into(up, sharp, t)
 
 
@@ -650,8 +650,10 @@ def _near_layer(near, sizes, scaled):
 def near_spread(out, signed_radius, strength, sizes, scaled):
     """Spread foreground (near-field) blur over what lies behind it (module docstring).
     ``sizes``, ``scaled``: the frame's pyramid. Returns ``out`` changed in place."""
+    if strength <= 0 or not signed_radius.size:
+        return out
     near = np.maximum(-signed_radius, 0.0)
-    if strength <= 0 or not near.size or not near.max() > 0:
+    if not near.max() > 0:
         return out
     colour, coverage = _near_layer(near, sizes, scaled)
     own = np.float32(1.0) - hat_weight(near, 0, levels_needed(float(near.max())))
@@ -706,7 +708,8 @@ def signed_radius(depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None
     if curve is not None:
         return curve_amount(depth, curve) * limit
     c = signed_coc_px(depth, **_camera(settings, h, w, sensor_fit, ortho))
-    return np.clip(c * np.float32(0.5), -limit, limit)
+    c *= np.float32(0.5)
+    return np.clip(c, -limit, limit, out=c)
 
 
 def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
