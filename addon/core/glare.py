@@ -627,13 +627,14 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         out = np.empty((height, width, 3), np.float32)
     for r0 in range(0, height, BAND):
         idx = i0[r0 : r0 + BAND]
-        band = a[idx]
+        band = out[r0 : r0 + BAND]
+        if base is None:
+            band[...] = a[idx]
+        else:
+            np.add(a[idx], base[r0 : r0 + BAND], out=band)
         step = diff[idx]
         step *= frac[r0 : r0 + BAND]
         band += step
-        if base is not None:
-            band += base[r0 : r0 + BAND]
-        out[r0 : r0 + BAND] = band
     return out
 
 
