@@ -8,7 +8,8 @@ Error is measured on the glare alone (what the effect adds): PSNR with the
 reference's peak as the signal, and the largest absolute difference as a fraction
 of that peak; ``psnr_tm_db`` is the composite's PSNR after the ``x / (1 + x)`` tone
 map, as for depth of field. Each note also gives the fast path's mean CPU time
-(process time), which a machine shared with other work inflates less than the
+(process time summed over threads: numpy's BLAS may use both cores for the
+luminance), which a machine shared with other work inflates less than the
 wall-clock median in ``seconds``.
 """
 
