@@ -668,10 +668,13 @@ def debug_tint(out, signed_radius, limit):
     front of the focus plane, green behind. Returns ``out`` changed in place."""
     if limit <= 0 or out.shape[2] < 3:
         return out
-    u = np.clip(np.abs(signed_radius) / np.float32(limit), 0.0, 1.0) * np.float32(0.5)
-    near = signed_radius < 0
-    tint = np.where(near[..., None], np.float32([1, 0, 1]), np.float32([0, 1, 0]))
-    out[..., :3] += (tint - out[..., :3]) * u[..., None]
+    u = np.abs(signed_radius) * np.float32(1.0 / limit)
+    np.clip(u, 0.0, 1.0, out=u)
+    u *= np.float32(0.5)
+    near = (signed_radius < 0).astype(np.float32)
+    for channel, tint in ((0, near), (1, np.float32(1.0) - near), (2, near)):
+        plane = out[..., channel]
+        plane += (tint - plane) * u
     return out
 
 
