@@ -135,6 +135,14 @@ def copy_to_docs(pictures, report_folder):
 
 
 def run(args):
+    from .session import registered
+
+    # The example's water runs from RTFX's frame handlers.
+    with registered():
+        return _run(args)
+
+
+def _run(args):
     from . import bench
     from .cli import UsageError
     from .passes.scene_file import open_scene

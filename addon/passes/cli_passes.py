@@ -4,6 +4,7 @@ Blender pass it maps to, and nothing else. SCENE may be ``-`` (or omitted) for t
 file open in Blender; without a scene only the command-line chain is used."""
 
 from ..cli import UsageError
+from ..session import registered
 from . import chain_args
 from .enable import PASSES
 
@@ -15,6 +16,12 @@ def add_arguments(parser):
 
 
 def run(args):
+    # The scene's effect chain and its water live in RTFX properties and handlers.
+    with registered():
+        return _run(args)
+
+
+def _run(args):
     from ..core import pipeline
     from .job import scene_chain
     from .scene_file import open_scene

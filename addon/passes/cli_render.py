@@ -21,6 +21,7 @@ import re
 import sys
 
 from ..cli import UsageError
+from ..session import registered
 from . import chain_args, frames
 
 
@@ -103,6 +104,12 @@ def apply_overrides(scene, args, size):
 
 
 def run(args):
+    # The scene's effect chain and its water live in RTFX properties and handlers.
+    with registered():
+        return _run(args)
+
+
+def _run(args):
     import bpy
 
     from . import job

@@ -23,6 +23,7 @@ import os
 import sys
 
 from ..cli import UsageError
+from ..session import registered
 
 ACTIONS = ("list", "check", "show", "export", "apply-to", "assets")
 
@@ -197,17 +198,11 @@ def _output(path, args, *, suffix):
 
 
 def _open(args):
-    """Open SCENE with the chain properties registered; returns (scene, registered_here)."""
+    """Open SCENE (RTFX must be registered, see :mod:`addon.session`); returns the scene."""
     import bpy
 
-    from .. import chain
     from ..passes.scene_file import open_scene
 
-    registered_here = not hasattr(bpy.types.Scene, chain.CHAIN)
-    if registered_here:
-        # A batch session (python -m addon) has not enabled RTFX: the chain's
-        # properties must exist to read or write the chain stored in the file.
-        chain.register()
     try:
         scene = open_scene(args.scene)
         if args.scene_name:
@@ -216,17 +211,8 @@ def _open(args):
                 raise ValueError(f"--scene-name {args.scene_name!r}: no such scene (scenes: {known})")
             scene = bpy.data.scenes[args.scene_name]
     except ValueError as exc:
-        if registered_here:
-            chain.unregister()
         raise UsageError(str(exc)) from None
-    return scene, registered_here
-
-
-def _close(registered_here):
-    from .. import chain
-
-    if registered_here:
-        chain.unregister()
+    return scene
 
 
 def _default_name(path):
@@ -243,8 +229,8 @@ def _export(args):
 
     from .. import chain
 
-    scene, registered_here = _open(args)
-    try:
+    with registered():
+        scene = _open(args)
         try:
             items = chain.chain_from_scene(scene, include_disabled=True)
         except ValueError as exc:
@@ -258,8 +244,6 @@ def _export(args):
             files.save_preset(out, preset)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    finally:
-        _close(registered_here)
     print(f"{scene.name}: {len(items)} effects ({_effects_text(preset)}) -> {out}")
     return 0
 
@@ -299,8 +283,8 @@ def _apply_to(args):
 
     from .. import chain
 
-    scene, registered_here = _open(args)
-    try:
+    with registered():
+        scene = _open(args)
         try:
             chain.chain_to_scene(scene, items)
         except ValueError as exc:
@@ -313,8 +297,6 @@ def _apply_to(args):
         except (RuntimeError, OSError) as exc:
             print(f"rtfx: {out}: cannot save the scene ({exc})", file=sys.stderr)
             return 1
-    finally:
-        _close(registered_here)
     passes = ", ".join(pipeline.needed_passes(schema.to_chain(preset)))
     print(f"{scene.name}: chain from {preset['name']!r} ({_effects_text(preset)}; "
           f"passes: {passes}) -> {out}")
