@@ -1,5 +1,9 @@
 """Depth of field from the Z pass (talk: "被写界深度（DOF）処理"; DESIGN.md 2.2).
 
+Entry points: :func:`apply` (the fast path: ``apply(image, {"depth": z}, **settings)``)
+and :func:`reference` (the exact disc scatter, slow), both with the :data:`PARAMS`
+settings plus the camera's ``sensor_fit`` and ``ortho`` and an optional artist ``curve``.
+
 Circle of confusion
 -------------------
 Thin lens, focal length ``f`` (mm), f-number ``N``, aperture ``A = f / N`` (mm), focus
