@@ -54,7 +54,11 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    of the smallest glow as a fraction of the frame height; at 1080 rows, Buffer
    Size 0.25 and Glow Size 0.02, u_0 = 1.007 and the taps sit (almost) exactly on
    texel corners, as in the talk (u_1 = u_2 = 0.87). Each level's result is scaled
-   up (bilinear) to the glare buffer size, weighted and added.
+   up (bilinear) to the glare buffer size, weighted and added. A glare buffer much
+   larger than the glow needs (Buffer Size above about 0.3 at Glow Size 0.02) would
+   give u_0 > ``GLOW_MAX_U`` = 1.25 and taps that skip texels (at u = 2 every other
+   one: a checkerboard); then the cascade starts from the buffer halved as often as
+   needed (:func:`glow_start`; h0 above is then that height).
 
 4. Streaks (star component; none when ``Streaks`` = 0). D = ``Streaks`` directions
    at angles ``Streak Angle + j * 360 / D`` degrees (j = 0..D-1), each run on the
@@ -123,6 +127,10 @@ GLOW_SERIES = (0, 1, 2, 2, 3, 3, 4, 4)
 #: Glow levels: each level doubles the glow radius; weights sum to 1.
 GLOW_LEVELS = 3
 GLOW_WEIGHTS = (0.5, 0.3, 0.2)
+
+#: Largest tap offset scale of the glow's first level: beyond it the cascade starts
+#: from a halved buffer (u = 2 would sample every other texel: a checkerboard).
+GLOW_MAX_U = 1.25
 
 #: Streak passes per direction: 4^3 = 64 steps of streak.
 STREAK_PASSES = 3
@@ -407,21 +415,33 @@ def streak(buf, *, direction, attenuation, passes=STREAK_PASSES, step=1.0):
     return cur.copy()
 
 
+def glow_start(height, h0, glow_size, glow_passes):
+    """Height of the buffer the glow cascade starts from: ``h0`` halved (rounded)
+    while level 0's offset scale u would exceed :data:`GLOW_MAX_U`, so that a large
+    glare buffer does not make the 4-tap passes skip texels."""
+    h = h0
+    while h > 1 and glow_offsets(height, h, 0, glow_size, glow_passes)[0] > GLOW_MAX_U:
+        h = max(1, round(h / 2))
+    return h
+
+
 def _glow_buffer(buf, height, s):
     _, h0, w0 = buf.shape
     series = GLOW_SERIES[: s["glow_passes"]]
+    hg = glow_start(height, h0, s["glow_size"], s["glow_passes"])
+    wg = max(1, round(w0 * hg / h0))
     glow = np.zeros_like(buf)
-    lev = buf
+    lev = buf if hg == h0 else _chw(area_downsample(_hwc(buf), hg, wg))
     for level in range(GLOW_LEVELS):
-        u, h_r = glow_offsets(height, h0, level, s["glow_size"], s["glow_passes"])
-        w_r = max(1, round(w0 / 2**level))
+        u, h_r = glow_offsets(height, hg, level, s["glow_size"], s["glow_passes"])
+        w_r = max(1, round(wg / 2**level))
         if level:
             # Each level continues from the previous one: its tail is the
             # convolution of all earlier passes, rounder than one short series.
             lev = _chw(area_downsample(_hwc(lev), h_r, w_r))
         for k in series:
             lev = glow_pass(lev, (k + 0.5) * u)
-        up = lev if level == 0 else _chw(bilinear_upsample(_hwc(lev), h0, w0))
+        up = lev if lev.shape == buf.shape else _chw(bilinear_upsample(_hwc(lev), h0, w0))
         glow += np.float32(GLOW_WEIGHTS[level]) * up
     return glow
 

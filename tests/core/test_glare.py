@@ -21,6 +21,9 @@ GLOW_PSNR_DB = 49.0
 GLARE_PSNR_DB = 47.0
 #: The star alone (4 streaks at 0 and 30 degrees): measured 48.2 and 48.1 dB.
 STAR_PSNR_DB = 46.0
+#: Glow at Buffer Size 1 (the cascade starts one halving lower): measured 48.9 dB;
+#: 46.2 dB when it does not.
+BIG_BUFFER_PSNR_DB = 47.5
 #: Radius of each glow level through the whole fast path; measured within 1.1 %.
 SIGMA_TOL = 0.02
 #: Resolution independence: the glare of the same scene at 960x540 and 1920x1080,
@@ -209,6 +212,15 @@ def test_glow_matches_exact_reference(scene540):
     total = gl.bright(scene540).sum(axis=(0, 1))
     np.testing.assert_allclose(fast.sum(axis=(0, 1)), total, rtol=0.02)
     np.testing.assert_allclose(ref.sum(axis=(0, 1)), total, rtol=0.02)
+
+
+def test_large_glare_buffer_starts_the_glow_lower(scene540):
+    # Buffer Size 1 at 540 rows would need u = 2: every other texel skipped.
+    assert gl.glow_start(540, 540, 0.02, 5) == 270
+    assert gl.glow_start(1080, 270, 0.02, 5) == 270  # the default needs nothing
+    s = gl.EFFECT.settings({"streaks": 0, "buffer_size": 1.0})
+    _, fast = gl.glare(scene540, **s)
+    assert psnr(fast, gl.glow_reference(scene540, **s)) >= BIG_BUFFER_PSNR_DB
 
 
 def test_glow_kernel_is_normalised_sum_of_gaussians():
