@@ -66,7 +66,9 @@ part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
    *steps* of 1/``STREAK_STEPS`` = 1/270 of the frame height, i.e.
    ``q = h0 / 270`` glare-buffer texels per step (q = 1 at 1080 rows and Buffer
    Size 0.25), so that their length is a fixed fraction of the frame whatever the
-   resolution and the buffer size. Pass n (n = 1..N) adds four bilinear taps at
+   resolution and the buffer size. A glare buffer taller than 270 rows is first
+   shrunk (area average) to 270 rows for the streaks, and the star scaled back up,
+   so that q <= 1 and the taps never leave gaps (a dotted streak). Pass n (n = 1..N) adds four bilinear taps at
    ``-s * b * q * (cos t, sin t)`` texels, s = 0..3, b = 4^(n-1) (Translate nodes,
    bilinear, black outside), so light spreads along +direction. Tap s has the
    per-channel weight::
@@ -449,11 +451,18 @@ def _glow_buffer(buf, height, s):
 def _star_buffer(buf, s):
     dirs = streak_directions(s["streaks"], s["streak_angle"])
     att = channel_attenuation(s["streak_length"], s["color_shift"])
-    step = buf.shape[1] / STREAK_STEPS
-    star = np.zeros_like(buf)
+    _, h0, w0 = buf.shape
+    src = buf
+    if h0 > STREAK_STEPS:
+        # At most one texel per step, or the taps would leave gaps: a dotted streak.
+        src = _chw(area_downsample(_hwc(buf), STREAK_STEPS, max(1, round(w0 * STREAK_STEPS / h0))))
+    step = src.shape[1] / STREAK_STEPS
+    star = np.zeros_like(src)
     for direction in dirs:
-        star += streak(buf, direction=direction, attenuation=att, step=step)
+        star += streak(src, direction=direction, attenuation=att, step=step)
     star *= np.float32(1.0 / len(dirs))
+    if src is not buf:
+        star = _chw(bilinear_upsample(_hwc(star), h0, w0))
     return star
 
 

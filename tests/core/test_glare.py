@@ -285,6 +285,19 @@ def test_streak_at_any_angle_keeps_energy_and_direction(angle):
     assert my - 80 == pytest.approx(mean * math.sin(t), abs=0.01 * mean)
 
 
+@pytest.mark.parametrize("buffer", [0.25, 1.0])
+def test_streaks_are_continuous_at_any_buffer_size(buffer):
+    # A tall glare buffer (540 rows here) would need taps two texels apart per step
+    # (a dotted streak: zeros between the taps); the star is built at 270 rows.
+    img = np.zeros((540, 960, 3), np.float32)
+    img[270, 300] = 5000.0
+    _, out = gl.glare(img, streaks=2, buffer_size=buffer, glow_size=0.0)
+    row = out[270, 310:420, 1]  # along the +x streak, before it ends
+    ratio = row[1:] / row[:-1]
+    # a = 0.92 per step of 2 px: 0.959 per pixel, smoothly.
+    np.testing.assert_allclose(ratio, 0.92**0.5, atol=0.01)
+
+
 def test_color_shift_makes_red_reach_further_than_blue():
     att = gl.channel_attenuation(0.9, 1.0)
     assert att[0] > att[1] == 0.9 > att[2]
