@@ -718,7 +718,9 @@ def apply(image, passes=None, *, state=None, **settings):
     float32 (alpha passed through; non-finite input sanitised).
 
     passes: dict of render passes; ``"glare_weight"`` (``(H, W)``) is used when
-    ``weight_source = "aov"``. state: optional :class:`Afterimage` for animations.
+    ``weight_source = "aov"``. state: optional :class:`Afterimage` for animations
+    (advanced once per call; with ``strength = 0`` nothing is computed and the
+    state is left as it was).
     settings: the glare parameters (:data:`PARAMS`), keyword-only.
     """
     arr = check_image(image, channels=(3, 4))
