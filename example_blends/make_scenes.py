@@ -13,6 +13,8 @@ talk:
   a pole 1.5 m from the lens ("NearSign") and buildings and lamps out to 75 m, at f/1.4 on
   a 50 mm lens: the near sign blurs by about 15 px and the far lamps by about 6 px at
   640x360 (circle of confusion A*f*|z - zf| / (z*(zf - f)) on a 36 mm sensor);
+- afterimages: a car ("Car") whose headlights (emission 40) drive towards the camera
+  over frames 1-48, so the bright pass moves from frame to frame;
 - water: a dark glossy plane named "Water" on the road (a puddle the lamps reflect in);
   :func:`setup_water` is the hook the water simulation fills;
 - filters (edges, illustration): strongly coloured boxes and a green/magenta pair of
@@ -58,6 +60,9 @@ WINDOW_STRENGTH = 6.0
 NEON_STRENGTH = 25.0
 BULB_STRENGTH = 50.0
 LAMP_POWER_W = 150.0
+HEADLIGHT_STRENGTH = 40.0
+FRAMES = (1, 48)
+CAR_PATH_Y = (70.0, 12.0)  # the car's centre at the first and the last frame
 
 # Rec.709 luminance of both halves = 0.2146: (0, 0.3, 0) and (0.7535, 0, 0.7535).
 EDGE_GREEN = (0.0, 0.3, 0.0)
@@ -299,6 +304,31 @@ def _props(col):
     return focus
 
 
+def _linear_keys(obj):
+    """Make the object's keyframes linear (constant speed, no easing)."""
+    for layer in obj.animation_data.action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                for curve in bag.fcurves:
+                    for key in curve.keyframe_points:
+                        key.interpolation = "LINEAR"
+
+
+def _car(col):
+    body = _boxes(col, "Car", [((0, 0, 0.55), (1.8, 4.2, 0.7)), ((0, 0.4, 1.15), (1.6, 2.2, 0.5))],
+                  _material("CarPaint", color=(0.02, 0.03, 0.08), roughness=0.25, metallic=0.8))
+    lights = _quads(col, "CarHeadlights", [(-0.6, 0.65, 0.3, 0.14), (0.6, 0.65, 0.3, 0.14)],
+                    _material("Headlight", emission=(1.0, 0.95, 0.85),
+                              strength=HEADLIGHT_STRENGTH), y=-2.11)
+    lights.parent = body
+    body.location = (2.3, CAR_PATH_Y[0], 0.0)
+    for frame, y in zip(FRAMES, CAR_PATH_Y, strict=True):
+        body.location.y = y
+        body.keyframe_insert("location", index=1, frame=frame)
+    _linear_keys(body)
+    return body
+
+
 def _camera(scene, focus):
     cam = bpy.data.cameras.new("Camera")
     cam.lens = LENS_MM
@@ -345,7 +375,9 @@ def _render_settings(scene):
     scene.render.film_transparent = False
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
-    scene.frame_start = scene.frame_end = scene.frame_current = 1
+    scene.frame_start, scene.frame_end = FRAMES
+    scene.frame_current = FRAMES[0]
+    scene.render.fps = 24
 
 
 def build_night_street():
@@ -359,6 +391,7 @@ def build_night_street():
     water = _street(col, rng)
     _lights(col)
     focus = _props(col)
+    _car(col)
     _camera(scene, focus)
     _world(scene)
     _render_settings(scene)
@@ -437,11 +470,24 @@ def main(argv=None):
                         help=f"render samples (default {SAMPLES})")
     args = parser.parse_args(argv)
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    scene = build_night_street()
-    print(save(args.output_dir / f"{SCENE_NAME}.blend"))
-    if args.render:
-        print(render(scene, args.render, resolution=args.resolution, samples=args.samples))
+    water_was_registered = _water_registered()
+    try:
+        scene = build_night_street()
+        print(save(args.output_dir / f"{SCENE_NAME}.blend"))
+        if args.render:
+            print(render(scene, args.render, resolution=args.resolution, samples=args.samples))
+    finally:
+        # setup_water registers the water package to build the puddle: leave Blender as
+        # we found it (bpy 4.5 also hangs at exit while Python classes or handlers remain).
+        if _water_registered() and not water_was_registered:
+            from addon import water
+
+            water.unregister()
     return 0
+
+
+def _water_registered():
+    return hasattr(bpy.types.Object, "rtfx_water")
 
 
 if __name__ == "__main__":

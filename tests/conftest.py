@@ -17,6 +17,60 @@ import pytest
 USER_RESOURCES = tempfile.mkdtemp(prefix="rtfx-blender-user-")
 os.environ["BLENDER_USER_RESOURCES"] = USER_RESOURCES
 atexit.register(shutil.rmtree, USER_RESOURCES, ignore_errors=True)
+REPO = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
+
+
+def _ours(obj):
+    """Defined in this checkout or in an extension installed into the test user folder
+    (not in Blender's own scripts, which live in the environment's site-packages)."""
+    module = sys.modules.get(getattr(obj, "__module__", None) or "")
+    path = os.path.realpath(getattr(module, "__file__", None) or "/")
+    if path.startswith(os.path.realpath(sys.prefix) + os.sep) or "site-packages" in path:
+        return False
+    return path.startswith((REPO + os.sep, os.path.realpath(USER_RESOURCES) + os.sep))
+
+
+def leftover_registrations(bpy):
+    """Names of the classes and handlers from this checkout that are still registered."""
+    found = []
+    for name in dir(bpy.app.handlers):
+        handlers = getattr(bpy.app.handlers, name)
+        if isinstance(handlers, list):
+            found += [f"handler {name}: {getattr(f, '__qualname__', f)}" for f in handlers if _ours(f)]
+    stack = [bpy.types.bpy_struct]
+    while stack:
+        for sub in stack.pop().__subclasses__():
+            stack.append(sub)
+            if _ours(sub) and getattr(sub, "is_registered", False):
+                found.append(f"class {sub.__module__}.{sub.__qualname__}")
+    return found
+
+
+_EXIT_STATUS = []
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS.append(int(exitstatus))
+    bpy = sys.modules.get("bpy")
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if bpy is not None and reporter is not None:
+        leftovers = leftover_registrations(bpy)
+        if leftovers:
+            reporter.write_line("warning: tests left registered: " + "; ".join(leftovers),
+                                yellow=True)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    # bpy 4.5 hangs at interpreter exit while Blender holds any Python callable (a class,
+    # handler, menu draw function, property update callback or timer). Once pytest has
+    # reported everything, leave without Blender's teardown so a forgotten unregister
+    # cannot stall the run.
+    if "bpy" in sys.modules and _EXIT_STATUS:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        shutil.rmtree(USER_RESOURCES, ignore_errors=True)
+        os._exit(_EXIT_STATUS[-1])
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ GENERATOR = REPO / "example_blends" / "make_scenes.py"
 COMMITTED = REPO / "example_blends" / "night_street.blend"
 LUMA = (0.2126, 0.7152, 0.0722)  # Rec.709
 EQUAL_LUMINANCE_TOL = 0.01  # relative
-NAMED = ("Water", "Focus", "Camera", "EdgeGreen", "EdgeMagenta", "NearSign", "WindowsL",
+NAMED = ("Water", "Focus", "Camera", "Car", "CarHeadlights", "EdgeGreen", "EdgeMagenta", "NearSign", "WindowsL",
          "WindowsR", "NeonPink", "NeonCyan", "StreetLamp.00", "StreetLamp.07")
 
 
@@ -69,6 +69,16 @@ def _check_scene(bpy, scene):
     bulbs = [o for o in objects if o.name.startswith("StreetLamp.") and o.type == "MESH"]
     assert len(bulbs) >= 6
     assert all(_emission(o.active_material)[1] > 1.0 for o in bulbs)
+
+    # Afterimages: the car's headlights move towards the camera over the frame range.
+    assert (scene.frame_start, scene.frame_end, scene.frame_current) == (1, 48, 1)
+    assert _emission(bpy.data.materials["Headlight"])[1] > 1.0
+    distances = []
+    for frame in (scene.frame_start, scene.frame_end):
+        scene.frame_set(frame)
+        distances.append(_distance_to_camera(scene, objects["CarHeadlights"]))
+    scene.frame_set(scene.frame_start)
+    assert distances[0] - distances[1] > 30.0
 
     # Edges: the green/magenta pair has equal luminance and very different colours.
     green, _ = _emission(bpy.data.materials["EdgeGreen"])
