@@ -6,6 +6,7 @@ Error is PSNR after the ``x / (1 + x)`` tone map (HDR highlights would otherwise
 dominate) and the largest absolute difference of tone-mapped values.
 """
 
+import os
 import statistics
 import time
 
@@ -109,3 +110,145 @@ def run(quick=False):
          "error": none, "note": "doing nothing, for scale"},
         *tables,
     ]
+
+
+# --- against a real thin lens (needs bpy; not part of run(): two Cycles renders) -------
+
+#: Camera of the thin-lens comparison: 50 mm on a 36 mm sensor, f/0.5, focus 5 m.
+LENS = {"focal_length": 50.0, "sensor_width": 36.0, "f_stop": 0.5, "focus_distance": 5.0}
+
+
+def _lens_scene(scene, width, height):
+    """Checkered ground from 1.7 m to the horizon, four checkered cubes at 2, 5, 12 and
+    30 m, eight emissive spheres (strength 25, the highlights whose bokeh matters), sky."""
+    import bpy
+
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.use_denoising, scene.cycles.seed = "CPU", False, 0
+    scene.cycles.max_bounces, scene.cycles.use_adaptive_sampling = 2, False
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.world = bpy.data.worlds.new("sky")
+    scene.world.use_nodes = True
+    scene.world.node_tree.nodes["Background"].inputs[0].default_value = (0.35, 0.5, 0.9, 1)
+    cam = bpy.data.cameras.new("lens")
+    cam.lens, cam.sensor_width, cam.sensor_fit = LENS["focal_length"], LENS["sensor_width"], \
+        "HORIZONTAL"
+    cam.dof.focus_distance, cam.dof.aperture_fstop = LENS["focus_distance"], LENS["f_stop"]
+    scene.camera = bpy.data.objects.new("lens", cam)
+    scene.collection.objects.link(scene.camera)
+    scene.camera.location, scene.camera.rotation_euler = (0, 0, 0.6), (1.431, 0, 0)
+
+    def material(color, scale=6.0, emit=0.0):
+        m = bpy.data.materials.new("m")
+        m.use_nodes = True
+        bsdf = m.node_tree.nodes["Principled BSDF"]
+        if emit:
+            bsdf.inputs["Emission Color"].default_value = (*color, 1)
+            bsdf.inputs["Emission Strength"].default_value = emit
+            bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
+            return m
+        checker = m.node_tree.nodes.new("ShaderNodeTexChecker")
+        checker.inputs["Scale"].default_value = scale
+        checker.inputs["Color1"].default_value = (*color, 1)
+        checker.inputs["Color2"].default_value = (*(0.15 * c for c in color), 1)
+        m.node_tree.links.new(checker.outputs["Color"], bsdf.inputs["Base Color"])
+        return m
+
+    def add(op, location, size, mat, **kw):
+        op(location=location, **kw)
+        ob = bpy.context.active_object
+        ob.scale = (size, size, size)
+        ob.data.materials.append(mat)
+
+    add(bpy.ops.mesh.primitive_plane_add, (0, 50, 0), 100, material((0.8, 0.7, 0.5), 400))
+    for loc, size, color in (((-0.35, 2, 0.25), 0.12, (0.9, 0.2, 0.2)),
+                             ((0.25, 5, 0.4), 0.3, (0.2, 0.8, 0.3)),
+                             ((1.8, 12, 0.8), 0.8, (0.3, 0.4, 0.9)),
+                             ((-4, 30, 2), 2.0, (0.9, 0.8, 0.2))):
+        add(bpy.ops.mesh.primitive_cube_add, loc, size, material(color))
+    glow = material((1.0, 0.85, 0.6), emit=25.0)
+    for x, y, z in ((-0.6, 3, 0.5), (0.9, 4, 0.3), (-1.5, 8, 1), (3, 15, 2), (-6, 25, 3.5),
+                    (8, 40, 5), (-0.1, 6, 0.9), (0.5, 2.5, 0.6)):
+        add(bpy.ops.mesh.primitive_uv_sphere_add, (x, y, z), 0.02 * y**0.7 + 0.01, glow,
+            segments=16, ring_count=8)
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 3.0, (0.7, 0.35, 0.52)
+    scene.collection.objects.link(sun)
+    return scene.camera
+
+
+def _defocus(scene, exr_path, size, blur_max, folder):
+    """Blender's Defocus node (Z buffer, the scene camera, ``LENS`` f-stop) on the
+    pinhole EXR; returns ``(pixels, seconds)``."""
+    import bpy
+
+    from .. import compat
+    from ..passes.read import load_pixels
+
+    temp = bpy.data.scenes.new(".rtfx-defocus")
+    image = bpy.data.images.load(exr_path, check_existing=False)
+    try:
+        temp.camera = scene.camera
+        temp.render.resolution_x, temp.render.resolution_y = size
+        temp.render.resolution_percentage = 100
+        compat.set_exr(temp.render.image_settings, multilayer=False)
+        tree = compat.compositor_tree(temp)
+        source = tree.nodes.new("CompositorNodeImage")
+        source.image = image
+        source.layer = bpy.context.view_layer.name
+        node = tree.nodes.new("CompositorNodeDefocus")
+        node.use_zbuffer, node.f_stop, node.blur_max, node.scene = True, LENS["f_stop"], \
+            blur_max, temp
+        tree.links.new(compat.find_socket(source.outputs, "Combined"), node.inputs["Image"])
+        tree.links.new(compat.find_socket(source.outputs, "Depth"), node.inputs["Z"])
+        tree.links.new(node.outputs["Image"], compat.output_socket(tree))
+        temp.render.filepath = os.path.join(folder, "defocus.exr")
+        started = time.perf_counter()
+        bpy.ops.render.render(write_still=True, scene=temp.name)
+        return load_pixels(temp.render.filepath), time.perf_counter() - started
+    finally:
+        bpy.data.scenes.remove(temp)
+        bpy.data.images.remove(image)
+
+
+def thin_lens_rows(folder, *, width=640, height=360, pinhole_samples=32, lens_samples=256,
+                   blur_max_px=32):
+    """The pinhole frame and its Z pass through RTFX and through Blender's Defocus,
+    against the same frame rendered by Cycles with a real thin lens (same seed),
+    PSNR after the tone map. Starts a new empty Blender file; renders into ``folder``.
+    Measured here at 640x360 (32 and 256 samples, bpy 5.0.1): nothing 22.4 dB, Defocus
+    31.0 dB in 1.6 s, RTFX fast 32.1 dB in 0.025 s (32.8 with near blur 0.5), reference
+    35.6 dB."""
+    import bpy
+
+    from ..passes.render import render_frame
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    camera = _lens_scene(scene, width, height)
+    size = f"{width}x{height}"
+    os.makedirs(os.path.join(folder, "lens"), exist_ok=True)
+    scene.cycles.samples = pinhole_samples
+    pin, pin_exr, _ = render_frame(scene, scene.frame_current, ["image", "depth"], folder)
+    camera.data.dof.use_dof, scene.cycles.samples = True, lens_samples
+    lens = render_frame(scene, scene.frame_current, ["image"], os.path.join(folder, "lens"))[0]
+    truth, image, depth = lens["image"][..., :3], pin["image"][..., :3], pin["depth"]
+    defocused, t_defocus = _defocus(scene, pin_exr, (width, height), blur_max_px, folder)
+    settings = dict(LENS, max_blur=blur_max_px / width)
+    rows = [{"effect": "dof", "path": "none (pinhole)", "seconds": 0.0, "size": size,
+             "error": {"psnr_db": psnr(image, truth)}, "note": "against Cycles thin lens"},
+            {"effect": "dof", "path": f"blender: Defocus max blur {blur_max_px}",
+             "seconds": t_defocus, "size": size,
+             "error": {"psnr_db": psnr(defocused[..., :3], truth)},
+             "note": "compositor on the pinhole EXR, including its load"}]
+    for path, near in (("fast", 0.0), ("fast + near blur 0.5", 0.5)):
+        t, out = _timed(lambda n=near: dof.apply(image, {"depth": depth}, near_blur=n,
+                                                 sensor_fit="HORIZONTAL", **settings), 3)
+        rows.append({"effect": "dof", "path": path, "seconds": t, "size": size,
+                     "error": {"psnr_db": psnr(out, truth)}, "note": "against Cycles thin lens"})
+    t, out = _timed(lambda: dof.reference(image, {"depth": depth}, sensor_fit="HORIZONTAL",
+                                          **settings), 1)
+    rows.append({"effect": "dof", "path": "reference", "seconds": t, "size": size,
+                 "error": {"psnr_db": psnr(out, truth)}, "note": "against Cycles thin lens"})
+    return rows
