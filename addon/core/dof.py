@@ -81,7 +81,9 @@ the hat weight ``w_j(r_near)`` (and the weight alone, as coverage) is blurred wi
 ``j``'s passes, and the levels are summed, coarse to fine, into colour ``N`` and coverage
 ``A``. The pixel's own share is ``a = 1 - w_0(r_near)``; where the layer covers more than
 that, the foreground is spread over what lies behind it:
-``out = mix(out, N / A, near_blur * clamp(A - a, 0, 1))``.
+``out = mix(out, N / A, near_blur * clamp(A - a, 0, 1))``. The layer is computed only over
+the box of near pixels widened by 1.5 R_n (its reach), which is where it can change
+anything.
 
 Debug view (the talk's tint): ``u = r / (max_blur * W)`` in [0, 1];
 ``out = mix(out, tint, 0.5 u)``, tint purple ``(1, 0, 1)`` in front of the focus plane,
@@ -651,19 +653,45 @@ def _near_layer(near, sizes, scaled):
     return colour, weight
 
 
-def near_spread(out, signed_radius, strength, sizes, scaled):
-    """Spread foreground (near-field) blur over what lies behind it (module docstring).
-    ``sizes``, ``scaled``: the frame's pyramid. Returns ``out`` changed in place."""
+def _near_box(near, n):
+    """Rows and columns holding near pixels, widened by the spread of level ``n`` (its
+    blur reaches about 1.5 R), starting and ending on its octave's texels (where the
+    frame's own size halves exactly, the box's octaves are the frame's)."""
+    margin = int(math.ceil(1.5 * level_radius(n))) + 4
+    align = 2 ** level_spec(n)[0]
+    box = []
+    for axis in (1, 0):
+        hits = np.flatnonzero(near.max(axis=axis) > 0)
+        lo = max(0, (int(hits[0]) - margin) // align * align)
+        hi = int(hits[-1]) + 1 + margin
+        hi = min(near.shape[1 - axis], lo + -(-(hi - lo) // align) * align)
+        box.append(slice(lo, hi))
+    return tuple(box)
+
+
+def near_spread(out, sharp, signed_radius, strength, pyramid=None):
+    """Spread foreground (near-field) blur over what lies behind it (module docstring),
+    computed only over the box of near pixels widened by their spread. ``pyramid``: the
+    frame's ``(sizes, scaled)`` when built. Returns ``out`` changed in place."""
     if strength <= 0 or not signed_radius.size:
         return out
     near = np.maximum(-signed_radius, 0.0)
     if not near.max() > 0:
         return out
-    colour, coverage = _near_layer(near, sizes, scaled)
-    own = np.float32(1.0) - hat_weight(near, 0, levels_needed(float(near.max())))
+    n = levels_needed(float(near.max()))
+    box = _near_box(near, n)
+    near = near[box]
+    if near.size < 0.8 * signed_radius.size or pyramid is None:
+        pyramid = _pyramid(sharp[box], level_spec(n)[0])
+    else:
+        box = (slice(None), slice(None))
+        near = np.maximum(-signed_radius, 0.0)
+    colour, coverage = _near_layer(near, *pyramid)
+    own = np.float32(1.0) - hat_weight(near, 0, n)
     excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
     colour /= np.maximum(coverage, np.float32(1e-6))[..., None]
-    out += (colour - out) * excess[..., None]
+    target = out[box]
+    target += (colour - target) * excess[..., None]
     return out
 
 
@@ -745,7 +773,7 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
     n = levels_needed(float(radius.max()))
     pyramid = _pyramid(arr, level_spec(n)[0] if n else 0)
     out = blend_levels(arr, radius, pyramid)
-    near_spread(out, r, s["near_blur"], *pyramid)
+    near_spread(out, arr, r, s["near_blur"], pyramid)
     if s["debug_view"]:
         debug_tint(out, r, s["max_blur"] * arr.shape[1])
     return out

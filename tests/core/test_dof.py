@@ -236,6 +236,19 @@ def test_near_blur_spreads_the_foreground_over_a_sharp_background():
     np.testing.assert_allclose(on[:, 120:], image[:, 120:], atol=1e-6)  # only nearby
 
 
+def test_near_blur_over_its_box_matches_the_whole_frame(monkeypatch):
+    image, _ = bench.scene(128, 240)  # sizes that halve exactly, as the box does
+    depth = np.full((128, 240), 5.0, np.float32)
+    depth[60:80, 100:130] = 1.0  # a small near object
+    settings = dict(bench.SETTINGS, max_blur=0.05, near_blur=1.0)
+    boxed = dof.apply(image, {"depth": depth}, **settings)
+    assert dof._near_box(np.maximum(-dof.signed_radius(depth, dof.EFFECT.settings(settings)),
+                                    0.0), 2)[0].stop < 128
+    monkeypatch.setattr(dof, "_near_box", lambda near, n: (slice(None), slice(None)))
+    whole = dof.apply(image, {"depth": depth}, **settings)
+    np.testing.assert_allclose(boxed, whole, rtol=1e-4, atol=1e-4)
+
+
 def test_debug_view_tints_near_purple_and_far_green():
     image = np.full((32, 64, 3), 0.5, np.float32)
     depth = np.full((32, 64), 5.0, np.float32)
