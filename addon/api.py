@@ -21,6 +21,8 @@ from .nodes.specs import SPECS, VARIANTS
 
 GLARE_AOV = "rtfx_luminance"
 RECORD_KEY = "rtfx_effect"
+#: Settings that choose a group's structure (its variant) and are not sockets.
+STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings"})
 
 
 def group_names():
@@ -99,7 +101,7 @@ def add_effect(scene, name, **inputs):
     group = ensure_node_group(name, **inputs)
     values = {}
     for key, value in inputs.items():
-        if key == "weight_source":
+        if key in STRUCTURAL:
             continue
         values[_socket_name(group, key)] = value
     tree = compat.compositor_tree(scene)
