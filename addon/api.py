@@ -17,7 +17,7 @@ import json
 
 from . import compat
 from .nodes import builder
-from .nodes.specs import SPECS, VARIANTS
+from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
 
 GLARE_AOV = "rtfx_luminance"
 RECORD_KEY = "rtfx_effect"
@@ -25,9 +25,12 @@ RECORD_KEY = "rtfx_effect"
 STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings"})
 
 
-def group_names():
-    """Names of the node groups RTFX can build."""
-    return tuple(SPECS)
+def group_names(kind=None):
+    """Names of the node groups RTFX can build; ``kind`` ``"compositor"`` or
+    ``"shader"`` keeps only those for that tree type."""
+    if kind is None:
+        return tuple(SPECS)
+    return tuple(n for n in SPECS if (n in SHADER_GROUPS) == (kind == compat.SHADER))
 
 
 def _check_name(name):
@@ -98,6 +101,8 @@ def add_effect(scene, name, **inputs):
     group node. Raises ValueError for an unknown group or input.
     """
     _check_name(name)
+    if name in SHADER_GROUPS:
+        raise ValueError(f"{name} is a shader group for materials, not a compositor effect")
     group = ensure_node_group(name, **inputs)
     values = {}
     for key, value in inputs.items():

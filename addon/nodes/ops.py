@@ -6,7 +6,7 @@ import bpy
 
 from .. import api, camera, compat
 
-EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names()]
+EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
 
 #: Z Defocus input -> (lens setting, camera data path for a driver).
 CAMERA_INPUTS = {

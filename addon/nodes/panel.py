@@ -26,7 +26,7 @@ class RTFX_PT_nodes(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         col = layout.column(align=True)
-        for name in api.group_names():
+        for name in api.group_names(compat.COMPOSITOR):
             col.operator(ops.RTFX_OT_add_effect.bl_idname, text=name).effect = name
         row = layout.row(align=True)
         row.operator(ops.RTFX_OT_sync_camera.bl_idname, text="Sync Camera")
@@ -49,7 +49,7 @@ def draw_add_menu(self, context):
         return
     layout = self.layout
     layout.separator()
-    for name in api.group_names():
+    for name in api.group_names(compat.COMPOSITOR):
         layout.operator(ops.RTFX_OT_add_group_node.bl_idname, text=name).effect = name
 
 

@@ -18,11 +18,36 @@ def _groups(bpy):
 
 
 def test_every_group_builds(api, bpy):
+    from addon import compat
+
     for name in api.group_names():
         group = api.ensure_node_group(name)
         assert group.name == name
-        assert any(s.name == "Image" for s in group.interface.items_tree
-                   if getattr(s, "in_out", "") == "OUTPUT")
+        outputs = [s.name for s in compat.interface_sockets(group, "OUTPUT")]
+        if name in api.group_names(compat.COMPOSITOR):
+            assert group.bl_idname == "CompositorNodeTree" and "Image" in outputs
+        else:
+            assert group.bl_idname == "ShaderNodeTree" and outputs
+
+
+def test_glare_weight_writes_the_aov(api, bpy):
+    group = api.ensure_node_group("RTFX Glare Weight")
+    aov = [n for n in group.nodes if n.bl_idname == "ShaderNodeOutputAOV"]
+    assert [n.aov_name for n in aov] == [api.GLARE_AOV]
+    assert aov[0].inputs["Value"].is_linked
+    with pytest.raises(ValueError, match="shader group"):
+        api.add_effect(bpy.context.scene, "RTFX Glare Weight")
+
+
+def test_fresnel_mixes_specular_and_diffuse(api, bpy):
+    group = api.ensure_node_group("RTFX Fresnel")
+    mix = [n for n in group.nodes if n.bl_idname == "ShaderNodeMix"]
+    assert len(mix) == 1 and mix[0].data_type == "RGBA"
+    material = bpy.data.materials.new("probe")
+    material.use_nodes = True
+    node = material.node_tree.nodes.new("ShaderNodeGroup")
+    node.node_tree = group
+    assert node.inputs["Strength"].default_value == pytest.approx(0.957)
 
 
 def test_ensure_is_idempotent(api, bpy):

@@ -1,0 +1,64 @@
+"""Shader node groups for materials: ``RTFX Glare Weight`` writes the glare weight
+to the ``rtfx_luminance`` AOV (the talk's luminous textures, and reflectance x
+environment weight), ``RTFX Fresnel`` mixes specular and diffuse colour with the
+talk's reflectance ``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` (:mod:`addon.core.fresnel`)."""
+
+from ..graph import Graph, socket
+
+GLARE_WEIGHT = "RTFX Glare Weight"
+FRESNEL = "RTFX Fresnel"
+AOV_NAME = "rtfx_luminance"
+VERSION = 1
+
+#: The talk's s, b fitted (minimax) to glass, n = 1.5 (fresnel.error_table).
+FRESNEL_S, FRESNEL_B = 0.957, -0.009
+
+
+def glare_weight_spec():
+    g = Graph("shader")
+    reflect = g.mul("in.Reflectance", "in.Environment Weight")
+    weight = g.max(0.0, g.add("in.Luminous", reflect))
+    g.node("ShaderNodeOutputAOV", {"Value": weight}, props={"aov_name": AOV_NAME})
+    g.link("in.Shader", "out.Shader")
+    g.link(weight, "out.Weight")
+    return g.spec(
+        GLARE_WEIGHT, version=VERSION,
+        inputs=[
+            socket("Shader", "SHADER", doc="The material's shader, passed through"),
+            socket("Luminous", default=0.0, min=0.0, max=1000.0,
+                   doc="Glare weight of luminous parts (neon, windows): a texture or value"),
+            socket("Reflectance", default=0.0, min=0.0, max=1.0,
+                   doc="How reflective the surface is (e.g. the Fresnel reflectance)"),
+            socket("Environment Weight", default=1.0, min=0.0, max=1000.0,
+                   doc="Glare weight of what the surface reflects (bright sky, lights)"),
+        ],
+        outputs=[socket("Shader", "SHADER"),
+                 socket("Weight", doc=f"The weight written to the {AOV_NAME} AOV")],
+        meta={"aov": AOV_NAME},
+    )
+
+
+def fresnel_spec():
+    g = Graph("shader")
+    geo = g.node("ShaderNodeNewGeometry")
+    dot = g.node("ShaderNodeVectorMath", {"#0": f"{geo}.Normal", "#1": f"{geo}.Incoming"},
+                 props={"operation": "DOT_PRODUCT"})
+    cos = g.math("ADD", f"{dot}.Value", 0.0, clamp=True)
+    grazing = g.math("POWER", g.sub(1.0, cos), 4.0)
+    r = g.math("MULTIPLY_ADD", grazing, "in.Strength", "in.Bias", clamp=True)
+    g.link(g.mix("in.Diffuse", "in.Specular", r), "out.Color")
+    g.link(r, "out.Reflectance")
+    return g.spec(
+        FRESNEL, version=VERSION,
+        inputs=[
+            socket("Specular", "RGBA", default=(1.0, 1.0, 1.0, 1.0),
+                   doc="Specular (reflected environment) colour S"),
+            socket("Diffuse", "RGBA", default=(0.5, 0.5, 0.5, 1.0), doc="Diffuse colour D"),
+            socket("Strength", default=FRESNEL_S, min=0.0, max=2.0,
+                   doc="Fresnel strength s in r = (1 - N.E)^4 s + b (0.957 fits glass)"),
+            socket("Bias", default=FRESNEL_B, min=-1.0, max=1.0,
+                   doc="Reflectance at normal incidence b (-0.009 fits glass, 0.02 water)"),
+        ],
+        outputs=[socket("Color", "RGBA", doc="r * Specular + (1 - r) * Diffuse"),
+                 socket("Reflectance", doc="r, in [0, 1]")],
+    )
