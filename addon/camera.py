@@ -32,6 +32,32 @@ def lens_settings(scene, camera_object=None):
     }
 
 
+def _clamped(name, value):
+    from .core.dof import EFFECT
+
+    p = EFFECT.param(name)
+    return min(max(value, p.min), p.max)
+
+
+def chain_with_camera(chain, scene):
+    """``chain`` with each DOF item whose Use Scene Camera is on given the scene
+    camera's lens (clamped to the settings' ranges: Blender allows f-stops and
+    sensors the thin-lens model does not). Read it at the frame being rendered:
+    focal length and focus may be animated. Items come back as
+    ``(name, settings, enabled)``."""
+    from .core import pipeline
+    from .core.dof import EFFECT
+
+    lens = {k: _clamped(k, v) for k, v in lens_settings(scene).items()}
+    out = []
+    for _, name, settings, enabled in pipeline.chain_items(chain):
+        use = settings.get("use_camera", EFFECT.param("use_camera").default)
+        if name == "dof" and use and lens:
+            settings = {**settings, **lens}
+        out.append((name, settings, enabled))
+    return out
+
+
 def lens_extra(scene, camera_object=None):
     """Camera facts the ``dof`` effect takes besides its settings: the sensor fit and
     whether the camera is orthographic (no depth blur). {} without a camera."""

@@ -53,13 +53,6 @@ def add_arguments(parser):
                         help="also copy the pictures and the report into docs/")
 
 
-def _with_lens(chain, scene):
-    from .camera import lens_settings
-
-    lens = lens_settings(scene)
-    return [(n, {**lens, **s} if n == "dof" else s) for n, s in chain]
-
-
 def _png_output(scene):
     from . import compat
 
@@ -82,12 +75,12 @@ def render_and_apply(scene, output, *, log=print):
     """Render the scene's current frame with every pass the showcase needs, write
     the plain render, the look, the before/after and one image per effect. Returns
     {name: path} of the pictures and {name: post seconds}."""
-    from .camera import lens_extra
+    from .camera import chain_with_camera, lens_extra
     from .passes.render import render_frame
     from .passes.write import write_image
 
-    look = _with_lens(LOOK, scene)
-    showcase = [(stem, _with_lens(chain, scene)) for stem, chain in SHOWCASE]
+    look = chain_with_camera(LOOK, scene)
+    showcase = [(stem, chain_with_camera(chain, scene)) for stem, chain in SHOWCASE]
     names = {}
     for chain in [look] + [c for _, c in showcase]:
         names.update(pipeline.needed_passes(chain))

@@ -151,6 +151,10 @@ PARAMS = (
     Param("near_blur", "float", 0.0, 0.0, 1.0, "",
           "Spread foreground blur over the sharp background behind it (beyond the talk)"),
     Param("debug_view", "bool", False, doc="Tint near blur purple and far blur green"),
+    Param("use_camera", "bool", True,
+          doc="In Blender, take focal length, sensor, f-stop and focus distance from the "
+          "scene camera at each frame (off: use the values here)",
+          label="Use Scene Camera"),
 )
 
 EFFECT = Effect(

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 from ..atomic import atomic_path
+from ..camera import chain_with_camera
 from ..core import pipeline
 from .render import render_frame
 from .write import write_image
@@ -58,15 +59,12 @@ def new_afterimage(chain):
 def camera_extra(scene, chain):
     """Scene data the effects take besides their settings: for DOF, the scene
     camera's sensor fit and whether it is orthographic (no depth blur)."""
-    import inspect
+    from ..camera import lens_extra
 
-    if scene.camera is None or not any(n == "dof" for n, _ in pipeline.active(chain)):
+    given = lens_extra(scene)
+    if not given or not any(n == "dof" for n, _ in pipeline.active(chain)):
         return None
-    camera = scene.camera.data
-    given = {"sensor_fit": camera.sensor_fit, "ortho": camera.type == "ORTHO"}
-    accepted = inspect.signature(pipeline.runner("dof")).parameters
-    given = {k: v for k, v in given.items() if k in accepted}
-    return {"dof": given} if given else None
+    return {"dof": given}
 
 
 def output_path(scene, frame, folder=""):
@@ -139,7 +137,8 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
                 scene, frame, names, folder, view_layer=view_layer
             )
             started = time.perf_counter()
-            image = pipeline.run(chain, passes, afterimage=afterimage, extra=extra)
+            lens_chain = chain_with_camera(chain, scene)  # at this frame: lenses animate
+            image = pipeline.run(lens_chain, passes, afterimage=afterimage, extra=extra)
             result.post_seconds = time.perf_counter() - started
             if not write:
                 return result

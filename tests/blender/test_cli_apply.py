@@ -39,7 +39,8 @@ def rendered(tmp_path_factory):
     out = tmp_path_factory.mktemp("apply")
     scene = make_scene(out / "tiny.blend")
     chain = ["--effects", "glare,dof", "--set", "glare.weight_source=aov",
-             "--set", "dof.focus_distance=6", "--set", "dof.max_blur=0.02"]
+             "--set", "dof.use_camera=false", "--set", "dof.focus_distance=6",
+             "--set", "dof.max_blur=0.02"]
     proc = rtfx("render", scene, "--frame", 2, *chain, "-o", out / "r", "--keep-passes")
     assert proc.returncode == 0, proc.stderr[-2000:]
     return out, chain

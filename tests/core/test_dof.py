@@ -286,7 +286,7 @@ def test_effect_declares_the_node_group_inputs():
     assert dof.EFFECT.name == "dof" and dof.EFFECT.passes == ("depth",)
     assert [p.label for p in dof.EFFECT.params] == [
         "Focal Length", "Sensor Width", "F-Stop", "Focus Distance", "Max Blur", "Near Blur",
-        "Debug View"]
+        "Debug View", "Use Scene Camera"]
     image, depth = bench.scene(27, 48)
     out = dof.apply(image, {"depth": depth}, **dict(bench.SETTINGS, max_blur=0.0))
     np.testing.assert_array_equal(out, image)
