@@ -7,12 +7,12 @@ dominate) and the largest absolute difference of tone-mapped values.
 """
 
 import os
-import statistics
 import time
 
 import numpy as np
 
 from ..core import dof
+from .measure import max_abs, psnr, timed
 
 #: Camera of the benchmark scene: a fast lens focused at 5 m, blur capped at 1/60 of
 #: the frame width (32 px radius at 1920 wide).
@@ -50,40 +50,14 @@ def scene(height, width):
     return image, depth
 
 
-def tone_map(image):
-    """``x / (1 + x)`` of the non-negative part: maps [0, inf) into [0, 1)."""
-    x = np.maximum(np.asarray(image, np.float32), 0.0)
-    return x / (1.0 + x)
-
-
-def psnr(a, b):
-    """PSNR in dB of two images after :func:`tone_map` (peak 1); 99 when equal."""
-    mse = float(np.mean((tone_map(a).astype(np.float64) - tone_map(b)) ** 2))
-    return 99.0 if mse <= 1e-10 else 10.0 * np.log10(1.0 / mse)
-
-
-def max_abs(a, b):
-    """Largest absolute difference after :func:`tone_map`."""
-    return float(np.abs(tone_map(a) - tone_map(b)).max())
-
-
-def _timed(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def run(quick=False):
     h, w = (135, 240) if quick else (1080, 1920)
     image, depth = scene(h, w)
     passes = {"depth": depth}
     size = f"{w}x{h}"
-    t_fast, fast = _timed(lambda: dof.apply(image, passes, **SETTINGS), 3 if quick else 7)
-    t_ref, ref = _timed(lambda: dof.reference(image, passes, **SETTINGS), 1)
-    t_near, _ = _timed(lambda: dof.apply(image, passes, near_blur=1.0, **SETTINGS), 3)
+    t_fast, fast = timed(lambda: dof.apply(image, passes, **SETTINGS), 3 if quick else 7)
+    t_ref, ref = timed(lambda: dof.reference(image, passes, **SETTINGS), 1)
+    t_near, _ = timed(lambda: dof.apply(image, passes, near_blur=1.0, **SETTINGS), 3)
     limit = SETTINGS["max_blur"] * w
     levels = dof.levels_needed(limit)
     err = {"psnr_db": psnr(fast, ref), "max_abs": max_abs(fast, ref)}
@@ -243,11 +217,11 @@ def thin_lens_rows(folder, *, width=640, height=360, pinhole_samples=32, lens_sa
              "error": {"psnr_db": psnr(defocused[..., :3], truth)},
              "note": "compositor on the pinhole EXR, including its load"}]
     for path, near in (("fast", 0.0), ("fast + near blur 0.5", 0.5)):
-        t, out = _timed(lambda n=near: dof.apply(image, {"depth": depth}, near_blur=n,
+        t, out = timed(lambda n=near: dof.apply(image, {"depth": depth}, near_blur=n,
                                                  sensor_fit="HORIZONTAL", **settings), 3)
         rows.append({"effect": "dof", "path": path, "seconds": t, "size": size,
                      "error": {"psnr_db": psnr(out, truth)}, "note": "against Cycles thin lens"})
-    t, out = _timed(lambda: dof.reference(image, {"depth": depth}, sensor_fit="HORIZONTAL",
+    t, out = timed(lambda: dof.reference(image, {"depth": depth}, sensor_fit="HORIZONTAL",
                                           **settings), 1)
     rows.append({"effect": "dof", "path": "reference", "seconds": t, "size": size,
                  "error": {"psnr_db": psnr(out, truth)}, "note": "against Cycles thin lens"})

@@ -11,7 +11,7 @@ much of an equal-luminance green/magenta boundary each detector sees.
 import numpy as np
 
 from ..core import filters, fresnel
-from .water import median_seconds
+from .measure import median_seconds
 
 
 def scene(height, width):

@@ -18,8 +18,9 @@ import time
 import numpy as np
 
 from ..core import glare
-from .dof import _timed, scene
-from .dof import psnr as psnr_tone_mapped
+from .dof import scene
+from .measure import psnr as psnr_tone_mapped
+from .measure import timed
 
 #: Cases: (path, settings, note). The first is the issue's target: glow + 4 streaks.
 CASES = (
@@ -50,10 +51,10 @@ def run(quick=False):
     rows = []
     for path, settings, note in CASES:
         cpu = time.process_time()
-        t_fast, fast_comp = _timed(lambda s=settings: glare.apply(image, {}, **s), repeats)
+        t_fast, fast_comp = timed(lambda s=settings: glare.apply(image, {}, **s), repeats)
         cpu = (time.process_time() - cpu) / repeats
         _, fast = glare.glare(image, composite=False, **settings)
-        t_ref, (ref_comp, ref) = _timed(lambda s=settings: glare.reference(image, **s), 1)
+        t_ref, (ref_comp, ref) = timed(lambda s=settings: glare.reference(image, **s), 1)
         rows.append({
             "effect": "glare", "path": path, "seconds": t_fast, "size": size,
             "error": errors(fast, ref, fast_comp, ref_comp),

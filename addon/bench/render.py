@@ -8,9 +8,10 @@ the median of 3). Quick run: 160x90, 2 samples.
 """
 
 import os
-import statistics
 import tempfile
 import time
+
+from .measure import timed
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "night_street.blend")
@@ -20,15 +21,6 @@ CHAINS = (
     ("glare", [("glare", {})]),
     ("glare (AOV weight) + dof", [("glare", {"weight_source": "aov"}), ("dof", {})]),
 )
-
-
-def _median(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - started)
-    return statistics.median(times)
 
 
 def run(quick=False):
@@ -62,10 +54,10 @@ def run(quick=False):
                          error={}, note=f"{100 * read_s / render_s:.1f}% of the render: "
                          "multilayer EXR split through a compositor Image node"))
         out = os.path.join(folder, "out" + scene.render.file_extension)
-        write_s = _median(lambda: write_image(passes["image"], out, scene), repeats)
+        write_s = timed(lambda: write_image(passes["image"], out, scene), repeats)[0]
         for label, chain in CHAINS:
             pipeline.run(chain, passes)  # warm-up: first-call imports and allocations
-            post_s = _median(lambda chain=chain: pipeline.run(chain, passes), repeats)
+            post_s = timed(lambda chain=chain: pipeline.run(chain, passes), repeats)[0]
             total = read_s + post_s + write_s
             rows.append(dict(
                 effect=label, path="post (numpy)", size=size, seconds=post_s, error={},

@@ -2,23 +2,12 @@
 1024x1024, and the simulation's error against its exact reference, the analytic
 dispersion relation (a single Fourier mode's amplitude over many steps)."""
 
-import statistics
 import time
 
 import numpy as np
 
 from ..core import water
-
-
-def median_seconds(fn, repeats):
-    """Median wall time of ``repeats`` calls of ``fn`` (after one warm-up call)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from .measure import median_seconds
 
 
 def _rained(size, steps=20):
