@@ -1,7 +1,7 @@
 """The extension zip: built and validated by Blender's tools, installed into the isolated
 user folder, enabled, and enabled/disabled repeatedly without leaving anything behind."""
 
-import ast
+import importlib.util
 import tomllib
 import zipfile
 from pathlib import Path
@@ -11,6 +11,9 @@ import pytest
 from addon import build, cli
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
+
+if importlib.util.find_spec("bpy") is None:
+    pytest.skip("Blender's extension tools come with the bpy module", allow_module_level=True)
 
 MODULE = "bl_ext.user_default.rtfx"
 CYCLES = 20
@@ -52,26 +55,6 @@ def test_zip_holds_exactly_the_package_sources(built_zip):
     assert "blender_manifest.toml" in names
     manifest = tomllib.loads(zipfile.ZipFile(built_zip).read("blender_manifest.toml").decode())
     assert manifest["id"] == "rtfx" and manifest["version"] == build.VERSION
-
-
-def test_package_imports_itself_relatively_and_has_no_bl_info():
-    # Installed, the package is bl_ext.<repository>.rtfx: "import addon" would not resolve.
-    offenders = []
-    for path in sorted(build.PACKAGE_DIR.rglob("*.py")):
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module or ""]
-            else:
-                continue
-            offenders += [f"{path.name}:{node.lineno}" for n in names if n.split(".")[0] == "addon"]
-    assert not offenders
-    init = ast.parse((build.PACKAGE_DIR / "__init__.py").read_text())
-    assigned = {t.id for n in init.body if isinstance(n, ast.Assign) for t in n.targets
-                if isinstance(t, ast.Name)}
-    assert "bl_info" not in assigned
 
 
 @pytest.mark.parametrize(

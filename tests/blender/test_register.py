@@ -78,3 +78,8 @@ def test_failed_unregister_still_unregisters_the_rest(package, blender_state, pa
     assert failing.calls == ["register", "unregister"]
     assert not _registered(package_classes("addon"))
     assert blender_state() == baseline
+
+
+def test_empty_scene_fixture_gives_an_empty_file(bpy, empty_scene):
+    assert empty_scene == bpy.context.scene
+    assert len(bpy.data.objects) == 0 and len(bpy.data.materials) == 0

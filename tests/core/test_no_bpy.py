@@ -1,5 +1,7 @@
 """The numpy core is a library in its own right: it must import and work without Blender.
-Also: the manifest and addon/version.py carry the same version."""
+Also package hygiene that needs no Blender: the manifest and addon/version.py carry the
+same version, and the package imports itself only relatively (installed, it is
+``bl_ext.<repository>.rtfx``) and has no legacy ``bl_info``."""
 
 import ast
 import subprocess
@@ -11,7 +13,8 @@ from pathlib import Path
 from addon.version import VERSION
 
 REPO = Path(__file__).resolve().parents[2]
-CORE = REPO / "addon" / "core"
+PACKAGE = REPO / "addon"
+CORE = PACKAGE / "core"
 # Modules that only exist inside Blender (or the pip bpy wheel).
 BLENDER_ONLY = (
     "bpy", "bpy_extras", "bmesh", "mathutils", "gpu", "gpu_extras", "bl_math", "blf",
@@ -66,10 +69,11 @@ def test_every_core_module_imports_with_blender_blocked():
     assert int(result.stdout.split()[-1]) == len(_core_modules()) - 1
 
 
-def test_no_core_source_mentions_a_blender_module():
-    # Catches imports inside functions too, which importing the modules would not run.
-    offenders = []
-    for path in _core_modules():
+def _absolute_imports(paths, top_level_names):
+    """``file:line name`` for every absolute import of one of ``top_level_names``,
+    anywhere in the files (inside functions too, which importing would not run)."""
+    found = []
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
@@ -77,12 +81,13 @@ def test_no_core_source_mentions_a_blender_module():
                 names = [node.module]
             else:
                 continue
-            offenders += [
-                f"{path.relative_to(REPO)}:{node.lineno} {n}"
-                for n in names
-                if n.partition(".")[0] in BLENDER_ONLY
-            ]
-    assert not offenders
+            found += [f"{path.relative_to(REPO)}:{node.lineno} {n}" for n in names
+                      if n.partition(".")[0] in top_level_names]
+    return found
+
+
+def test_no_core_source_mentions_a_blender_module():
+    assert not _absolute_imports(_core_modules(), BLENDER_ONLY)
 
 
 def test_manifest_version_matches_the_package():
@@ -93,3 +98,13 @@ def test_manifest_version_matches_the_package():
     assert manifest["blender_version_min"] == "4.5.0"
     major, minor, patch = (int(part) for part in VERSION.split("."))
     assert min(major, minor, patch) >= 0
+
+
+def test_package_imports_itself_relatively_and_has_no_bl_info():
+    # Installed, the package is bl_ext.<repository>.rtfx: "import addon" would not resolve.
+    sources = [p for p in sorted(PACKAGE.rglob("*.py")) if "__pycache__" not in p.parts]
+    assert not _absolute_imports(sources, {"addon"})
+    init = ast.parse((PACKAGE / "__init__.py").read_text())
+    assigned = {t.id for n in init.body if isinstance(n, ast.Assign) for t in n.targets
+                if isinstance(t, ast.Name)}
+    assert "bl_info" not in assigned
