@@ -21,6 +21,7 @@ from ..atomic import atomic_path, write_text
 GROUPS = {
     "core": ("glare", "dof", "water", "filters"),
     "nodes": ("nodes",),
+    "thin-lens": ("thin_lens",),
     "render": ("render",),
     "water-blender": ("water_blender",),
 }
