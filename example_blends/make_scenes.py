@@ -417,20 +417,17 @@ def render(scene, path, *, resolution=None, samples=None):
     """Render ``scene`` to the PNG ``path`` (atomically); returns the path.
 
     ``resolution`` (width, height) and ``samples`` override the scene's settings for
-    this render only (tests use tiny frames).
+    this render only (tests use tiny frames); the scene's settings are restored after.
+    The scene's output must be a still image format (it is in the scenes built here).
     """
     path = Path(path).resolve()
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.stem}-{os.getpid()}.png")
-    r = scene.render
-    saved = (r.resolution_x, r.resolution_y, scene.cycles.samples, r.filepath)
-    settings = r.image_settings
-    if hasattr(settings, "media_type"):  # 5.x chooses image/multilayer/video first
-        settings.media_type = "IMAGE"
-    settings.file_format = "PNG"
-    settings.color_mode = "RGB"
-    settings.color_depth = "8"
+    r, image = scene.render, scene.render.image_settings
+    saved = (r.resolution_x, r.resolution_y, scene.cycles.samples, r.filepath,
+             r.use_file_extension, image.file_format, image.color_mode, image.color_depth)
     try:
+        image.file_format, image.color_mode, image.color_depth = "PNG", "RGB", "8"
         if resolution:
             r.resolution_x, r.resolution_y = resolution
         if samples:
@@ -442,10 +439,21 @@ def render(scene, path, *, resolution=None, samples=None):
             raise RuntimeError(f"the render wrote no image to {partial}")
         os.replace(partial, path)
     finally:
-        r.resolution_x, r.resolution_y, scene.cycles.samples, r.filepath = saved
+        (r.resolution_x, r.resolution_y, scene.cycles.samples, r.filepath,
+         r.use_file_extension, image.file_format, image.color_mode, image.color_depth) = saved
         if partial.exists():
             partial.unlink()
     return path
+
+
+def _positive(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
 
 
 def _size(text):
@@ -466,7 +474,7 @@ def main(argv=None):
                         help="also render the night street to this PNG")
     parser.add_argument("--resolution", type=_size, default=None, metavar="WxH",
                         help=f"render size (default {RESOLUTION[0]}x{RESOLUTION[1]})")
-    parser.add_argument("--samples", type=int, default=None,
+    parser.add_argument("--samples", type=_positive, default=None,
                         help=f"render samples (default {SAMPLES})")
     args = parser.parse_args(argv)
     args.output_dir.mkdir(parents=True, exist_ok=True)

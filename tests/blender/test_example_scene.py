@@ -120,6 +120,8 @@ def test_committed_scene_opens_and_has_every_feature(bpy):
 
 def test_render_writes_an_image_of_the_right_size(bpy, make_scenes, generated, tmp_path):
     scene = _open(bpy, generated)
+    scene.render.image_settings.file_format = "JPEG"
+    before_path, before_format = scene.render.filepath, "JPEG"
     out = make_scenes.render(scene, tmp_path / "tiny.png", resolution=(160, 90), samples=4)
     assert [p.name for p in tmp_path.iterdir()] == ["tiny.png"]  # no temporary left
     image = bpy.data.images.load(str(out))
@@ -133,6 +135,8 @@ def test_render_writes_an_image_of_the_right_size(bpy, make_scenes, generated, t
     assert sum(rgb) / len(rgb) < 0.35  # and it is still night
     # The scene's own settings are restored after the override.
     assert (scene.render.resolution_x, scene.cycles.samples) == (640, 16)
+    assert scene.render.filepath == before_path
+    assert scene.render.image_settings.file_format == before_format
 
 
 def test_render_failure_leaves_no_file(bpy, make_scenes, generated, tmp_path):
@@ -140,4 +144,13 @@ def test_render_failure_leaves_no_file(bpy, make_scenes, generated, tmp_path):
     scene.camera = None  # Blender refuses to render without a camera
     with pytest.raises(RuntimeError):
         make_scenes.render(scene, tmp_path / "none.png", resolution=(16, 9), samples=1)
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv", [["--samples", "0"], ["--resolution", "640"],
+                                  ["--resolution", "0x10"]])
+def test_generator_refuses_bad_arguments(make_scenes, tmp_path, argv):
+    with pytest.raises(SystemExit) as exc:
+        make_scenes.main(["--output-dir", str(tmp_path), *argv])
+    assert exc.value.code == 2
     assert not any(tmp_path.iterdir())
