@@ -105,6 +105,25 @@ class Graph:
             value = self.add(self.max(0.0, value), self.min(0.0, value))
         return self.min(high, self.max(low, value))
 
+    def vmath(self, op, a, b=None, *, scale=None):
+        """Vector Math on RGB (colours convert to vectors and back with alpha 1):
+        one node for three channels. Returns the Vector (or Value, for DOT_PRODUCT)."""
+        inputs = {"#0": a}
+        if b is not None:
+            inputs["#1"] = b
+        if scale is not None:
+            inputs["Scale"] = scale
+        key = self.node("ShaderNodeVectorMath", inputs, props={"operation": op})
+        return f"{key}.Value" if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else f"{key}.Vector"
+
+    def vsanitize(self, rgb, *, low=-65504.0, high=65504.0):
+        """:meth:`sanitize` for the three channels at once."""
+        zero = (0.0, 0.0, 0.0)
+        if low < 0.0:
+            rgb = self.vmath("ADD", self.vmath("MAXIMUM", zero, rgb),
+                             self.vmath("MINIMUM", zero, rgb))
+        return self.vmath("MINIMUM", (high,) * 3, self.vmath("MAXIMUM", (low,) * 3, rgb))
+
     def sum(self, refs):
         refs = list(refs)
         out = refs[0]

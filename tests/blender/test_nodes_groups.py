@@ -179,3 +179,77 @@ def test_filters_hard_inputs_are_finite(nodes, name, fn, effect):
     img[5, 5, 0], img[6, 6, 1], img[7, 7, 2], img[8, 8, :3] = np.nan, np.inf, -np.inf, 1e30
     out = run.run_group(api.ensure_node_group(name), {"Image": img})
     assert np.isfinite(out).all()
+
+
+#: Z Defocus implements the level blend of the core; the core has since weighted its
+#: levels (sharp pixels kept out of blurred neighbours) and spread the near field
+#: per pixel, which the group does not do yet: it is held to a mean error bound.
+DOF_MEAN_REL = 0.05
+
+
+def _dof_inputs():
+    img = _scene_image()
+    xx = np.arange(W, dtype=np.float32)[None, :]
+    depth = np.broadcast_to(1.0 + 19.0 * xx / W, (H, W)).copy()
+    depth[:, :8] = 1e10
+    settings = dict(focal_length=50.0, f_stop=0.15, focus_distance=5.0, max_blur=0.05)
+    sockets = {"Focal Length": 50.0, "F-Stop": 0.15, "Focus Distance": 5.0,
+               "Max Blur": 0.05}
+    return img, depth, settings, sockets
+
+
+def test_defocus_close_to_core(nodes):
+    from addon.core import dof
+
+    api, _, run = nodes
+    img, depth, settings, sockets = _dof_inputs()
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, **settings)
+    out = run.run_group(group, {"Image": img, "Depth": depth, **sockets})[..., :3]
+    ref = dof.apply(img, {"depth": depth}, **settings)[..., :3]
+    assert np.abs(out - ref).mean() <= DOF_MEAN_REL * np.abs(ref).mean()
+    # It blurs: far from the sharp input where the radius is large.
+    assert np.abs(out - img[..., :3]).mean() > 2 * np.abs(out - ref).mean()
+
+
+def test_defocus_hard_inputs_are_finite(nodes):
+    api, _, run = nodes
+    img, depth, settings, sockets = _dof_inputs()
+    img[5, 5, 0], img[6, 6, 1], img[8, 8, :3] = np.nan, np.inf, 1e30
+    depth[10, 10], depth[11, 11], depth[12, 12], depth[13, 13] = 0.0, np.nan, -np.inf, np.inf
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, near_blur=0.5, **settings)
+    for extra in ({}, {"Focus Distance": 0.0}, {"F-Stop": 1000.0}, {"Max Blur": 0.0},
+                  {"Near Blur": 1.0, "Debug View": True}):
+        out = run.run_group(group, {"Image": img, "Depth": depth, **sockets, **extra})
+        assert np.isfinite(out).all(), extra
+
+
+#: Resolution independence: the glare of one scene at 448x256 and 896x512, compared
+#: after resampling the small one up, changes by this fraction of its L1 at most
+#: (the numpy core itself: 0.085 between 480x270 and 960x540, 0.45 at 128x64, where
+#: the glow is a texel or two; Blender's own Bloom changes by more than 100%, see
+#: the node benchmark). Half of 960x540 keeps the test fast; the buffers stay even.
+GLARE_RESOLUTION_L1 = 0.15
+RES_H, RES_W = 256, 448
+
+
+def _highlights(height, width):
+    img = np.zeros((height, width, 4), np.float32)
+    img[..., 3] = 1.0
+    img[..., :3] = 0.1
+    s = height // 16
+    for fy, fx in ((0.25, 0.25), (0.5, 0.6), (0.75, 0.8)):
+        y, x = int(fy * height), int(fx * width)
+        img[y: y + s, x: x + s, :3] = 30.0
+    return img
+
+
+def test_glare_is_resolution_independent(nodes):
+    from addon.core import image
+
+    api, _, run = nodes
+    group = api.ensure_node_group("RTFX Glare", streaks=4)
+    h, w = RES_H, RES_W
+    small = run.run_group(group, {"Image": _highlights(h, w)}, output="Glare")[..., :3]
+    big = run.run_group(group, {"Image": _highlights(2 * h, 2 * w)}, output="Glare")[..., :3]
+    up = image.resample(small, 2 * h, 2 * w)
+    assert np.abs(big - up).sum() <= GLARE_RESOLUTION_L1 * np.abs(big).sum()

@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 7
+VERSION = 8
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -28,19 +28,20 @@ def variant(*, streaks=4, glow_passes=5, buffer_size=0.25, **_):
 
 
 def _bright_pass(g):
-    r, gr, b, _ = common.clean_rgb(g, "in.Image")
-    lum = common.luminance(g, r, gr, b)
+    """Full resolution, so as few nodes as possible: Vector Math does RGB at once.
+    Returns (bright, clean RGB)."""
+    rgb = g.vsanitize("in.Image")
+    lum = g.vmath("DOT_PRODUCT", rgb, common.LUMA)
     excess = g.max(0.0, g.sub(1.0, g.div(1.0, g.max(common.EPS, lum))))
     # Glare Weight defaults to -1 (unconnected): then the image's own excess is used.
     weight = g.sanitize("in.Glare Weight", low=-1.0)
     use = g.math("GREATER_THAN", weight, -0.5)
-    a = g.add(g.mul(use, weight), g.mul(g.sub(1.0, use), excess))
-    w = g.max(0.0, g.add(g.mul("in.Alpha Scale", a), "in.Alpha Bias"))
-    rgb = [g.mul(c, w) for c in (r, gr, b)]
-    lb = common.luminance(g, *rgb)
+    a = g.add(g.mul(use, g.sub(weight, excess)), excess)
+    w = g.max(0.0, g.math("MULTIPLY_ADD", "in.Alpha Scale", a, "in.Alpha Bias"))
+    lb = g.mul(lum, w)  # lum(RGB * w) = w * lum(RGB): w is one number per pixel
     gain = g.div(g.max(0.0, g.sub(lb, "in.Threshold")), g.max(common.EPS, lb))
-    out = [g.math("MINIMUM", 65504.0, g.max(0.0, g.mul(c, gain))) for c in rgb]
-    return g.combine(*out, 1.0)
+    b = g.vmath("SCALE", rgb, scale=g.mul(w, gain))
+    return g.vmath("MINIMUM", (65504.0,) * 3, g.vmath("MAXIMUM", (0.0,) * 3, b)), rgb
 
 
 def _buffer(g, bright, halvings):
@@ -208,20 +209,19 @@ def _streaks(g, buf, built):
 
 def spec(*, streaks=4, glow_passes=5, halvings=2):
     g = Graph()
-    bright = _bright_pass(g)
+    bright, rgb = _bright_pass(g)
     buf = _buffer(g, bright, halvings)
     glare = _glow(g, buf, glow_passes)
     if streaks:
         glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
     # The bright pass is finite and on the frame's grid (Mix multiplies A by 0).
     frame = common.upscale_onto(g, bright, glare)
-    r, gr, b, _ = g.separate(frame)
-    g.link(g.combine(r, gr, b, 1.0), "out.Glare")
-    r0, g0, b0, a0 = common.clean_rgb(g, "in.Image")
-    a0 = g.sanitize(a0)
-    s = "in.Strength"
-    comp = [g.add(c0, g.mul(s, c)) for c0, c in ((r0, r), (g0, gr), (b0, b))]
-    g.link(g.combine(*comp, a0), "out.Image")
+    g.link(frame, "out.Glare")
+    alpha = g.sanitize(g.separate("in.Image")[3])
+    key = g.node("CompositorNodeSetAlpha", {"Image": rgb, "Alpha": alpha},
+                 options={"alpha_mode": "REPLACE_ALPHA"})
+    # Mix keeps its first input's alpha: image + Strength * glare on RGB only.
+    g.link(g.mix(f"{key}.Image", frame, "in.Strength", blend="ADD"), "out.Image")
     params = {p.name: p for p in core.PARAMS}
     inputs = [
         socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
