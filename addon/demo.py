@@ -5,7 +5,7 @@ and write the images and the speed/error report.
 ``python -m addon demo [-o out] [--quick] [--docs]`` writes, under the output folder:
 ``rtfx-<version>.zip`` is built into dist/; ``night_street_plain.png`` (the render),
 ``night_street_rtfx.png`` (the look), ``night_street_before_after.png``, one image per
-effect in ``effects/``, and ``report/`` (report.md, report.json, speed_vs_error.png).
+effect in ``effects/``, ``water_pool.png`` (the water example), and ``report/`` (report.md, report.json, speed_vs_error.png).
 ``--docs`` copies the pictures and the report into docs/ for the README.
 """
 
@@ -20,6 +20,7 @@ from .core import pipeline
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(REPO, "example_blends", "night_street.blend")
+POOL = os.path.join(REPO, "example_blends", "water_pool.blend")
 DOCS = os.path.join(REPO, "docs")
 
 #: The look of the main image: depth of field, then glare from the render's own HDR
@@ -47,6 +48,11 @@ def add_arguments(parser):
     parser.add_argument("--scene", default=SCENE, help="the .blend to render (default: the example)")
     parser.add_argument("--quick", action="store_true",
                         help="tiny render and quick benchmarks (a smoke test)")
+    parser.add_argument("--samples", type=int, default=0,
+                        help="Cycles samples (default: the scene's)")
+    parser.add_argument("--denoise", action="store_true",
+                        help="denoise the render (cleaner pictures for docs; filters then see "
+                        "no render noise)")
     parser.add_argument("--no-build", action="store_true", help="skip building the zip")
     parser.add_argument("--no-bench", action="store_true", help="skip the speed/error report")
     parser.add_argument("--docs", action="store_true",
@@ -111,12 +117,40 @@ def render_and_apply(scene, output, *, log=print):
     return pictures, timings
 
 
+def render_settings(scene, args):
+    """Apply the job's --quick, --samples and --denoise to ``scene``."""
+    if args.quick:
+        scene.render.resolution_x, scene.render.resolution_y = 160, 90
+        scene.render.resolution_percentage = 100
+    if scene.render.engine == "CYCLES":
+        if args.quick or args.samples:
+            scene.cycles.samples = 2 if args.quick else args.samples
+        if args.denoise:
+            scene.cycles.use_denoising = True
+
+
+def render_pool(output, args, *, log=print):
+    """Render the water pool example at its saved frame (rings from falling balls;
+    the simulation replays the frames before it) and return the PNG's path."""
+    from .passes.render import render_frame
+    from .passes.scene_file import open_scene
+    from .passes.write import write_image
+
+    scene = open_scene(POOL)
+    render_settings(scene, args)
+    with tempfile.TemporaryDirectory(prefix="rtfx-demo-") as folder:
+        passes, _, seconds = render_frame(scene, scene.frame_current, ["image"], folder)
+    log(f"demo: water pool frame {scene.frame_current} rendered in {seconds:.1f} s")
+    _png_output(scene)
+    return write_image(passes["image"], os.path.join(output, "water_pool.png"), scene)
+
+
 def copy_to_docs(pictures, report_folder):
     """Copy the pictures (and the report, when there is one) into docs/."""
     images = os.path.join(DOCS, "images")
     os.makedirs(images, exist_ok=True)
     for stem, path in pictures.items():
-        name = os.path.basename(path) if stem in ("plain", "look", "before_after") else (
+        name = os.path.basename(path) if stem in ("plain", "look", "before_after", "pool") else (
             f"effect_{os.path.basename(path)}"
         )
         shutil.copyfile(path, os.path.join(images, name))
@@ -152,12 +186,9 @@ def _run(args):
         from .build import build
 
         print("demo: built", build())
-    if args.quick:
-        scene.render.resolution_x, scene.render.resolution_y = 160, 90
-        scene.render.resolution_percentage = 100
-        if scene.render.engine == "CYCLES":
-            scene.cycles.samples = 2
+    render_settings(scene, args)
     pictures, _ = render_and_apply(scene, output)
+    pictures["pool"] = render_pool(output, args)
     report = ""
     if not args.no_bench:
         rows = bench.run_modules(bench.GROUPS["core"], quick=args.quick)
