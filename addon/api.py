@@ -109,10 +109,12 @@ def add_effect(scene, name, **inputs):
         if key in STRUCTURAL:
             continue
         values[_socket_name(group, key)] = value
+    made_tree = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
     out = compat.output_socket(tree)
     rl, made_rl = _render_layers(tree)
-    record = {"made_render_layers": rl.name if made_rl else "", "passes": [], "source": None}
+    record = {"made_render_layers": rl.name if made_rl else "", "passes": [], "source": None,
+              "made_tree": made_tree}
     source = out.links[0].from_socket if out.is_linked else rl.outputs["Image"]
     if out.is_linked:
         record["source"] = [source.node.name, source.identifier]
@@ -157,7 +159,12 @@ def remove_effect(scene, node):
             compat.remove_aov(view_layer, GLARE_AOV)
     made = record.get("made_render_layers")
     if made and made in tree.nodes:
-        tree.nodes.remove(tree.nodes[made])
+        rl = tree.nodes[made]
+        if not any(link.from_node == rl for link in tree.links):
+            tree.nodes.remove(rl)
+    rest = [n for n in tree.nodes if n != compat.output_node(tree, create=False)]
+    if record.get("made_tree") and not rest:
+        compat.remove_compositor_tree(scene)
 
 
 def effect_passes(scene):

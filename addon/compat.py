@@ -204,6 +204,17 @@ def compositor_tree(scene, *, create=True):
     return scene.node_tree
 
 
+def remove_compositor_tree(scene):
+    """Undo :func:`compositor_tree`'s creation: the scene has no compositor again."""
+    if IS_5X:
+        tree = scene.compositing_node_group
+        scene.compositing_node_group = None
+        if tree is not None and tree.users == 0:
+            bpy.data.node_groups.remove(tree)
+    else:
+        scene.use_nodes = False
+
+
 def output_node(tree, *, create=True):
     """The node that receives the final composite: Composite (4.5) or the active
     Group Output with an Image socket (5.x)."""

@@ -35,13 +35,14 @@ def _depth(height, width):
 
 def _hdr_scene(height, width):
     img = scene(height, width)
-    # Highlights at the same fractions of the frame at every size.
+    # Highlights at the same fractions of the frame, and of the same relative size,
+    # at every size (sides of 1/108 of the frame height).
     rng = np.random.default_rng(7)
     ys = (rng.random(24) * height).astype(int)
     xs = (rng.random(24) * width).astype(int)
-    r = max(1, round(height / 270))
+    side = max(1, round(height / 108))
     for y, x in zip(ys, xs, strict=True):
-        img[max(0, y - r): y + r + 1, max(0, x - r): x + r + 1, :3] = 30.0
+        img[y: y + side, x: x + side, :3] = 30.0
     return img
 
 

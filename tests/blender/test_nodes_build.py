@@ -146,3 +146,36 @@ def test_unknown_names_are_clear_errors(api, bpy):
         api.ensure_node_group("RTFX Nothing")
     with pytest.raises(ValueError, match="no input 'bogus'"):
         api.add_effect(bpy.context.scene, "RTFX Glare", streaks=0, bogus=1.0)
+
+
+def test_example_scene_passes_and_restore(bpy):
+    import os
+
+    from addon import api, compat
+
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "example_blends",
+                        "night_street.blend")
+    if not os.path.exists(path):
+        pytest.skip("example_blends/night_street.blend has not been generated")
+    bpy.ops.wm.open_mainfile(filepath=path)
+    scene = bpy.context.scene
+    view_layer = scene.view_layers[0]
+
+    def state():
+        tree = compat.compositor_tree(scene, create=False)
+        nodes = sorted(n.name for n in tree.nodes) if tree is not None else None
+        return nodes, view_layer.use_pass_z, sorted(a.name for a in view_layer.aovs)
+
+    before = state()
+    dof = api.add_effect(scene, "RTFX Z Defocus")
+    glare = api.add_effect(scene, "RTFX Glare", weight_source="aov", streaks=4)
+    z_needed = not before[1]
+    assert view_layer.use_pass_z
+    assert sorted(a.name for a in view_layer.aovs) == sorted({*before[2], api.GLARE_AOV})
+    enabled = [kind for kind, _ in __import__("json").loads(dof["rtfx_effect"])["passes"]]
+    enabled += [kind for kind, _ in __import__("json").loads(glare["rtfx_effect"])["passes"]]
+    assert sorted(enabled) == sorted((["depth"] if z_needed else []) +
+                                     ([] if api.GLARE_AOV in before[2] else ["aov"]))
+    api.remove_effect(scene, glare)
+    api.remove_effect(scene, dof)
+    assert state() == before

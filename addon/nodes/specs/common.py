@@ -43,14 +43,17 @@ def halve(g: Graph, image, times):
 
 def onto(g: Graph, grid, image):
     """``image`` resampled (bilinear) onto the grid of ``grid``, which must be
-    finite (the Mix computes 0 * grid + image)."""
-    return g.mix(grid, image, 1.0, blend="MIX")
+    finite (this computes 0 * grid + image). RGB only: alpha becomes 1. Vector Math
+    costs about half a colour Mix at full resolution."""
+    key = g.node("ShaderNodeVectorMath", {"#0": grid, "#1": (0.0, 0.0, 0.0), "#2": image},
+                 props={"operation": "MULTIPLY_ADD"})
+    return f"{key}.Vector"
 
 
 def scale_colour(g: Graph, image, weight):
-    """image * weight (a number, or a colour reference)."""
-    w = (weight, weight, weight, 1.0) if isinstance(weight, (int, float)) else weight
-    return g.mix(image, w, 1.0, blend="MULTIPLY")
+    """image * weight (a number, or a colour reference), RGB only."""
+    w = (weight, weight, weight) if isinstance(weight, (int, float)) else weight
+    return g.vmath("MULTIPLY", image, w)
 
 
 def _kawase_spec():
@@ -60,10 +63,10 @@ def _kawase_spec():
     acc = None
     for x, y in ((d, d), (neg, d), (d, neg), (neg, neg)):
         tap = g.translate(image, x, y, extension="EXTEND")
-        acc = onto(g, image, tap) if acc is None else g.mix(acc, tap, 1.0, blend="ADD")
+        acc = onto(g, image, tap) if acc is None else g.vmath("ADD", acc, tap)
     g.link(scale_colour(g, acc, 0.25), "out.Image")
     return g.spec(
-        KAWASE_PASS, version=1,
+        KAWASE_PASS, version=2,
         inputs=[socket("Image", "RGBA"), socket("Offset", "VALUE", default=0.5, min=0.0,
                                                 doc="Tap offset d in texels")],
         outputs=[socket("Image", "RGBA")],

@@ -13,7 +13,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 5
+VERSION = 7
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -85,8 +85,10 @@ def _blurred_at(g, image, level):
 
 def spec(*, levels=3, near=False):
     g = Graph()
-    r_, gr_, b_, a_ = common.clean_rgb(g, "in.Image")
-    sharp = g.combine(r_, gr_, b_, g.sanitize(a_))
+    alpha = g.sanitize(g.separate("in.Image")[3])
+    key = g.node("CompositorNodeSetAlpha", {"Image": g.vsanitize("in.Image"), "Alpha": alpha},
+                 options={"alpha_mode": "REPLACE_ALPHA"})
+    sharp = f"{key}.Image"
     signed, limit = _radius(g)
     radius = g.math("ABSOLUTE", signed)
     top = core.level_spec(levels)[0]
@@ -116,10 +118,13 @@ def spec(*, levels=3, near=False):
         spread = g.math("MULTIPLY", g.sub(mask, m), 2.0, clamp=True)
         out = g.mix(out, colour, g.mul(spread, "in.Near Blur"))
     # Debug view: purple where the blur is in front of the focus plane, green behind.
-    u = g.math("DIVIDE", radius, g.max(1e-6, limit), clamp=True)
+    # mix(out, tint, 0.5 * clamp(r / limit, 0, 1) * Debug View), with the constant
+    # part folded into single values.
+    half = g.mul("in.Debug View", 0.5)
+    fac = g.min(half, g.mul(radius, g.div(half, g.max(1e-6, limit))))
     is_near = g.math("LESS_THAN", signed, 0.0)
     tint = g.combine(is_near, g.sub(1.0, is_near), is_near, 1.0)
-    out = g.mix(out, tint, g.mul(g.mul(u, 0.5), "in.Debug View"))
+    out = g.mix(out, tint, fac)
     g.link(out, "out.Image")
     params = {p.name: p for p in core.PARAMS}
     inputs = [socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour"),

@@ -10,7 +10,7 @@ EDGES = "RTFX Edges"
 ILLUSTRATION = "RTFX Illustration"
 CAMERA = "RTFX Camera"
 PROJECTOR = "RTFX Projector"
-VERSION = 1
+VERSION = 2
 
 
 def _moved(g, image, x, y):

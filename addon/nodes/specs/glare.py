@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 8
+VERSION = 9
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -172,12 +172,12 @@ def _streak_pass_spec():
     for s in range(1, 4):
         tap = g.translate("in.Image", g.mul("in.X", float(s)), g.mul("in.Y", float(s)),
                           extension="CLIP")
-        acc = g.mix(acc, common.scale_colour(g, tap, f"in.W{s}"), 1.0, blend="ADD")
+        acc = g.vmath("ADD", acc, common.scale_colour(g, tap, f"in.W{s}"))
     g.link(acc, "out.Image")
     weights = [socket(f"W{s}", "RGBA", default=(0.25, 0.25, 0.25, 1.0),
                       doc=f"Weight of tap {s} per channel") for s in range(4)]
     return g.spec(
-        STREAK_PASS, version=1,
+        STREAK_PASS, version=2,
         inputs=[socket("Image", "RGBA"), socket("X", doc="Tap spacing, texels"),
                 socket("Y", doc="Tap spacing, texels"), *weights],
         outputs=[socket("Image", "RGBA")],
@@ -218,10 +218,11 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
     frame = common.upscale_onto(g, bright, glare)
     g.link(frame, "out.Glare")
     alpha = g.sanitize(g.separate("in.Image")[3])
-    key = g.node("CompositorNodeSetAlpha", {"Image": rgb, "Alpha": alpha},
+    comp = g.node("ShaderNodeVectorMath", {"#0": frame, "#1": "in.Strength", "#2": rgb},
+                  props={"operation": "MULTIPLY_ADD"})
+    key = g.node("CompositorNodeSetAlpha", {"Image": f"{comp}.Vector", "Alpha": alpha},
                  options={"alpha_mode": "REPLACE_ALPHA"})
-    # Mix keeps its first input's alpha: image + Strength * glare on RGB only.
-    g.link(g.mix(f"{key}.Image", frame, "in.Strength", blend="ADD"), "out.Image")
+    g.link(f"{key}.Image", "out.Image")
     params = {p.name: p for p in core.PARAMS}
     inputs = [
         socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
