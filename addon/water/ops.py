@@ -265,12 +265,4 @@ class RTFX_OT_water_export(_Modal, bpy.types.Operator):
 CLASSES = (RTFX_OT_water_add, RTFX_OT_water_remove, RTFX_OT_water_bake,
            RTFX_OT_water_free_bake, RTFX_OT_water_export)
 
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)
