@@ -131,10 +131,24 @@ def _row(effect, path, seconds, size, error=None, note=""):
             "error": error or {}, "note": note}
 
 
+def _spots(height, width):
+    """Dim gradient with 24 bright squares at fixed fractions of the frame, sides
+    1/54 of its height: the same picture at any size (up to pixel rounding)."""
+    img = np.full((height, width, 4), 0.1, np.float32)
+    img[..., 3] = 1.0
+    img[..., 0] += 0.3 * (np.arange(width, dtype=np.float32) / width)[None, :]
+    rng = np.random.default_rng(3)
+    side = max(1, round(height / 54))
+    for fy, fx in rng.random((24, 2)):
+        y, x = int(fy * (height - side)), int(fx * (width - side))
+        img[y: y + side, x: x + side, :3] = 30.0
+    return img
+
+
 def _resolution_change(height, width, repeats):
     """L1 change of the glare alone between a frame and its half-size render."""
     rows = []
-    big, small = _hdr_scene(height, width), _hdr_scene(height // 2, width // 2)
+    big, small = _spots(height, width), _spots(height // 2, width // 2)
     base = {}
     for label, img in (("full", big), ("half", small)):
         t, out = _timed(_group("RTFX Glare", {"Streaks": 4}, output="Glare", streaks=4),

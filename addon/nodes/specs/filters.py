@@ -10,7 +10,7 @@ EDGES = "RTFX Edges"
 ILLUSTRATION = "RTFX Illustration"
 CAMERA = "RTFX Camera"
 PROJECTOR = "RTFX Projector"
-VERSION = 2
+VERSION = 3
 
 
 def _moved(g, image, x, y):
@@ -25,18 +25,16 @@ def _clamp01(g, channels):
 
 
 def _edge_mask(g, c_img):
-    """m = clamp01(dot(dh, dh) + dot(dv, dv) - Threshold) from a clamped image."""
+    """m = clamp01(dot(dh, dh) + dot(dv, dv) - Threshold) from a clamped image, with
+    Vector Math (three channels per node): dh = c(x + o) - c(x - o), dv likewise."""
     o = g.mul(common.to_pixels(g, "in.Thickness", "in.Image", "X"), 0.5)
     neg = g.mul(o, -1.0)
-    taps = [g.separate(_moved(g, c_img, x, y)) for x, y in
-            ((neg, 0.0), (o, 0.0), (0.0, neg), (0.0, o))]
-    terms = []
-    for a, b in ((taps[0], taps[1]), (taps[2], taps[3])):
-        for ch in range(3):
-            d = g.sub(a[ch], b[ch])
-            terms.append(g.mul(d, d))
-    e = g.sum(terms)
-    return g.math("SUBTRACT", e, "in.Threshold", clamp=True)
+    energy = []
+    for (ax, ay), (bx, by) in (((neg, 0.0), (o, 0.0)), ((0.0, neg), (0.0, o))):
+        # The first operand on the image's grid puts the difference there too.
+        d = g.vmath("SUBTRACT", _moved(g, c_img, ax, ay), g.translate(c_img, bx, by))
+        energy.append(g.vmath("DOT_PRODUCT", d, d))
+    return g.math("SUBTRACT", g.add(*energy), "in.Threshold", clamp=True)
 
 
 def _finish(g, rgb, alpha, look):
