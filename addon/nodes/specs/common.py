@@ -1,6 +1,10 @@
 """Pieces shared by the compositor specs: sanitising, luminance, buffer
 resampling and the 4-tap jittered pass, all as :class:`Graph` calls.
 
+Buffers are kept at even sizes (:func:`size_of` ``even=True``): an odd-sized buffer
+is resampled half a texel off the exact grid, a buffer one texel larger only scales
+by 1/n. With even sizes everywhere the groups equal the numpy core to rounding.
+
 How the Blender compositor resamples (checked on 4.5 and 5.x): Scale and Translate
 only change an image's placement; the pixels are resampled when a node needs them
 on another grid. A node such as Pixelate realises a scaled image at its new size
@@ -34,10 +38,10 @@ def realize(g: Graph, image):
 
 
 def halve(g: Graph, image, times):
-    """Shrink to half the size (rounded) per axis ``times`` times: an exact 2x2 box
-    average where the size is even."""
+    """Shrink to half the size per axis ``times`` times, rounded to even sizes (see
+    :func:`size_of`): an exact 2x2 box average where the size is a multiple of 4."""
     for _ in range(times):
-        image = resize(g, image, size_of(g, image, 0.5))
+        image = resize(g, image, size_of(g, image, 0.5, even=True))
     return image
 
 
@@ -91,13 +95,21 @@ def to_pixels(g: Graph, relative, image, axis="Y"):
     return f"{key}.Value:VALUE"
 
 
-def size_of(g: Graph, image, fraction=1.0):
+def size_of(g: Graph, image, fraction=1.0, *, even=False):
     """``(width, height)`` references: ``fraction`` of the image's size in pixels,
-    rounded, at least 1 (the core's :func:`addon.core.image.buffer_size`)."""
+    rounded, at least 1 (the core's :func:`addon.core.image.buffer_size`).
+
+    even: round to an even number of pixels instead (at least 2). Blender
+    resamples an image to an odd size half a texel off the exact grid; a buffer one
+    texel larger is off from the core by a scale of 1/n instead, which is far less
+    (at 540 rows the glare's mean error drops from 15% to a few %)."""
     out = []
     for axis in ("X", "Y"):
         px = to_pixels(g, fraction, image, axis)
-        out.append(g.max(1.0, g.math("ROUND", px)))
+        if even:
+            out.append(g.mul(2.0, g.max(1.0, g.math("ROUND", g.mul(px, 0.5)))))
+        else:
+            out.append(g.max(1.0, g.math("ROUND", px)))
     return tuple(out)
 
 

@@ -13,7 +13,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 7
+VERSION = 8
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -59,7 +59,7 @@ def _up(g, image, grid):
 def _pyramid(g, image, octaves):
     out = [image]
     for _ in range(octaves):
-        out.append(common.resize(g, out[-1], common.size_of(g, out[-1], 0.5)))
+        out.append(common.resize(g, out[-1], common.size_of(g, out[-1], 0.5, even=True)))
     return out
 
 

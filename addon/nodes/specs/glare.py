@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 9
+VERSION = 10
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -47,7 +47,7 @@ def _bright_pass(g):
 def _buffer(g, bright, halvings):
     """Exact 2x2 box halvings, then one bilinear resize to round(H * Buffer Size)."""
     small = common.halve(g, bright, halvings)
-    return common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size"))
+    return common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size", even=True))
 
 
 def _frac_sum(g, series, u):
@@ -119,7 +119,7 @@ def _glow(g, buf, passes):
     t_p = 1.0
     for r, weight in enumerate(core.GLOW_WEIGHTS[: core.GLOW_LEVELS]):
         if r:
-            level = common.resize(g, level, common.size_of(g, buf, 0.5 ** r))
+            level = common.resize(g, level, common.size_of(g, buf, 0.5 ** r, even=True))
         t_r = g.div(height, g.max(1.0, common.to_pixels(g, 1.0, level)))
         u = _glow_offset(g, series, height, t_r, t_p, r)
         t_p = t_r
