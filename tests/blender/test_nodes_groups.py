@@ -181,10 +181,11 @@ def test_filters_hard_inputs_are_finite(nodes, name, fn, effect):
     assert np.isfinite(out).all()
 
 
-#: Z Defocus implements the level blend of the core; the core has since weighted its
-#: levels (sharp pixels kept out of blurred neighbours) and spread the near field
-#: per pixel, which the group does not do yet: it is held to a mean error bound.
-DOF_MEAN_REL = 0.05
+#: Z Defocus builds the core's weighted levels (minimum-radius pyramid, normalised
+#: blur) node for node; where every weight is near its floor (pixels in focus beside
+#: a highlight) the normalisation magnifies float differences, so single pixels can
+#: differ by a few tenths while the mean error stays below 1% of the image's mean.
+DOF_MEAN_REL = 0.01
 
 
 def _dof_inputs():

@@ -13,7 +13,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 8
+VERSION = 9
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -63,24 +63,82 @@ def _pyramid(g, image, octaves):
     return out
 
 
-def _levels(g, scaled, n):
-    cache = {}
+def _min_pyramid(g, radius_img, octaves):
+    """Radius maps scaled by the minimum of the 2x2 texels under each new texel: the
+    block minimum is formed at the block's first texel (two Translates by one texel
+    and Minimum), and a nearest-neighbour halving picks exactly that texel."""
+    out = [radius_img]
+    for _ in range(octaves):
+        x = out[-1]
+        m1 = g.vmath("MINIMUM", x, g.translate(x, -1.0, 0.0))
+        m2 = g.vmath("MINIMUM", m1, g.translate(m1, 0.0, -1.0))
+        w, h = common.size_of(g, x, 0.5, even=True)
+        key = g.node("CompositorNodeScale", {"Image": m2, "X": w, "Y": h},
+                     options={"scale_type": "ABSOLUTE", "interpolation": "NEAREST"})
+        out.append(common.realize(g, f"{key}.Image"))
+    return out
+
+
+def _ramp(g, value, lo, hi):
+    """clamp((value - lo) / (hi - lo), 0, 1)."""
+    return g.math("MULTIPLY_ADD", value, 1.0 / (hi - lo), -lo / (hi - lo), clamp=True)
+
+
+def _hat(g, r, j, n):
+    """The core's hat_weight: rising over [R_(j-1), R_j], falling over [R_j, R_(j+1)]."""
+    rising = _ramp(g, r, core.level_radius(j - 1), core.level_radius(j)) if j > 0 else None
+    if j == n:
+        return rising
+    hi, mid = core.level_radius(j + 1), core.level_radius(j)
+    falling = g.math("MULTIPLY_ADD", r, -1.0 / (hi - mid), hi / (hi - mid), clamp=True)
+    return falling if rising is None else g.min(rising, falling)
+
+
+def _weighted_sums(g, image, weight, passes):
+    """Blurred ``image * weight`` and ``weight`` (each by ``passes``)."""
+    colour = common.scale_colour(g, image, g.combine(weight, weight, weight, 1.0))
+    return _passes(g, colour, passes), _passes(g, g.combine(weight, weight, weight, 1.0),
+                                               passes)
+
+
+def _levels(g, scaled, minima, n):
+    """L_i = blur_i(octave * w_i) / blur_i(w_i), w_i from the minimum radius map; an odd
+    level 2m + 1 continues level 2m's sums with its two extra passes."""
+    sums, out = {}, {}
     for i in range(1, n + 1):
         octave, passes = core.level_spec(i)
-        below = i - 1 if i > 1 and core.level_spec(i - 1)[0] == octave else 0
-        start = cache[below] if below else scaled[octave]
-        done = core.level_spec(below)[1] if below else ()
-        cache[i] = _passes(g, start, passes[len(done):])
-    return cache
+        if i > 1 and i % 2 == 1:
+            done = core.level_spec(i - 1)[1]
+            colour, weight = sums[i - 1]
+            sums[i] = (_passes(g, colour, passes[len(done):]),
+                       _passes(g, weight, passes[len(done):]))
+        else:
+            m_o = g.separate(minima[octave])[0]
+            lo, hi = core.level_radius(i - 1), core.level_radius(i)
+            w = g.add(_ramp(g, m_o, lo, hi), core.LEAK)
+            sums[i] = _weighted_sums(g, scaled[octave], w, passes)
+        colour, weight = sums[i]
+        out[i] = g.vmath("DIVIDE", colour, weight)
+    return out
 
 
-def _blurred_at(g, image, level):
-    octave, passes = core.level_spec(level)
-    pyr = _pyramid(g, image, octave)
-    arr = _passes(g, pyr[-1], passes)
-    for grid in reversed(pyr[:-1]):
-        arr = _up(g, arr, grid)
-    return arr
+def _near_layer(g, near_r, scaled, n):
+    """Premultiplied near-field layer (colour, coverage) at full size: each pixel in
+    front of the focus plane scatters with the blur levels of its own near radius."""
+    top = core.level_spec(n)[0]
+    radii = _pyramid(g, g.combine(near_r, near_r, near_r, 1.0), top)
+    total = None
+    for octave in range(top, 0, -1):
+        if total is not None:
+            total = tuple(_up(g, t, scaled[octave]) for t in total)
+        r_o = g.separate(radii[octave])[0]
+        for j in range(1, n + 1):
+            if core.level_spec(j)[0] != octave:
+                continue
+            pair = _weighted_sums(g, scaled[octave], _hat(g, r_o, j, n), core.level_spec(j)[1])
+            total = pair if total is None else tuple(
+                g.vmath("ADD", a, b) for a, b in zip(total, pair, strict=True))
+    return tuple(_up(g, t, scaled[0]) for t in total)
 
 
 def spec(*, levels=3, near=False):
@@ -94,7 +152,8 @@ def spec(*, levels=3, near=False):
     top = core.level_spec(levels)[0]
     scaled = _pyramid(g, sharp, top)
     rmap = _pyramid(g, g.combine(radius, radius, radius, 1.0), top)
-    lv = _levels(g, scaled, levels)
+    minima = _min_pyramid(g, g.combine(radius, radius, radius, 1.0), top)
+    lv = _levels(g, scaled, minima, levels)
     blend, octave = lv[levels], top
     for j in range(levels - 1, 0, -1):
         while octave > core.level_spec(j)[0]:
@@ -102,22 +161,20 @@ def spec(*, levels=3, near=False):
             blend = _up(g, blend, scaled[octave])
         lo, hi = core.level_radius(j), core.level_radius(j + 1)
         r_o = g.separate(rmap[octave])[0]
-        t = g.math("MULTIPLY_ADD", r_o, 1.0 / (hi - lo), -lo / (hi - lo), clamp=True)
-        blend = g.mix(lv[j], blend, t)
+        blend = g.mix(lv[j], blend, _ramp(g, r_o, lo, hi))
     up = _up(g, blend, sharp)
     floor = core.SHARP_FLOOR
     t0 = g.math("MINIMUM", 1.0 - floor, g.mul(radius, (1.0 - floor) / core.level_radius(1)))
     out = g.mix(sharp, up, t0)
     if near:
         near_r = g.max(0.0, g.mul(signed, -1.0))
-        m = g.math("MULTIPLY", near_r, 1.0 / core.level_radius(1), clamp=True)
-        mask = g.separate(_blurred_at(g, g.combine(m, m, m, 1.0), levels))[0]
-        colour = _blurred_at(g, common.scale_colour(g, sharp, g.combine(m, m, m, m)), levels)
-        inv = g.div(1.0, g.max(1e-6, mask))
-        colour = common.scale_colour(g, colour, g.combine(inv, inv, inv, inv))
-        spread = g.math("MULTIPLY", g.sub(mask, m), 2.0, clamp=True)
-        out = g.mix(out, colour, g.mul(spread, "in.Near Blur"))
-    # Debug view: purple where the blur is in front of the focus plane, green behind.
+        colour, coverage = _near_layer(g, near_r, scaled, levels)
+        cov = g.separate(coverage)[0]
+        own = g.sub(1.0, _hat(g, near_r, 0, levels))
+        excess = g.math("SUBTRACT", cov, own, clamp=True)
+        inv = g.div(1.0, g.max(1e-6, cov))
+        layer = common.scale_colour(g, colour, g.combine(inv, inv, inv, 1.0))
+        out = g.mix(out, layer, g.mul(excess, "in.Near Blur"))
     # mix(out, tint, 0.5 * clamp(r / limit, 0, 1) * Debug View), with the constant
     # part folded into single values.
     half = g.mul("in.Debug View", 0.5)
