@@ -186,6 +186,8 @@ def test_filters_hard_inputs_are_finite(nodes, name, fn, effect):
 #: a highlight) the normalisation magnifies float differences, so single pixels can
 #: differ by a few tenths while the mean error stays below 1% of the image's mean.
 DOF_MEAN_REL = 0.01
+#: 4.5 reads zero outside each blur buffer (no Extend), darkening the frame border.
+DOF_MEAN_REL_45 = 0.05
 
 
 def _dof_inputs():
@@ -206,8 +208,11 @@ def test_defocus_close_to_core(nodes):
     img, depth, settings, sockets = _dof_inputs()
     group = api.ensure_node_group("RTFX Z Defocus", width=W, **settings)
     out = run.run_group(group, {"Image": img, "Depth": depth, **sockets})[..., :3]
+    from addon import compat
+
     ref = dof.apply(img, {"depth": depth}, **settings)[..., :3]
-    assert np.abs(out - ref).mean() <= DOF_MEAN_REL * np.abs(ref).mean()
+    tol = DOF_MEAN_REL if compat.has_extend() else DOF_MEAN_REL_45
+    assert np.abs(out - ref).mean() <= tol * np.abs(ref).mean()
     # It blurs: far from the sharp input where the radius is large.
     assert np.abs(out - img[..., :3]).mean() > 2 * np.abs(out - ref).mean()
 
