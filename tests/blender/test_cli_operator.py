@@ -33,7 +33,7 @@ def test_operator_renders_the_range_and_matches_apply(registered, tmp_path, caps
     bpy.ops.wm.open_mainfile(filepath=blend)
     scene = bpy.context.scene
     chain.chain_to_scene(scene, [("glare", {"streaks": 2, "afterimage": 0.5}),
-                                 ("dof", {"focus_distance": 6.0})])
+                                 ("dof", {"focus_distance": 6.0, "use_camera": False})])
     scene.render.filepath = str(tmp_path / "out" / "f_####")
     scene.frame_current = 2
     layer = bpy.context.view_layer
@@ -51,7 +51,7 @@ def test_operator_renders_the_range_and_matches_apply(registered, tmp_path, caps
     target = tmp_path / "applied.exr"
     args = ["apply", str(out / "passes" / "f_0001.exr"), "-o", str(target), "--effects",
             "glare,dof", "--set", "glare.streaks=2", "--set", "glare.afterimage=0.5",
-            "--set", "dof.focus_distance=6"]
+            "--set", "dof.focus_distance=6", "--set", "dof.use_camera=false"]
     assert cli.main(args) == 0
     from addon.passes.read import load_pixels
 
