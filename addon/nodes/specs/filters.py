@@ -10,7 +10,7 @@ EDGES = "RTFX Edges"
 ILLUSTRATION = "RTFX Illustration"
 CAMERA = "RTFX Camera"
 PROJECTOR = "RTFX Projector"
-VERSION = 3
+VERSION = 4
 
 
 def _moved(g, image, x, y):
@@ -50,18 +50,33 @@ def _spec(name, effect, g):
                   outputs=[socket("Image", "RGBA", doc="The filtered image")])
 
 
+def _vfinish(g, rgb, look):
+    """out.rgb = rgb + Strength * (look - rgb), alpha from the (sanitised) image:
+    Vector Math, three channels per node."""
+    out = g.node("ShaderNodeVectorMath",
+                 {"#0": g.vmath("SUBTRACT", look, rgb), "#1": "in.Strength", "#2": rgb},
+                 props={"operation": "MULTIPLY_ADD"})
+    alpha = g.sanitize(g.separate("in.Image")[3])
+    key = g.node("CompositorNodeSetAlpha", {"Image": f"{out}.Vector", "Alpha": alpha},
+                 options={"alpha_mode": "REPLACE_ALPHA"})
+    g.link(f"{key}.Image", "out.Image")
+
+
 def _edges_or_illustration(name, effect, pale):
     g = Graph()
-    r, gr, b, a = common.clean_rgb(g, "in.Image")
-    c = _clamp01(g, (r, gr, b))
-    m = _edge_mask(g, g.combine(*c, 1.0))
+    rgb = g.vsanitize("in.Image")
+    # clamp01 with the constants first: NaN (already 0) stays 0, +Inf gives 1.
+    c = g.vmath("MINIMUM", (1.0, 1.0, 1.0), g.vmath("MAXIMUM", (0.0, 0.0, 0.0), rgb))
+    m = _edge_mask(g, c)
     keep = g.sub(1.0, m)
     if pale:
         power = g.add(1.0, g.mul("in.Paleness", 2.0))
-        base = [g.sub(1.0, g.math("POWER", g.sub(1.0, ch), power)) for ch in c]
+        chans = g.separate(c)[:3]
+        base = g.combine(*(g.sub(1.0, g.math("POWER", g.sub(1.0, ch), power))
+                           for ch in chans), 1.0)
     else:
-        base = [r, gr, b]
-    _finish(g, (r, gr, b), a, [g.mul(ch, keep) for ch in base])
+        base = rgb
+    _vfinish(g, rgb, g.vmath("SCALE", base, scale=keep))
     return _spec(name, effect, g)
 
 
