@@ -4,8 +4,12 @@ Everything else in RTFX calls these functions instead of checking
 ``bpy.app.version``. What differs:
 
 - The scene's compositor tree: 4.5 has ``scene.use_nodes`` + ``scene.node_tree``
-  with a Composite node; 5.x assigns a node group to
-  ``scene.compositing_node_group`` whose Group Output has an Image socket.
+  with a Composite node; 5.0-5.2 assign a node group to
+  ``scene.compositing_node_group`` whose Group Output has an Image socket; 5.3 keeps
+  a stack of compositor effects (``scene.compositor_effects``), each with a node
+  group, and deprecates ``compositing_node_group`` (the active effect's group).
+- Shader trees: 4.5 creates a material's or world's tree on ``use_nodes = True``;
+  5.x always has one and deprecates ``use_nodes`` (:func:`shader_tree`).
 - Node options: many are RNA properties in 4.5 and menu input sockets in 5.x
   (Glare type/quality, Scale type, Translate interpolation/extension, Filter type,
   Set Alpha mode). :func:`set_option` takes one canonical key and an upper-case
@@ -20,6 +24,8 @@ import bpy
 VERSION = tuple(bpy.app.version)
 #: True on Blender 5.0 and later (compositor trees are node groups; options are sockets).
 IS_5X = VERSION >= (5, 0, 0)
+#: True where the scene has a stack of compositor effects (5.3 and later).
+HAS_EFFECT_STACK = "compositor_effects" in bpy.types.Scene.bl_rna.properties
 
 COMPOSITOR = "compositor"
 SHADER = "shader"
@@ -178,15 +184,37 @@ def interface_sockets(tree, in_out):
 # --- the scene's compositor tree -------------------------------------------------
 
 
+def _scene_group(scene):
+    if HAS_EFFECT_STACK:
+        effect = scene.compositor_effects.active
+        return effect.node_group if effect is not None else None
+    return scene.compositing_node_group
+
+
+def _set_scene_group(scene, tree):
+    if not HAS_EFFECT_STACK:
+        scene.compositing_node_group = tree
+        return
+    effects = scene.compositor_effects
+    effect = effects.active
+    if tree is None:
+        if effect is not None:
+            effects.remove(effect)
+        return
+    if effect is None:
+        effect = effects.new(name=tree.name)
+    effect.node_group = tree
+
+
 def compositor_tree(scene, *, create=True):
     """The scene's compositor node tree (None when it has none and not ``create``).
 
     A new tree is empty apart from its output (no Render Layers node)."""
     if IS_5X:
-        tree = scene.compositing_node_group
+        tree = _scene_group(scene)
         if tree is None and create:
             tree = new_tree(f"{scene.name} Compositing", COMPOSITOR)
-            scene.compositing_node_group = tree
+            _set_scene_group(scene, tree)
         if tree is not None:
             output_socket(tree)
         return tree
@@ -207,12 +235,20 @@ def compositor_tree(scene, *, create=True):
 def remove_compositor_tree(scene):
     """Undo :func:`compositor_tree`'s creation: the scene has no compositor again."""
     if IS_5X:
-        tree = scene.compositing_node_group
-        scene.compositing_node_group = None
+        tree = _scene_group(scene)
+        _set_scene_group(scene, None)
         if tree is not None and tree.users == 0:
             bpy.data.node_groups.remove(tree)
     else:
         scene.use_nodes = False
+
+
+def shader_tree(block):
+    """The shader node tree of a material, world or light, created if needed
+    (4.5 makes it on ``use_nodes``; 5.x always has one)."""
+    if block.node_tree is None:
+        block.use_nodes = True
+    return block.node_tree
 
 
 def output_node(tree, *, create=True):

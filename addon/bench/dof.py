@@ -97,14 +97,15 @@ def _lens_scene(scene, width, height):
     30 m, eight emissive spheres (strength 25, the highlights whose bokeh matters), sky."""
     import bpy
 
+    from .. import compat
+
     scene.render.engine = "CYCLES"
     scene.cycles.device, scene.cycles.use_denoising, scene.cycles.seed = "CPU", False, 0
     scene.cycles.max_bounces, scene.cycles.use_adaptive_sampling = 2, False
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     scene.world = bpy.data.worlds.new("sky")
-    scene.world.use_nodes = True
-    scene.world.node_tree.nodes["Background"].inputs[0].default_value = (0.35, 0.5, 0.9, 1)
+    compat.shader_tree(scene.world).nodes["Background"].inputs[0].default_value = (0.35, 0.5, 0.9, 1)
     cam = bpy.data.cameras.new("lens")
     cam.lens, cam.sensor_width, cam.sensor_fit = LENS["focal_length"], LENS["sensor_width"], \
         "HORIZONTAL"
@@ -115,8 +116,7 @@ def _lens_scene(scene, width, height):
 
     def material(color, scale=6.0, emit=0.0):
         m = bpy.data.materials.new("m")
-        m.use_nodes = True
-        bsdf = m.node_tree.nodes["Principled BSDF"]
+        bsdf = compat.shader_tree(m).nodes["Principled BSDF"]
         if emit:
             bsdf.inputs["Emission Color"].default_value = (*color, 1)
             bsdf.inputs["Emission Strength"].default_value = emit

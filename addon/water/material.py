@@ -6,6 +6,7 @@ simulation grid covers, so the images line up without relying on the UV map.
 
 import bpy
 
+from .. import compat
 from ..nodes import builder
 from . import shader_spec
 
@@ -33,9 +34,7 @@ def create(obj):
     s = obj.rtfx_water
     group = ensure_group()
     mat = bpy.data.materials.new(f"{obj.name} RTFX Water")
-    if mat.node_tree is None:  # older Blenders make node trees on request only
-        mat.use_nodes = True
-    tree = mat.node_tree
+    tree = compat.shader_tree(mat)
     nodes = tree.nodes
     for node in list(nodes):
         nodes.remove(node)

@@ -40,12 +40,13 @@ def test_glare_weight_writes_the_aov(api, bpy):
 
 
 def test_fresnel_mixes_specular_and_diffuse(api, bpy):
+    from addon import compat
+
     group = api.ensure_node_group("RTFX Fresnel")
     mix = [n for n in group.nodes if n.bl_idname == "ShaderNodeMix"]
     assert len(mix) == 1 and mix[0].data_type == "RGBA"
     material = bpy.data.materials.new("probe")
-    material.use_nodes = True
-    node = material.node_tree.nodes.new("ShaderNodeGroup")
+    node = compat.shader_tree(material).nodes.new("ShaderNodeGroup")
     node.node_tree = group
     assert node.inputs["Strength"].default_value == pytest.approx(0.957)
 
