@@ -71,13 +71,12 @@ def test_operator_reports_a_bad_scene_and_writes_nothing(registered, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-#: The node-group tests hold the RTFX Glare group to the core within 15% of the
-#: glare's energy. Per pixel, a point lamp is harder than their test image: Blender
-#: places odd-sized glare buffers half a texel off centre, which shifts a point's
-#: glow by about two frame pixels here (measured mean error 0.35-0.45 of the glare's
-#: mean, against their 0.25 on smooth content).
-GLARE_ENERGY_REL = 0.15
-POINT_LAMP_MEAN_REL = 0.5
+#: The render path and the RTFX Glare group on the same frame. They differ only where
+#: the frame's glare buffer has an odd size: Blender realises odd-sized buffers half a
+#: texel off centre (the groups round buffers to even sizes, the core does not).
+#: Measured on this 96x54 frame: energy 0.55%, mean 4% of the glare's mean (5.0).
+GLARE_ENERGY_REL = 0.02
+POINT_LAMP_MEAN_REL = 0.1
 
 
 def test_operator_matches_the_compositor_node_group(registered, tmp_path):
