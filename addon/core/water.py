@@ -50,6 +50,10 @@ EDGES = ("wrap", "clamp")
 FLUSH_BELOW = 1e-20
 FLUSH_EVERY = 8
 
+#: Bytes of one band of rows in a step (:meth:`Water.step`): a band of h, of the
+#: neighbour sum and of h_prev together stay well inside a 1-2 MiB L2 cache.
+BAND_BYTES = 128 * 1024
+
 
 def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
     """Validate a scalar option; return it as float."""
@@ -203,10 +207,10 @@ class Water:
         fast = height >= 3 and width >= 3
         for _ in range(int(n)):
             if fast:
-                self._neighbour_sum_fast()
+                self._step_banded()
             else:
                 self._t[...] = _neighbour_sum_reference(self._h, self.edge, self._scale())
-            self._finish()
+                self._finish()
             if self.frame % FLUSH_EVERY == 0:
                 self._flush()
         return self
@@ -222,31 +226,48 @@ class Water:
     def _scale(self):
         return np.float32((2.0 - 4.0 * self.k) / self.k)
 
-    def _neighbour_sum_fast(self):
+    def _step_banded(self):
+        # One step in bands of rows small enough to stay in the CPU cache: the grid
+        # no longer fits there from about 512x512 on, and a step streams h and h_prev
+        # through memory once instead of once per operation. Per band,
         # t = (c/k) h + left + right + up + down on flat contiguous views (the fast
-        # numpy loops), then the edge columns and rows, which the flat shifts get
-        # wrong, are recomputed with the same summation order, so the result is
-        # bit-identical to the reference and a wrapped field is exactly translation
-        # invariant.
-        h2, t2 = self._h, self._t
+        # numpy loops), the edge columns (which the flat shifts get wrong) recomputed
+        # with the same summation order, then h' = d (k t - h_prev) over h_prev. The
+        # result is bit-identical to the reference, and a wrapped field is exactly
+        # translation invariant.
+        h2, p2 = self._h, self._p
         height, width = h2.shape
-        h, t = h2.reshape(-1), t2.reshape(-1)
         scale = self._scale()
         wrap = self.edge == "wrap"
-        np.multiply(h, scale, out=t)
-        np.add(t[1:-1], h[:-2], out=t[1:-1])
-        np.add(t[1:-1], h[2:], out=t[1:-1])
-        left_of_first = h2[:, -1] if wrap else h2[:, 0]
-        right_of_last = h2[:, 0] if wrap else h2[:, -1]
-        t2[:, 0] = (h2[:, 0] * scale + left_of_first) + h2[:, 1]
-        t2[:, -1] = (h2[:, -1] * scale + h2[:, -2]) + right_of_last
-        inner = slice(width, height * width - width)
-        np.add(t[inner], h[: -2 * width], out=t[inner])
-        np.add(t[inner], h[2 * width :], out=t[inner])
-        t2[0] += h2[-1] if wrap else h2[0]
-        t2[0] += h2[1]
-        t2[-1] += h2[-2]
-        t2[-1] += h2[0] if wrap else h2[-1]
+        d = self.damping
+        dk, d32 = np.float32(d * self.k), np.float32(d)
+        rows = max(1, BAND_BYTES // (4 * width))
+        for r0 in range(0, height, rows):
+            r1 = min(height, r0 + rows)
+            n = r1 - r0
+            hb, tb = h2[r0:r1], self._t[:n]
+            h, t = hb.reshape(-1), tb.reshape(-1)
+            np.multiply(h, scale, out=t)
+            np.add(t[1:-1], h[:-2], out=t[1:-1])
+            np.add(t[1:-1], h[2:], out=t[1:-1])
+            left_of_first = hb[:, -1] if wrap else hb[:, 0]
+            right_of_last = hb[:, 0] if wrap else hb[:, -1]
+            tb[:, 0] = (hb[:, 0] * scale + left_of_first) + hb[:, 1]
+            tb[:, -1] = (hb[:, -1] * scale + hb[:, -2]) + right_of_last
+            first, last = r0 == 0, r1 == height
+            np.add(tb[first:], h2[r0 - 1 + first : r1 - 1], out=tb[first:])
+            if first:
+                tb[0] += h2[-1] if wrap else h2[0]
+            np.add(tb[: n - last], h2[r0 + 1 : r1 + 1 - last], out=tb[: n - last])
+            if last:
+                tb[-1] += h2[0] if wrap else h2[-1]
+            pb = p2[r0:r1]
+            np.multiply(tb, dk, out=tb)
+            if d != 1.0:
+                np.multiply(pb, d32, out=pb)
+            np.subtract(tb, pb, out=pb)
+        self._h, self._p = self._p, self._h
+        self.frame += 1
 
     def _finish(self):
         # h' = d (k t - h_prev), written over h_prev's buffer, then the buffers swap.

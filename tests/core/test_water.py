@@ -205,9 +205,11 @@ def test_clamp_edge_reflects_and_keeps_the_mean_height():
 
 
 def test_fast_path_matches_the_roll_reference_bit_for_bit():
+    assert water.BAND_BYTES // (4 * 1024) < 100  # the wide grids below use several bands
     rng = np.random.default_rng(3)
     for edge in ("wrap", "clamp"):
-        for shape in [(3, 3), (5, 7), (33, 17), (4, 64)]:
+        # (100, 1024) and (97, 3000) span several cache bands, the last one partial.
+        for shape in [(3, 3), (5, 7), (33, 17), (4, 64), (100, 1024), (97, 3000)]:
             w = Water(*shape, k=0.3, half_life=9.0, edge=edge)
             w.h = rng.standard_normal(shape)
             h, p = w.h.copy(), w.h_prev.copy()
