@@ -31,6 +31,11 @@ LOOK = [
                "streak_length": 0.95, "color_shift": 0.5}),
 ]
 
+#: What the report measures: the numpy core against its references, the node groups
+#: against Blender's own nodes, and depth of field against a Cycles thin-lens render
+#: (``--quick``: the core only).
+REPORT_GROUPS = ["core", "nodes", "thin-lens"]
+
 #: One picture per effect: (file stem, chain).
 SHOWCASE = [
     ("dof", [("dof", {"max_blur": 0.012})]),
@@ -191,7 +196,8 @@ def _run(args):
     pictures["pool"] = render_pool(output, args)
     report = ""
     if not args.no_bench:
-        rows = bench.run_modules(bench.GROUPS["core"], quick=args.quick)
+        groups = ["core"] if args.quick else REPORT_GROUPS
+        rows = bench.run_modules([m for g in groups for m in bench.GROUPS[g]], quick=args.quick)
         print(bench.table(rows))
         report = bench.write_report(rows, os.path.join(output, "report"))
         print("demo: report written to", report)
