@@ -111,10 +111,13 @@ def write_report(rows, folder, *, title="RTFX speed and error"):
 
 
 def plot_speed_error(rows, path):
-    """Scatter of time against PSNR (dB) for the rows that have one: fast paths,
-    references and node groups of each effect. Returns the path, or "" when nothing
-    has a PSNR or matplotlib is missing."""
-    points = [r for r in rows if "psnr_db" in r["error"] and r["seconds"] > 0]
+    """Scatter of time against PSNR (dB) for the rows measured against an exact
+    reference: fast paths, references and Blender's nodes of each effect. Node
+    group rows are left out: their PSNR is against the numpy core they rebuild
+    (the table has it). Returns the path, or "" when nothing has a PSNR or
+    matplotlib is missing."""
+    points = [r for r in rows if "psnr_db" in r["error"] and r["seconds"] > 0
+              and r["path"] != "node group"]
     if not points:
         return ""
     try:
