@@ -15,7 +15,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 10
+VERSION = 11
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
@@ -28,26 +28,42 @@ def variant(*, streaks=4, glow_passes=5, buffer_size=0.25, **_):
 
 
 def _bright_pass(g):
-    """Full resolution, so as few nodes as possible: Vector Math does RGB at once.
-    Returns (bright, clean RGB)."""
+    """Full resolution, so as few nodes as possible. Returns (bright, clean RGB);
+    bright may have negative channels and is clamped in the glare buffer (as the
+    core clamps its area average).
+
+    With L = lum(RGB) and w = max(Alpha Scale * A + Alpha Bias, 0), lum(RGB * w) =
+    w * L, and for L > 0: w * L = max((Alpha Scale * A + Alpha Bias) * L, 0). With
+    Threshold t >= 0 the outer max(w * L - t, 0) absorbs the inner one, so
+
+        bright = RGB * max(k1 * max(L, 0) + Y - t, 0) / max(L, EPS)
+
+    where k1 * L collects the terms linear in L and Y the image's own excess: on
+    the unconnected path A * L = max(L - 1, 0) = max(L, 1) - 1 for every L, and
+    L <= 0 gives max(-t, 0) = 0 as w * L <= 0 does. Only L, max(L, 0), max(L, 1)
+    and what is made of them are full-resolution; sums of sockets are single
+    values. Equal to the step-by-step pass except where 0 < w * L < EPS."""
     rgb = g.vsanitize("in.Image")
     lum = g.vmath("DOT_PRODUCT", rgb, common.LUMA)
-    excess = g.max(0.0, g.sub(1.0, g.div(1.0, g.max(common.EPS, lum))))
     # Glare Weight defaults to -1 (unconnected): then the image's own excess is used.
     weight = g.sanitize("in.Glare Weight", low=-1.0)
     use = g.math("GREATER_THAN", weight, -0.5)
-    a = g.add(g.mul(use, g.sub(weight, excess)), excess)
-    w = g.max(0.0, g.math("MULTIPLY_ADD", "in.Alpha Scale", a, "in.Alpha Bias"))
-    lb = g.mul(lum, w)  # lum(RGB * w) = w * lum(RGB): w is one number per pixel
-    gain = g.div(g.max(0.0, g.sub(lb, "in.Threshold")), g.max(common.EPS, lb))
-    b = g.vmath("SCALE", rgb, scale=g.mul(w, gain))
-    return g.vmath("MINIMUM", (65504.0,) * 3, g.vmath("MAXIMUM", (0.0,) * 3, b)), rgb
+    k1 = g.math("MULTIPLY_ADD", g.mul(use, weight), "in.Alpha Scale", "in.Alpha Bias")
+    k2 = g.mul("in.Alpha Scale", g.sub(1.0, use))
+    # k2 * (max(L, 1) - 1) - t as one multiply-add.
+    own = g.math("MULTIPLY_ADD", g.max(1.0, lum), k2,
+                 g.mul(-1.0, g.add(k2, "in.Threshold")))
+    soft = g.math("MULTIPLY_ADD", g.max(0.0, lum), k1, own)
+    gain = g.div(g.max(0.0, soft), g.max(common.EPS, lum))
+    return g.vmath("SCALE", rgb, scale=gain), rgb
 
 
 def _buffer(g, bright, halvings):
     """Exact 2x2 box halvings, then one bilinear resize to round(H * Buffer Size)."""
     small = common.halve(g, bright, halvings)
-    return common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size", even=True))
+    small = common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size", even=True))
+    # The core clamps the area average: negative channels to 0, at most 65504.
+    return g.vmath("MINIMUM", (65504.0,) * 3, g.vmath("MAXIMUM", (0.0,) * 3, small))
 
 
 def _frac_sum(g, series, u):
@@ -214,8 +230,11 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
     glare = _glow(g, buf, glow_passes)
     if streaks:
         glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
-    # The bright pass is finite and on the frame's grid (Mix multiplies A by 0).
-    frame = common.upscale_onto(g, bright, glare)
+    # The clean image is finite and on the frame's grid (0 * rgb + glare). Sizes are
+    # read from the group input: a size taken from rgb would store rgb at full
+    # resolution instead of leaving it to the per-pixel operations that use it.
+    frame_size = common.size_of(g, "in.Image")
+    frame = common.onto(g, rgb, common.magnify(g, glare, frame_size))
     g.link(frame, "out.Glare")
     alpha = g.sanitize(g.separate("in.Image")[3])
     comp = g.node("ShaderNodeVectorMath", {"#0": frame, "#1": "in.Strength", "#2": rgb},
