@@ -22,7 +22,7 @@ from .dof import scene
 from .measure import psnr as psnr_tone_mapped
 from .measure import timed
 
-#: Cases: (path, settings, note). The first is the issue's target: glow + 4 streaks.
+#: Cases: (path, settings, note). The first is the headline case: glow + 4 streaks.
 CASES = (
     ("fast", {}, "glow + 4 streaks at 0 deg (axis-aligned taps)"),
     ("fast, streaks at 30 deg", {"streak_angle": 30.0}, "glow + 4 streaks, bilinear taps"),

@@ -21,7 +21,7 @@ from ..core import dof, filters, glare, image
 from ..nodes import run as runner
 from .filters import scene
 
-#: Largest defocus blur of the comparison, in pixels (the issue's target case).
+#: Largest defocus blur of the comparison, in pixels (the headline case).
 DEFOCUS_BLUR_PX = 32
 
 
