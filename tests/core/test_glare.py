@@ -12,7 +12,7 @@ from addon.core import image as im
 
 #: Float32 round-off on sums of a few hundred thousand positive values.
 SUM_TOL = 1e-5
-#: The issue's tolerances: impulse variance within 1 %, composed streak weights 1e-6.
+#: Required tolerances: impulse variance within 1 %, composed streak weights 1e-6.
 VARIANCE_TOL = 0.01
 STREAK_TOL = 1e-6
 #: Glow (and glow + 4 streaks) against the exact reference on the test scene at

@@ -8,7 +8,7 @@ from addon.core import image as im
 
 #: Float32 round-off allowed on sums and means of a few thousand values.
 SUM_TOL = 1e-5
-#: The issue's tolerance on the impulse variance of the jittered blur.
+#: Required tolerance on the impulse variance of the jittered blur.
 VARIANCE_TOL = 0.01
 
 HARD_SHAPES = [(1, 1, 3), (1, 7, 3), (7, 1, 4), (5, 9, 3), (0, 4, 3), (4, 0, 4)]
