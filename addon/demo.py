@@ -64,21 +64,11 @@ def add_arguments(parser):
                         help="also copy the pictures and the report into docs/")
 
 
-def _png_output(scene):
-    from . import compat
-
-    settings = scene.render.image_settings
-    if compat.is_multilayer(settings):
-        compat.set_exr(settings, multilayer=False)
-    settings.file_format = "PNG"
-    settings.color_mode = "RGB"
-    settings.color_depth = "8"
-
-
 def side_by_side(left, right, gap=4):
     """Two images of one size next to each other with a black gap between."""
     h = left.shape[0]
     spacer = np.zeros((h, gap, left.shape[2]), np.float32)
+    spacer[..., 3:] = 1.0  # an opaque gap
     return np.concatenate([left, spacer, right[..., : left.shape[2]]], axis=1)
 
 
@@ -88,7 +78,7 @@ def render_and_apply(scene, output, *, log=print):
     {name: path} of the pictures and {name: post seconds}."""
     from .camera import chain_with_camera, lens_extra
     from .passes.render import render_frame
-    from .passes.write import write_image
+    from .passes.write import set_format, write_image
 
     look = chain_with_camera(LOOK, scene)
     showcase = [(stem, chain_with_camera(chain, scene)) for stem, chain in SHOWCASE]
@@ -100,7 +90,7 @@ def render_and_apply(scene, output, *, log=print):
         passes, _, render_seconds = render_frame(scene, scene.frame_current, list(names), folder)
     log(f"demo: rendered {scene.render.resolution_x}x{scene.render.resolution_y} "
         f"with passes {', '.join(names)} in {render_seconds:.1f} s")
-    _png_output(scene)
+    set_format(scene.render.image_settings, os.path.join(output, "night_street_plain.png"))
     pictures, timings = {}, {"render": render_seconds}
 
     def post(stem, chain, path):
@@ -139,15 +129,16 @@ def render_pool(output, args, *, log=print):
     the simulation replays the frames before it) and return the PNG's path."""
     from .passes.render import render_frame
     from .passes.scene_file import open_scene
-    from .passes.write import write_image
+    from .passes.write import set_format, write_image
 
     scene = open_scene(POOL)
     render_settings(scene, args)
     with tempfile.TemporaryDirectory(prefix="rtfx-demo-") as folder:
         passes, _, seconds = render_frame(scene, scene.frame_current, ["image"], folder)
     log(f"demo: water pool frame {scene.frame_current} rendered in {seconds:.1f} s")
-    _png_output(scene)
-    return write_image(passes["image"], os.path.join(output, "water_pool.png"), scene)
+    path = os.path.join(output, "water_pool.png")
+    set_format(scene.render.image_settings, path)
+    return write_image(passes["image"], path, scene)
 
 
 def copy_to_docs(pictures, report_folder):

@@ -43,26 +43,35 @@ def write_image(pixels, path, scene):
     return path
 
 
+def set_format(settings, path):
+    """Set image ``settings`` (a scene's ``render.image_settings``) to the format of
+    ``path``'s extension (:data:`FORMATS`); ValueError for an unknown one."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        raise ValueError(f"{path}: unknown output type {ext!r} (use {', '.join(FORMATS)})")
+    file_format, depth, mode = FORMATS[ext]
+    if file_format == "OPEN_EXR":
+        compat.set_exr(settings, multilayer=False, codec="ZIP", depth=depth)
+        return
+    if compat.is_multilayer(settings):
+        compat.set_exr(settings, multilayer=False)
+    settings.file_format = file_format
+    settings.color_mode = mode
+    settings.color_depth = depth
+
+
 def output_scene(path):
     """A temporary scene whose output settings fit ``path``'s extension, with the
     Standard view transform (a plain sRGB encode, so an sRGB image read and written
     again comes back unchanged). Remove it with :func:`remove_scene`."""
     import bpy
 
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in FORMATS:
-        raise ValueError(f"{path}: unknown output type {ext!r} (use {', '.join(FORMATS)})")
-    file_format, depth, mode = FORMATS[ext]
     scene = bpy.data.scenes.new(".rtfx-output")
-    settings = scene.render.image_settings
-    if file_format == "OPEN_EXR":
-        compat.set_exr(settings, multilayer=False, codec="ZIP", depth=depth)
-    else:
-        if compat.is_multilayer(settings):
-            compat.set_exr(settings, multilayer=False)
-        settings.file_format = file_format
-        settings.color_mode = mode
-        settings.color_depth = depth
+    try:
+        set_format(scene.render.image_settings, path)
+    except ValueError:
+        bpy.data.scenes.remove(scene)
+        raise
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure = 0.0
