@@ -163,11 +163,22 @@ class Effect:
         return out
 
 
-def _collect():
+def modules():
+    """The core modules that declare effects (``EFFECT`` or ``EFFECTS``), in
+    pipeline order."""
     from . import dof, filters, glare
 
-    effects = [dof.EFFECT, glare.EFFECT, *filters.EFFECTS]
-    return {e.name: e for e in effects}
+    return (dof, glare, filters)
+
+
+def declared(module):
+    """The :class:`Effect` objects ``module`` declares."""
+    single = getattr(module, "EFFECT", None)
+    return ([single] if single is not None else []) + list(getattr(module, "EFFECTS", ()))
+
+
+def _collect():
+    return {e.name: e for m in modules() for e in declared(m)}
 
 
 def effects():

@@ -117,11 +117,8 @@ def runner(name):
 def _find_runner(name):
     # Each core effect module declares EFFECT (or EFFECTS) and an apply() entry point;
     # a module holding several effects names them apply_<effect>.
-    from . import dof, filters, glare
-
-    for module in (dof, glare, filters):
-        declared = [getattr(module, "EFFECT", None), *getattr(module, "EFFECTS", ())]
-        if any(e is not None and e.name == name for e in declared):
+    for module in params.modules():
+        if any(e.name == name for e in params.declared(module)):
             fn = getattr(module, f"apply_{name}", None) or getattr(module, "apply", None)
             if fn is None:
                 raise RuntimeError(f"{module.__name__} declares {name!r} but has no apply()")
