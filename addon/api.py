@@ -16,10 +16,11 @@ restores the tree and the view layer as they were.
 import json
 
 from . import compat
+from .core.params import GLARE_WEIGHT_AOV
 from .nodes import builder
 from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
 
-GLARE_AOV = "rtfx_luminance"
+GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
 #: Settings that choose a group's structure (its variant) and are not sockets.
 STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings"})

@@ -15,6 +15,10 @@ from dataclasses import dataclass, field
 
 KINDS = ("float", "int", "bool", "enum")
 
+#: The render pass that carries the per-material glare weight: an AOV of this name,
+#: written by the ``RTFX Glare Weight`` shader group (the talk's alpha as extra luminance).
+GLARE_WEIGHT_AOV = "rtfx_luminance"
+
 
 @dataclass(frozen=True)
 class Param:

@@ -14,8 +14,9 @@ reads.
 import contextlib
 
 from .. import compat
+from ..core.params import GLARE_WEIGHT_AOV
 
-AOV_NAME = "rtfx_luminance"
+AOV_NAME = GLARE_WEIGHT_AOV
 
 
 class Pass:

@@ -3,11 +3,12 @@ to the ``rtfx_luminance`` AOV (the talk's luminous textures, and reflectance x
 environment weight), ``RTFX Fresnel`` mixes specular and diffuse colour with the
 talk's reflectance ``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` (:mod:`addon.core.fresnel`)."""
 
+from ...core.params import GLARE_WEIGHT_AOV
 from ..graph import Graph, socket
 
 GLARE_WEIGHT = "RTFX Glare Weight"
 FRESNEL = "RTFX Fresnel"
-AOV_NAME = "rtfx_luminance"
+AOV_NAME = GLARE_WEIGHT_AOV
 VERSION = 1
 
 #: The talk's s, b fitted (minimax) to glass, n = 1.5 (fresnel.error_table).
