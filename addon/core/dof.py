@@ -32,11 +32,13 @@ Octave ``o >= 1`` is the frame area-scaled to half the size of octave ``o - 1`` 
 is the frame): ``max(1, round(h / 2)) x max(1, round(w / 2))`` of the previous size (node:
 Scale, Relative, X = Y = 0.5, chained). The radius map ``r`` is scaled the same way twice:
 by the mean (``r_o``, which chooses the levels) and by the minimum of the pixels under each
-texel (``m_o``, which weights them; node: Dilate/Erode, erode 1 px, before each Scale).
+texel (``m_o``, which weights them; node: four nearest-neighbour halvings, one per texel of
+each 2x2 block, and Minimum).
 
 Blur level ``i`` is octave ``o(i)`` blurred with 4-tap jittered passes (pass ``k``: the
 mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))`` texels of that buffer; node:
-four Translate nodes with bilinear interpolation, offsets in buffer pixels, averaged):
+the Soften filter for pass 0 and four Flat box blurs for pass 1, which equal the four
+bilinear taps and resample nothing, see ``addon.nodes.specs.common.whole_pass``):
 
     level 1:       octave 1, passes 0
     level 2m:      octave m, passes 0, 1          (m >= 1)
@@ -49,8 +51,8 @@ that, Kawase's plain blur does):
     w_i = clamp((m_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
     L_i = blur_i(octave * w_i) / blur_i(w_i)
 
-(node: Map Range of ``m_o``, Multiply, the Translate chain on colour and weight, which can
-ride in the alpha channel, then Divide). An odd level ``2m + 1`` keeps the weight of level
+(node: Map Range of ``m_o``, Multiply, Set Alpha: the weight rides in alpha through the
+passes, then Divide). An odd level ``2m + 1`` keeps the weight of level
 ``2m`` and continues its blurred sums with the two extra passes before dividing. Level 1
 (one pass, 1.7 px) is a plain blur: too small to carry a visible halo.
 

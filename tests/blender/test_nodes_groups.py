@@ -181,13 +181,13 @@ def test_filters_hard_inputs_are_finite(nodes, name, fn, effect):
     assert np.isfinite(out).all()
 
 
-#: Z Defocus builds the core's weighted levels (minimum-radius pyramid, normalised
-#: blur) node for node; where every weight is near its floor (pixels in focus beside
-#: a highlight) the normalisation magnifies float differences, so single pixels can
-#: differ by a few tenths while the mean error stays below 1% of the image's mean.
-DOF_MEAN_REL = 0.01
-#: 4.5 reads zero outside each blur buffer (no Extend), darkening the frame border.
-DOF_MEAN_REL_45 = 0.05
+#: Z Defocus builds the core's levels (minimum-radius pyramid, weighted blur with the
+#: weight in alpha, passes from the Soften filter and box blurs) node for node: on
+#: 5.x it equals the core to float rounding, relative to the image's peak, at sizes
+#: that stay even at every octave. 4.5 reads zero outside a magnified buffer (no
+#: Extend) where the core repeats the border texel, darkening the frame's border.
+DOF_PEAK_REL = 1e-5
+DOF_MEAN_REL_45 = 0.01
 
 
 def _dof_inputs():
@@ -201,20 +201,25 @@ def _dof_inputs():
     return img, depth, settings, sockets
 
 
-def test_defocus_close_to_core(nodes):
+@pytest.mark.parametrize("near_blur", [0.0, 0.5])
+def test_defocus_close_to_core(nodes, near_blur):
+    from addon import compat
     from addon.core import dof
 
     api, _, run = nodes
     img, depth, settings, sockets = _dof_inputs()
-    group = api.ensure_node_group("RTFX Z Defocus", width=W, **settings)
-    out = run.run_group(group, {"Image": img, "Depth": depth, **sockets})[..., :3]
-    from addon import compat
-
-    ref = dof.apply(img, {"depth": depth}, **settings)[..., :3]
-    tol = DOF_MEAN_REL if compat.has_extend() else DOF_MEAN_REL_45
-    assert np.abs(out - ref).mean() <= tol * np.abs(ref).mean()
-    # It blurs: far from the sharp input where the radius is large.
-    assert np.abs(out - img[..., :3]).mean() > 2 * np.abs(out - ref).mean()
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, near_blur=near_blur, **settings)
+    extra = {"Near Blur": near_blur} if near_blur else {}
+    out = run.run_group(group, {"Image": img, "Depth": depth, **sockets, **extra})[..., :3]
+    ref = dof.apply(img, {"depth": depth}, near_blur=near_blur, **settings)[..., :3]
+    err = np.abs(out - ref)
+    blurred = np.abs(ref - img[..., :3]).mean()
+    if compat.has_extend():
+        assert err.max() <= DOF_PEAK_REL * np.abs(ref).max()
+        assert err.mean() <= 1e-4 * blurred  # exact where blurring changes a lot
+    else:
+        assert err.mean() <= DOF_MEAN_REL_45 * np.abs(ref).mean()
+        assert err.mean() <= 0.1 * blurred
 
 
 def test_defocus_hard_inputs_are_finite(nodes):

@@ -88,6 +88,67 @@ def kawase_pass(g: Graph, image, d):
     return f"{key}.Image"
 
 
+def _box(g: Graph, image, rx, ry):
+    """Flat (box) blur over (2 rx + 1) x (2 ry + 1) texels, border texels repeated:
+    exact on 4.5 and 5.x, all four channels."""
+    if rx == ry == 0:
+        return image
+    key = g.node("CompositorNodeBlur", {"Image": image, "Size": (float(rx), float(ry))},
+                 options={"filter_type": "FLAT"})
+    return f"{key}.Image"
+
+
+def _whole_pass_spec(k, alpha):
+    """Kawase pass k (taps at +-(k + 1/2)) from filters, which resample nothing.
+    k = 0 is the Soften filter ([1 2 1] x [1 2 1] / 16). For k >= 1 each axis
+    weighs texels +-k and +-(k + 1) by 1/4, that is ((2k + 3) B_(k+1) - (2k - 1)
+    B_(k-1)) / 4 with B_r the box of 2r + 1 texels, so the pass is four box blurs:
+
+        (a^2 B(k+1, k+1) - a b (B(k+1, k-1) + B(k-1, k+1)) + b^2 B(k-1, k-1)) / 16
+
+    with a = 2k + 3, b = 2k - 1 (largest weight 25/16 at k = 1: float rounding of
+    the same order as the taps')."""
+    g = Graph()
+    image = "in.Image"
+    if k == 0:
+        key = g.node("CompositorNodeFilter", {"Image": image, "Factor": 1.0},
+                     options={"filter_type": "SOFTEN"})
+        g.link(f"{key}.Image", "out.Image")
+    else:
+        a, b = 2 * k + 3, 2 * k - 1
+        terms = ((_box(g, image, k + 1, k + 1), a * a / 16.0),
+                 (_box(g, image, k + 1, k - 1), -a * b / 16.0),
+                 (_box(g, image, k - 1, k + 1), -a * b / 16.0),
+                 (_box(g, image, k - 1, k - 1), b * b / 16.0))
+        rgb = g.vmath("SCALE", terms[0][0], scale=terms[0][1])
+        for img, w in terms[1:]:
+            key = g.node("ShaderNodeVectorMath", {"#0": img, "#1": (w, w, w), "#2": rgb},
+                         props={"operation": "MULTIPLY_ADD"})
+            rgb = f"{key}.Vector"
+        if alpha:
+            a_sum = g.mul(g.separate(terms[0][0])[3], terms[0][1])
+            for img, w in terms[1:]:
+                a_sum = g.math("MULTIPLY_ADD", g.separate(img)[3], w, a_sum)
+            key = g.node("CompositorNodeSetAlpha", {"Image": rgb, "Alpha": a_sum},
+                         options={"alpha_mode": "REPLACE_ALPHA"})
+            rgb = f"{key}.Image"
+        g.link(rgb, "out.Image")
+    return g.spec(
+        f".RTFX Kawase Pass {k}{' RGBA' if alpha else ''}", version=1,
+        inputs=[socket("Image", "RGBA")], outputs=[socket("Image", "RGBA")],
+    )
+
+
+def whole_pass(g: Graph, image, k, *, alpha=False):
+    """Kawase pass ``k`` (a whole number: taps at +-(k + 1/2) texels) built from the
+    Soften filter and box blurs instead of four resampled taps: the same result,
+    border texels repeated on every version, about a quarter of the cost at k = 0
+    and alike at k = 1. k = 0 blurs all four channels; k >= 1 blurs RGB and, with
+    ``alpha``, alpha too (a weight carried in alpha is blurred like its colour)."""
+    key = g.group(_whole_pass_spec(int(k), bool(alpha) and k > 0), {"Image": image})
+    return f"{key}.Image"
+
+
 def to_pixels(g: Graph, relative, image, axis="Y"):
     """``relative`` (fraction of the image's height/width) in pixels of ``image``."""
     key = g.node("CompositorNodeRelativeToPixel", {"Value:VALUE": relative, "Image": image},

@@ -13,7 +13,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 9
+VERSION = 11
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -45,9 +45,11 @@ def _radius(g):
     return r, limit
 
 
-def _passes(g, image, passes):
+def _passes(g, image, passes, *, alpha=False):
+    """The core's passes on RGB (and alpha, with ``alpha``), from filters: exact,
+    nothing resampled (:func:`common.whole_pass`)."""
     for k in passes:
-        image = common.kawase_pass(g, image, k + 0.5)
+        image = common.whole_pass(g, image, k, alpha=alpha)
     return image
 
 
@@ -63,19 +65,29 @@ def _pyramid(g, image, octaves):
     return out
 
 
+def _nearest_half(g, image, dx, dy):
+    """``image`` moved by (dx, dy) pixels and halved with nearest-neighbour samples:
+    texel i of the half takes texel 2i (offset 0) or 2i + 1 (offset -1) per axis
+    (the same on 4.5 and 5.x). Not yet resampled: that happens on the grid it meets."""
+    moved = g.translate(image, dx, dy, interpolation="NEAREST") if dx or dy else image
+    w, h = common.size_of(g, image, 0.5, even=True)
+    key = g.node("CompositorNodeScale", {"Image": moved, "X": w, "Y": h},
+                 options={"scale_type": "ABSOLUTE", "interpolation": "NEAREST"})
+    return f"{key}.Image"
+
+
 def _min_pyramid(g, radius_img, octaves):
-    """Radius maps scaled by the minimum of the 2x2 texels under each new texel: the
-    block minimum is formed at the block's first texel (two Translates by one texel
-    and Minimum), and a nearest-neighbour halving picks exactly that texel."""
+    """Radius maps scaled by the minimum of the 2x2 texels under each new texel:
+    the four texels of each block are picked by four nearest-neighbour halvings
+    (each resampled at the half size only) and combined with Minimum on the grid
+    of the first."""
     out = [radius_img]
     for _ in range(octaves):
         x = out[-1]
-        m1 = g.vmath("MINIMUM", x, g.translate(x, -1.0, 0.0))
-        m2 = g.vmath("MINIMUM", m1, g.translate(m1, 0.0, -1.0))
-        w, h = common.size_of(g, x, 0.5, even=True)
-        key = g.node("CompositorNodeScale", {"Image": m2, "X": w, "Y": h},
-                     options={"scale_type": "ABSOLUTE", "interpolation": "NEAREST"})
-        out.append(common.realize(g, f"{key}.Image"))
+        low = common.realize(g, _nearest_half(g, x, 0.0, 0.0))
+        for dx, dy in ((-1.0, 0.0), (0.0, -1.0), (-1.0, -1.0)):
+            low = g.vmath("MINIMUM", low, _nearest_half(g, x, dx, dy))
+        out.append(low)
     return out
 
 
@@ -101,24 +113,35 @@ def _weighted_sums(g, image, weight, passes):
                                                passes)
 
 
+def _packed(g, image, weight):
+    """``(image.rgb * weight, weight)`` in one RGBA image: the weight rides in alpha
+    and each pass blurs both."""
+    colour = common.scale_colour(g, image, g.combine(weight, weight, weight, 1.0))
+    key = g.node("CompositorNodeSetAlpha", {"Image": colour, "Alpha": weight},
+                 options={"alpha_mode": "REPLACE_ALPHA"})
+    return f"{key}.Image"
+
+
 def _levels(g, scaled, minima, n):
-    """L_i = blur_i(octave * w_i) / blur_i(w_i), w_i from the minimum radius map; an odd
-    level 2m + 1 continues level 2m's sums with its two extra passes."""
+    """L_i = blur_i(octave * w_i) / blur_i(w_i), w_i from the minimum radius map (the
+    weight in alpha); an odd level 2m + 1 continues level 2m's sums with its two
+    extra passes; level 1 is a plain blur, as in the core."""
     sums, out = {}, {}
     for i in range(1, n + 1):
         octave, passes = core.level_spec(i)
-        if i > 1 and i % 2 == 1:
+        if i == 1:  # too small a blur to carry a halo
+            out[i] = _passes(g, scaled[octave], passes)
+            continue
+        if i % 2 == 1:
             done = core.level_spec(i - 1)[1]
-            colour, weight = sums[i - 1]
-            sums[i] = (_passes(g, colour, passes[len(done):]),
-                       _passes(g, weight, passes[len(done):]))
+            sums[i] = _passes(g, sums[i - 1], passes[len(done):], alpha=True)
         else:
             m_o = g.separate(minima[octave])[0]
             lo, hi = core.level_radius(i - 1), core.level_radius(i)
             w = g.add(_ramp(g, m_o, lo, hi), core.LEAK)
-            sums[i] = _weighted_sums(g, scaled[octave], w, passes)
-        colour, weight = sums[i]
-        out[i] = g.vmath("DIVIDE", colour, weight)
+            sums[i] = _passes(g, _packed(g, scaled[octave], w), passes, alpha=True)
+        a = g.separate(sums[i])[3]
+        out[i] = g.vmath("DIVIDE", sums[i], g.combine(a, a, a, 1.0))
     return out
 
 
@@ -150,8 +173,11 @@ def spec(*, levels=3, near=False):
     signed, limit = _radius(g)
     radius = g.math("ABSOLUTE", signed)
     top = core.level_spec(levels)[0]
-    scaled = _pyramid(g, sharp, top)
-    rmap = _pyramid(g, g.combine(radius, radius, radius, 1.0), top)
+    # The radius rides in the pyramid's alpha (the sharp frame keeps its own): one
+    # resampling per octave gives both the octave's colour and its mean radius r_o.
+    key = g.node("CompositorNodeSetAlpha", {"Image": sharp, "Alpha": radius},
+                 options={"alpha_mode": "REPLACE_ALPHA"})
+    scaled = _pyramid(g, f"{key}.Image", top)
     minima = _min_pyramid(g, g.combine(radius, radius, radius, 1.0), top)
     lv = _levels(g, scaled, minima, levels)
     blend, octave = lv[levels], top
@@ -160,7 +186,7 @@ def spec(*, levels=3, near=False):
             octave -= 1
             blend = _up(g, blend, scaled[octave])
         lo, hi = core.level_radius(j), core.level_radius(j + 1)
-        r_o = g.separate(rmap[octave])[0]
+        r_o = g.separate(scaled[octave])[3]
         blend = g.mix(lv[j], blend, _ramp(g, r_o, lo, hi))
     up = _up(g, blend, sharp)
     floor = core.SHARP_FLOOR
