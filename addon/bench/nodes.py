@@ -1,13 +1,19 @@
 """Compositor node groups beside Blender's matching built-in nodes.
 
 Each row is a group's (or built-in node's) compositor cost beyond a pass-through
-tree (Image node straight to the output), median of several renders of the same
-tree, writing uncompressed 32-bit EXR (``exr_codec = 'NONE'``: compressing
-different content would skew the comparison). A socket value is nudged between
-runs so that no result can be reused. The ``error`` of an RTFX row is the group's
-output against the numpy core on the same input. A contrast row reports how much
-Blender's Bloom and RTFX Glare change between a frame and its half-size render
-(L1 of the difference after resampling, relative to the L1 of the glare).
+tree (Image node straight to the output): each render of a tree is paired with a
+render of the pass-through just before it, and the row is the median of those
+differences (a busy machine slows both of a pair alike). Outputs are uncompressed
+32-bit EXR (``exr_codec = 'NONE'``: compressing different content would skew the
+comparison). A socket value is nudged between runs so that no result can be
+reused. The ``error`` of an RTFX row is the group's output against the numpy core
+on the same input; its note gives the cost as a ratio to the built-in measured in
+the same run, beside the target. Two "fixed part" rows measure what the design
+costs before its effect does anything: the glare group without glow or streaks
+(bright pass, buffer, upscale, composite) and the four full-size resampled taps
+of the edge formula alone. A contrast row reports how much Blender's Bloom and
+RTFX Glare change between a frame and its half-size render (L1 of the difference
+after resampling, relative to the L1 of the glare).
 
 Needs the bpy module (run with a Blender venv python).
 """
@@ -18,7 +24,11 @@ import numpy as np
 
 from .. import api, compat
 from ..core import dof, filters, glare, image
+from ..nodes import builder
 from ..nodes import run as runner
+from ..nodes.graph import Graph, socket
+from ..nodes.specs import common
+from ..nodes.specs import glare as glare_spec
 from .filters import scene
 
 #: Largest defocus blur of the comparison, in pixels (the headline case).
@@ -46,31 +56,49 @@ def _hdr_scene(height, width):
     return img
 
 
-def _timed(build, inputs, repeats, nudge=None):
-    """Median render seconds of a tree made by ``build(scratch) -> (node, output)``,
-    and its last result."""
+class _PassThrough:
+    """The pass-through tree of one frame size, rendered before each measured render."""
+
+    def __init__(self, image):
+        h, w = image.shape[:2]
+        self.scratch = runner.Scratch(w, h)
+        tree = self.scratch.tree
+        tree.links.new(self.scratch.source("Image", image), compat.output_socket(tree))
+        self.times = []
+
+    def render(self):
+        seconds = self.scratch.render()[1]
+        self.times.append(seconds)
+        return seconds
+
+    def close(self):
+        self.scratch.close()
+
+
+def _timed(build, inputs, repeats, base, nudge=None):
+    """Median cost beyond ``base`` (a :class:`_PassThrough`) of a tree made by
+    ``build(scratch, src) -> (node, output)``, and its last result."""
     h, w = inputs["Image"].shape[:2]
     with runner.Scratch(w, h) as scratch:
         src = scratch.source("Image", inputs["Image"])
         node, out = build(scratch, src)
         scratch.tree.links.new(out, compat.output_socket(scratch.tree))
-        times, result = [], None
+        costs, result = [], None
         for i in range(repeats + 1):
             if nudge is not None:
                 nudge(node, i)
+            before = base.render()
             result, seconds = scratch.render()
             if i:  # the first render loads images and compiles: not counted
-                times.append(seconds)
-    return statistics.median(times), result
-
-
-def _pass_through(scratch, src):
-    return None, src
+                costs.append(seconds - before)
+    return max(statistics.median(costs), 0.0), result
 
 
 def _group(name, values, extra=None, output="Image", **variant):
-    group = api.ensure_node_group(name, **variant)
+    return _tree(api.ensure_node_group(name, **variant), values, extra, output)
 
+
+def _tree(group, values, extra=None, output="Image"):
     def build(scratch, src):
         node = scratch.tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
         node.node_tree = group
@@ -145,17 +173,24 @@ def _spots(height, width):
     return img
 
 
-def _resolution_change(height, width, repeats):
+def _render(build, image):
+    """One result of a tree made by ``build`` (not timed)."""
+    h, w = image.shape[:2]
+    with runner.Scratch(w, h) as scratch:
+        node, out = build(scratch, scratch.source("Image", image))
+        scratch.tree.links.new(out, compat.output_socket(scratch.tree))
+        return scratch.render()[0]
+
+
+def _resolution_change(height, width):
     """L1 change of the glare alone between a frame and its half-size render."""
     rows = []
     big, small = _spots(height, width), _spots(height // 2, width // 2)
     base = {}
     for label, img in (("full", big), ("half", small)):
-        t, out = _timed(_group("RTFX Glare", {"Streaks": 4}, output="Glare", streaks=4),
-                        {"Image": img}, 1)
+        out = _render(_group("RTFX Glare", {"Streaks": 4}, output="Glare", streaks=4), img)
         base[("rtfx", label)] = out[..., :3]
-        t, out = _timed(_builtin("CompositorNodeGlare", _glare_setup("BLOOM")),
-                        {"Image": img}, 1)
+        out = _render(_builtin("CompositorNodeGlare", _glare_setup("BLOOM")), img)
         base[("bloom", label)] = out[..., :3] - img[..., :3]
     for key, name in (("rtfx", "RTFX Glare"), ("bloom", "blender: Glare Bloom High")):
         full = base[(key, "full")]
@@ -168,60 +203,109 @@ def _resolution_change(height, width, repeats):
     return rows
 
 
-def run(quick=False):
-    h, w = (108, 192) if quick else (1080, 1920)
-    repeats = 2 if quick else 5
-    size = f"{w}x{h}"
-    img = _hdr_scene(h, w)
-    depth = _depth(h, w)
-    rows = []
-    base, _ = _timed(_pass_through, {"Image": img}, repeats)
-    rows.append(_row("pass-through", "blender: Image -> output", base, size, note="baseline"))
+def _edge_taps_spec(offset_px):
+    """The edge formula's four samples alone: the frame translated by +-offset along
+    x and y (bilinear), summed on the frame's grid."""
+    g = Graph()
+    o = g.mul("in.Offset", 1.0)
+    neg = g.mul(o, -1.0)
+    acc = None
+    for x, y in ((o, 0.0), (neg, 0.0), (0.0, o), (0.0, neg)):
+        tap = g.translate("in.Image", x, y)
+        acc = common.onto(g, "in.Image", tap) if acc is None else g.vmath("ADD", acc, tap)
+    g.link(acc, "out.Image")
+    return g.spec("RTFX bench edge taps", version=1,
+                  inputs=[socket("Image", "RGBA"), socket("Offset", default=offset_px)],
+                  outputs=[socket("Image", "RGBA")])
 
-    def cost(seconds):
-        return max(seconds - base, 0.0)
+
+def _ratio(a, b):
+    """``a / b`` as text; b at or below the noise of a run gives no ratio."""
+    return f"{a / b:.2f}x" if b > 1e-3 else "n/a (below the noise of a run)"
+
+
+def _measure(img, depth, repeats, base, quick):
+    h, w = img.shape[:2]
+    size = f"{w}x{h}"
+    rows = []
+
+    def timed(build, nudge=None, n=repeats):
+        return _timed(build, {"Image": img}, n, base, nudge)
 
     # Glare: glow + 4 streaks, beside Bloom and Streaks at High quality.
-    t, out = _timed(_group("RTFX Glare", {"Streaks": 4}, streaks=4), {"Image": img},
-                    repeats, _nudge_socket("Strength", 0.5))
+    t_glare, out = timed(_group("RTFX Glare", {"Streaks": 4}, streaks=4),
+                         _nudge_socket("Strength", 0.5))
     ref, _ = glare.glare(img, streaks=4)
-    rows.append(_row("glare", "node group", cost(t), size, _errors(out, ref),
-                     "RTFX Glare, glow + 4 streaks, defaults"))
-    for kind, label in (("BLOOM", "Bloom"), ("STREAKS", "Streaks")):
-        t, _ = _timed(_builtin("CompositorNodeGlare", _glare_setup(kind)), {"Image": img},
-                      repeats, _nudge_socket("Threshold", 1.0) if compat.IS_5X else None)
-        rows.append(_row("glare", f"blender: Glare {label} High", cost(t), size))
+    t_fixed, _ = timed(_tree(builder.ensure(glare_spec.fixed_part_spec()), {}),
+                       _nudge_socket("Strength", 0.5))
+    builtin = {}
+    for kind in ("BLOOM", "STREAKS"):
+        builtin[kind], _ = timed(_builtin("CompositorNodeGlare", _glare_setup(kind)),
+                                 _nudge_socket("Threshold", 1.0) if compat.IS_5X else None)
+    bloom, streaks = builtin["BLOOM"], builtin["STREAKS"]
+    rows.append(_row("glare", "node group", t_glare, size, _errors(out, ref),
+                     f"RTFX Glare, glow + 4 streaks, defaults: {_ratio(t_glare, bloom)} "
+                     f"Bloom High (target <= 0.25x), {_ratio(t_glare, streaks)} Streaks "
+                     "High (target <= 0.1x)"))
+    rows.append(_row("glare", "fixed part", t_fixed, size, note=(
+        "RTFX Glare without glow or streaks (bright pass, buffer, upscale, composite): "
+        f"{_ratio(t_fixed, bloom)} Bloom High, {_ratio(t_fixed, streaks)} Streaks High")))
+    rows.append(_row("glare", "blender: Glare Bloom High", bloom, size))
+    rows.append(_row("glare", "blender: Glare Streaks High", streaks, size))
 
     # Defocus with a 32 px largest blur radius.
     settings = {"focal_length": 50.0, "f_stop": 0.5, "focus_distance": 5.0,
                 "max_blur": DEFOCUS_BLUR_PX / w}
     sockets = {"Focal Length": 50.0, "F-Stop": 0.5, "Focus Distance": 5.0,
                "Max Blur": DEFOCUS_BLUR_PX / w}
-    t, out = _timed(_group("RTFX Z Defocus", sockets, extra={"Depth": depth},
-                           width=w, max_blur=DEFOCUS_BLUR_PX / w),
-                    {"Image": img}, repeats, _nudge_socket("F-Stop", 0.5))
+    t_dof, out = timed(_group("RTFX Z Defocus", sockets, extra={"Depth": depth},
+                              width=w, max_blur=DEFOCUS_BLUR_PX / w),
+                       _nudge_socket("F-Stop", 0.5))
     ref = dof.apply(img, {"depth": depth}, **settings)
-    rows.append(_row("dof", "node group", cost(t), size, _errors(out, ref),
-                     f"RTFX Z Defocus, largest blur {DEFOCUS_BLUR_PX} px"))
-    t, _ = _timed(_builtin("CompositorNodeDefocus", _defocus_setup, extra={"Z": depth}),
-                  {"Image": img}, 1 if not quick else repeats)
-    rows.append(_row("dof", f"blender: Defocus max blur {DEFOCUS_BLUR_PX}", cost(t), size,
+    t_def, _ = timed(_builtin("CompositorNodeDefocus", _defocus_setup, extra={"Z": depth}),
+                     n=repeats if quick else 1)
+    share = f"1/{t_def / t_dof:.0f}" if t_dof > 1e-3 else "n/a"
+    rows.append(_row("dof", "node group", t_dof, size, _errors(out, ref),
+                     f"RTFX Z Defocus, largest blur {DEFOCUS_BLUR_PX} px: {share} of Defocus "
+                     "(target <= 1/30)"))
+    rows.append(_row("dof", f"blender: Defocus max blur {DEFOCUS_BLUR_PX}", t_def, size,
                      note="Z buffer, f/0.5"))
 
     # Filters; Edges beside Filter Sobel.
+    t_sobel, _ = timed(_builtin("CompositorNodeFilter",
+                                lambda n: compat.set_option(n, "filter_type", "SOBEL")))
     for name, effect, fn in (("RTFX Edges", filters.EDGES, filters.apply_edges),
                              ("RTFX Illustration", filters.ILLUSTRATION,
                               filters.apply_illustration),
                              ("RTFX Camera", filters.CAMERA, filters.apply_camera),
                              ("RTFX Projector", filters.PROJECTOR, filters.apply_projector)):
         values = {p.label: p.default for p in effect.params}
-        t, out = _timed(_group(name, values), {"Image": img}, repeats)
+        t, out = timed(_group(name, values))
         ref = fn(img, {}, **{p.name: v for p, v in zip(effect.params, values.values(),
                                                        strict=True)})
-        rows.append(_row(effect.name, "node group", cost(t), size, _errors(out, ref), name))
-    t, _ = _timed(_builtin("CompositorNodeFilter",
-                           lambda n: compat.set_option(n, "filter_type", "SOBEL")),
-                  {"Image": img}, repeats)
-    rows.append(_row("edges", "blender: Filter Sobel", cost(t), size))
-    rows += _resolution_change(h, w, repeats)
+        note = name if effect is not filters.EDGES else (
+            f"{name}: {_ratio(t, t_sobel)} Filter Sobel (target <= 3x)")
+        rows.append(_row(effect.name, "node group", t, size, _errors(out, ref), note))
+    offset = filters.THICKNESS.default * w / 2.0
+    t_taps, _ = timed(_tree(builder.ensure(_edge_taps_spec(offset)), {}),
+                      _nudge_socket("Offset", offset))
+    rows.append(_row("edges", "fixed part", t_taps, size, note=(
+        f"the edge formula's four samples alone (Translate +-{offset:.1f} px, bilinear, "
+        f"summed): {_ratio(t_taps, t_sobel)} Filter Sobel")))
+    rows.append(_row("edges", "blender: Filter Sobel", t_sobel, size))
     return rows
+
+
+def run(quick=False):
+    h, w = (108, 192) if quick else (1080, 1920)
+    repeats = 2 if quick else 5
+    img = _hdr_scene(h, w)
+    base = _PassThrough(img)
+    try:
+        rows = _measure(img, _depth(h, w), repeats, base, quick)
+    finally:
+        base.close()
+    rows.insert(0, _row("pass-through", "blender: Image -> output",
+                        statistics.median(base.times), f"{w}x{h}",
+                        note="baseline: the other rows are costs beyond it"))
+    return rows + _resolution_change(h, w)

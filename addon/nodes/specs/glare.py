@@ -223,13 +223,8 @@ def _streaks(g, buf, built):
     return star
 
 
-def spec(*, streaks=4, glow_passes=5, halvings=2):
-    g = Graph()
-    bright, rgb = _bright_pass(g)
-    buf = _buffer(g, bright, halvings)
-    glare = _glow(g, buf, glow_passes)
-    if streaks:
-        glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
+def _composite(g, glare, rgb):
+    """Outputs: the glare on the frame's grid, and Image + Strength * Glare."""
     # The clean image is finite and on the frame's grid (0 * rgb + glare). Sizes are
     # read from the group input: a size taken from rgb would store rgb at full
     # resolution instead of leaving it to the per-pixel operations that use it.
@@ -242,6 +237,39 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
     key = g.node("CompositorNodeSetAlpha", {"Image": f"{comp}.Vector", "Alpha": alpha},
                  options={"alpha_mode": "REPLACE_ALPHA"})
     g.link(f"{key}.Image", "out.Image")
+
+
+def spec(*, streaks=4, glow_passes=5, halvings=2):
+    g = Graph()
+    bright, rgb = _bright_pass(g)
+    buf = _buffer(g, bright, halvings)
+    glare = _glow(g, buf, glow_passes)
+    if streaks:
+        glare = g.mix(glare, _streaks(g, buf, streaks), 1.0, blend="ADD")
+    _composite(g, glare, rgb)
+    return g.spec(
+        NAME, version=VERSION, inputs=_inputs(streaks),
+        outputs=[socket("Image", "RGBA", doc="Image + Strength * Glare"),
+                 socket("Glare", "RGBA", doc="The glare alone")],
+        meta={"passes": {"glare_weight": "Glare Weight"}, "variant":
+              {"streaks": streaks, "glow_passes": glow_passes, "halvings": halvings}},
+    )
+
+
+def fixed_part_spec(*, halvings=2):
+    """The group without glow or streaks (the glare is the buffer itself): bright
+    pass, buffer, upscale and composite, the part whose cost does not depend on
+    the glare's shape. The node benchmark measures it beside the whole group."""
+    g = Graph()
+    bright, rgb = _bright_pass(g)
+    _composite(g, _buffer(g, bright, halvings), rgb)
+    return g.spec(
+        f"{NAME} fixed part", version=VERSION, inputs=_inputs(0),
+        outputs=[socket("Image", "RGBA"), socket("Glare", "RGBA")],
+    )
+
+
+def _inputs(streaks):
     params = {p.name: p for p in core.PARAMS}
     inputs = [
         socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
@@ -259,10 +287,4 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
             continue  # structure only: the number of passes built
         else:
             inputs.append(param_socket(p))
-    return g.spec(
-        NAME, version=VERSION, inputs=inputs,
-        outputs=[socket("Image", "RGBA", doc="Image + Strength * Glare"),
-                 socket("Glare", "RGBA", doc="The glare alone")],
-        meta={"passes": {"glare_weight": "Glare Weight"}, "variant":
-              {"streaks": streaks, "glow_passes": glow_passes, "halvings": halvings}},
-    )
+    return inputs
