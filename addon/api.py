@@ -59,6 +59,15 @@ def _socket_name(group, key):
     raise ValueError(f"{group.name}: no input {key!r} (inputs: {', '.join(names)})")
 
 
+def _sensor_fit_code(fit):
+    """The Z Defocus Sensor Fit input for a camera's ``sensor_fit`` name."""
+    from .core.dof import SENSOR_FITS
+
+    if fit.upper() not in SENSOR_FITS:
+        raise ValueError(f"sensor_fit: must be one of {', '.join(SENSOR_FITS)}, got {fit!r}")
+    return SENSOR_FITS.index(fit.upper())
+
+
 def _render_layers(tree):
     for node in tree.nodes:
         if node.bl_idname == "CompositorNodeRLayers":
@@ -109,6 +118,8 @@ def add_effect(scene, name, **inputs):
     for key, value in inputs.items():
         if key in STRUCTURAL:
             continue
+        if key == "sensor_fit" and isinstance(value, str):
+            value = _sensor_fit_code(value)
         values[_socket_name(group, key)] = value
     made_tree = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)

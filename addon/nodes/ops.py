@@ -8,13 +8,40 @@ from .. import api, camera, compat
 
 EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
 
-#: Z Defocus input -> (lens setting, camera data path for a driver).
+#: Z Defocus input -> the lens setting that fills it.
 CAMERA_INPUTS = {
-    "Focal Length": ("focal_length", "lens"),
-    "Sensor Width": ("sensor_width", "sensor_width"),
-    "F-Stop": ("f_stop", "dof.aperture_fstop"),
-    "Focus Distance": ("focus_distance", "dof.focus_distance"),
+    "Focal Length": "focal_length",
+    "Sensor Width": "sensor_width",
+    "Sensor Fit": "sensor_fit",
+    "F-Stop": "f_stop",
+    "Focus Distance": "focus_distance",
 }
+
+#: Z Defocus input -> (driver expression, {variable: camera data path}). Simple
+#: expressions, which Blender evaluates without running Python. The sensor along
+#: the fitted axis is the sensor height when the fit is Vertical (enum value 2).
+CAMERA_DRIVERS = {
+    "Focal Length": ("v", {"v": "lens"}),
+    "Sensor Width": ("h if fit == 2 else w",
+                     {"w": "sensor_width", "h": "sensor_height", "fit": "sensor_fit"}),
+    "Sensor Fit": ("v", {"v": "sensor_fit"}),
+    "F-Stop": ("v", {"v": "dof.aperture_fstop"}),
+    "Focus Distance": ("v", {"v": "dof.focus_distance"}),
+}
+
+#: With a focus object: its depth along the camera's view axis (-Z of the camera's
+#: world rotation, XYZ Euler a, b, c), as :func:`addon.camera.focus_distance`
+#: measures it, from world-space transform channels.
+FOCUS_OBJECT_DEPTH = (
+    "-((tx - cx) * (cos(c) * sin(b) * cos(a) + sin(c) * sin(a))"
+    " + (ty - cy) * (sin(c) * sin(b) * cos(a) - cos(c) * sin(a))"
+    " + (tz - cz) * cos(b) * cos(a))"
+)
+FOCUS_OBJECT_CHANNELS = {"tx": ("target", "LOC_X"), "ty": ("target", "LOC_Y"),
+                         "tz": ("target", "LOC_Z"), "cx": ("camera", "LOC_X"),
+                         "cy": ("camera", "LOC_Y"), "cz": ("camera", "LOC_Z"),
+                         "a": ("camera", "ROT_X"), "b": ("camera", "ROT_Y"),
+                         "c": ("camera", "ROT_Z")}
 
 
 class RTFX_OT_add_effect(bpy.types.Operator):
@@ -86,10 +113,13 @@ def defocus_nodes(tree):
 
 def fill_camera(scene, node):
     """Copy the scene camera's lens into a Z Defocus node; False without a camera."""
+    from ..core.dof import SENSOR_FITS
+
     lens = camera.lens_settings(scene)
     if not lens:
         return False
-    for socket, (key, _) in CAMERA_INPUTS.items():
+    lens["sensor_fit"] = SENSOR_FITS.index(camera.lens_extra(scene)["sensor_fit"])
+    for socket, key in CAMERA_INPUTS.items():
         if socket in node.inputs:
             node.inputs[socket].default_value = lens[key]
     return True
@@ -99,24 +129,31 @@ def drive_camera(scene, node):
     """Drivers that keep a Z Defocus node's camera inputs equal to the scene camera
     (the focus object's distance when one is set)."""
     cam = scene.camera
-    for socket, (_, path) in CAMERA_INPUTS.items():
+    for socket, (expression, paths) in CAMERA_DRIVERS.items():
+        if socket not in node.inputs:
+            continue
         sock = node.inputs[socket]
         sock.driver_remove("default_value")
-        fcurve = sock.driver_add("default_value")
-        drv = fcurve.driver
+        drv = sock.driver_add("default_value").driver
         drv.type = "SCRIPTED"
-        var = drv.variables.new()
-        var.name = "v"
-        if socket == "Focus Distance" and cam.data.dof.focus_object is not None:
-            var.type = "LOC_DIFF"
-            var.targets[0].id = cam
-            var.targets[1].id = cam.data.dof.focus_object
+        target = cam.data.dof.focus_object
+        if socket == "Focus Distance" and target is not None:
+            expression = FOCUS_OBJECT_DEPTH
+            for name, (which, channel) in FOCUS_OBJECT_CHANNELS.items():
+                var = drv.variables.new()
+                var.name, var.type = name, "TRANSFORMS"
+                t = var.targets[0]
+                t.id = target if which == "target" else cam
+                t.transform_type, t.transform_space = channel, "WORLD_SPACE"
+                t.rotation_mode = "XYZ"
         else:
-            var.type = "SINGLE_PROP"
-            var.targets[0].id_type = "CAMERA"
-            var.targets[0].id = cam.data
-            var.targets[0].data_path = path
-        drv.expression = "v"
+            for name, path in paths.items():
+                var = drv.variables.new()
+                var.name, var.type = name, "SINGLE_PROP"
+                var.targets[0].id_type = "CAMERA"
+                var.targets[0].id = cam.data
+                var.targets[0].data_path = path
+        drv.expression = expression
 
 
 class RTFX_OT_sync_camera(bpy.types.Operator):

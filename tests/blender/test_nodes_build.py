@@ -147,6 +147,13 @@ def test_unknown_names_are_clear_errors(api, bpy):
         api.ensure_node_group("RTFX Nothing")
     with pytest.raises(ValueError, match="no input 'bogus'"):
         api.add_effect(bpy.context.scene, "RTFX Glare", streaks=0, bogus=1.0)
+    with pytest.raises(ValueError, match="sensor_fit: must be one of AUTO"):
+        api.add_effect(bpy.context.scene, "RTFX Z Defocus", sensor_fit="SIDEWAYS")
+
+
+def test_add_effect_takes_a_sensor_fit_name(api, bpy):
+    node = api.add_effect(bpy.context.scene, "RTFX Z Defocus", sensor_fit="vertical")
+    assert node.inputs["Sensor Fit"].default_value == 2
 
 
 def test_example_scene_passes_and_restore(bpy):

@@ -201,17 +201,21 @@ def _dof_inputs():
     return img, depth, settings, sockets
 
 
-@pytest.mark.parametrize("near_blur", [0.0, 0.5])
-def test_defocus_close_to_core(nodes, near_blur):
+@pytest.mark.parametrize("near_blur, fit", [(0.0, "AUTO"), (0.5, "AUTO"), (0.0, "VERTICAL")])
+def test_defocus_close_to_core(nodes, near_blur, fit):
     from addon import compat
     from addon.core import dof
 
     api, _, run = nodes
     img, depth, settings, sockets = _dof_inputs()
+    if fit == "VERTICAL":  # the sensor spans the 64 rows instead of the 128 columns
+        settings["sensor_width"] = sockets["Sensor Width"] = 18.0
     group = api.ensure_node_group("RTFX Z Defocus", width=W, near_blur=near_blur, **settings)
     extra = {"Near Blur": near_blur} if near_blur else {}
+    extra["Sensor Fit"] = dof.SENSOR_FITS.index(fit)
     out = run.run_group(group, {"Image": img, "Depth": depth, **sockets, **extra})[..., :3]
-    ref = dof.apply(img, {"depth": depth}, near_blur=near_blur, **settings)[..., :3]
+    ref = dof.apply(img, {"depth": depth}, near_blur=near_blur, sensor_fit=fit,
+                    **settings)[..., :3]
     err = np.abs(out - ref)
     blurred = np.abs(ref - img[..., :3]).mean()
     if compat.has_extend():

@@ -41,6 +41,36 @@ def test_sync_camera_fills_and_drives_inputs(bpy, registered):
     assert node.inputs["Focal Length"].default_value == pytest.approx(35.0)
 
 
+def test_sync_camera_follows_sensor_fit_and_off_axis_focus_object(bpy, registered):
+    from addon import camera, compat
+
+    scene = bpy.context.scene
+    cam = _camera(bpy, scene)
+    cam.data.sensor_width, cam.data.sensor_height = 36.0, 20.0
+    cam.location, cam.rotation_euler = (1.0, -2.0, 0.5), (1.2, 0.1, 0.4)
+    target = bpy.data.objects.new("focus", None)
+    scene.collection.objects.link(target)
+    target.location = (3.0, 4.0, 1.0)
+    cam.data.dof.focus_object = target
+    assert bpy.ops.rtfx.add_effect(effect="RTFX Z Defocus") == {"FINISHED"}
+    node = registered.defocus_nodes(compat.compositor_tree(scene))[0]
+    assert bpy.ops.rtfx.sync_camera(use_drivers=True) == {"FINISHED"}
+    drivers = {fc.data_path: fc.driver for fc in node.id_data.animation_data.drivers}
+    for socket in registered.CAMERA_DRIVERS:
+        driver = drivers[node.inputs[socket].path_from_id("default_value")]
+        # Simple expressions: evaluated without running Python scripts.
+        assert driver.is_valid and driver.is_simple_expression
+    for fit, code, sensor in (("VERTICAL", 2, 20.0), ("HORIZONTAL", 1, 36.0), ("AUTO", 0, 36.0)):
+        cam.data.sensor_fit = fit
+        target.location.x += 0.5
+        scene.frame_set(1)
+        assert node.inputs["Sensor Fit"].default_value == code
+        assert node.inputs["Sensor Width"].default_value == pytest.approx(sensor)
+        depth = camera.focus_distance(cam)
+        assert depth < (target.location - cam.location).length - 0.1  # off the view axis
+        assert node.inputs["Focus Distance"].default_value == pytest.approx(depth, rel=1e-5)
+
+
 def test_sync_camera_without_camera_cancels(bpy, registered):
     with pytest.raises(RuntimeError, match="no camera"):
         bpy.ops.rtfx.sync_camera()

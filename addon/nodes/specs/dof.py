@@ -4,8 +4,9 @@ Structure that depends on settings (the variant): ``levels``, the number of blur
 levels built (the core's :func:`levels_needed` of the largest blur radius in
 pixels, which depends on the render width: :func:`variant` takes it), and
 ``near`` (whether the near-field spread is built at all). The camera inputs are
-plain sockets (an operator fills them from the scene camera and can drive them).
-Sensor fit is Blender's AUTO (the larger image side).
+plain sockets (an operator fills them from the scene camera and can drive them),
+Sensor Fit included: the sensor spans the larger image side (Auto), the width or
+the height.
 """
 
 from ...core import dof as core
@@ -13,7 +14,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 11
+VERSION = 12
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -33,7 +34,12 @@ def _radius(g):
     zf = g.max(g.mul("in.Focus Distance", 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
     inv_zf = g.div(1.0, zf)
     denom = g.sub(1.0, g.mul(f, inv_zf))
+    # Pixels along the fitted axis: the larger side (Auto), the width or the height.
     span = common.to_pixels(g, 1.0, "in.Image", "Greater")
+    for code, axis in ((1.0, "X"), (2.0, "Y")):
+        pick = g.math("COMPARE", "in.Sensor Fit", code, 0.5)
+        span = g.math("MULTIPLY_ADD", pick,
+                      g.sub(common.to_pixels(g, 1.0, "in.Image", axis), span), span)
     ppm = g.div(span, g.max(1e-3, "in.Sensor Width"))
     aperture = g.div(f, g.max(1e-3, "in.F-Stop"))
     scale = g.mul(g.div(g.mul(aperture, f), denom), ppm)
@@ -216,6 +222,12 @@ def spec(*, levels=3, near=False):
         if name == "near_blur" and not near:
             continue
         inputs.append(param_socket(params[name]))
+        if name == "sensor_width":
+            inputs.append(socket(
+                "Sensor Fit", "INT", default=0, min=0, max=len(core.SENSOR_FITS) - 1,
+                doc="The camera's Sensor Fit: " + ", ".join(
+                    f"{i} {fit.title()}" for i, fit in enumerate(core.SENSOR_FITS))
+                + " (Auto: the larger side; Vertical: Sensor Width is the sensor height)"))
     return g.spec(
         NAME, version=VERSION, inputs=inputs,
         outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
