@@ -116,7 +116,7 @@ def test_glare_hard_inputs_are_finite(nodes):
     weight[3, 3], weight[4, 4] = np.nan, np.inf
     group = api.ensure_node_group("RTFX Glare", streaks=4)
     for inputs in ({"Image": img}, {"Image": img, "Glare Weight": weight},
-                   {"Image": img, "Buffer Size": 0.01}):
+                   {"Image": img, "Buffer Size": 0.01}, {"Image": img, "Buffer Size": 0.0}):
         out = run.run_group(group, inputs, output="Image")
         assert np.isfinite(out).all(), inputs.keys()
 
@@ -268,3 +268,31 @@ def test_glare_is_resolution_independent(nodes):
     big = run.run_group(group, {"Image": _highlights(2 * h, 2 * w)}, output="Glare")[..., :3]
     up = image.resample(small, 2 * h, 2 * w)
     assert np.abs(big - up).sum() <= GLARE_RESOLUTION_L1 * np.abs(big).sum()
+
+
+#: Z Defocus at two sizes: the group changes between them no more than the numpy core
+#: does (it equals the core at sizes even at every octave), within this many dB.
+DOF_RESOLUTION_SLACK_DB = 0.5
+
+
+def test_defocus_is_as_resolution_independent_as_the_core(nodes):
+    from addon.bench import dof as scenes
+    from addon.core import dof
+    from addon.core.image import area_downsample
+
+    api, _, run = nodes
+    sockets = {"Focal Length": 50.0, "Sensor Width": 36.0, "F-Stop": 1.0,
+               "Focus Distance": 5.0, "Max Blur": scenes.SETTINGS["max_blur"]}
+    group = api.ensure_node_group("RTFX Z Defocus", width=512, **scenes.SETTINGS)
+    change = {}
+    for label in ("group", "core"):
+        out = {}
+        for h, w in ((128, 256), (256, 512)):
+            image, depth = scenes.scene(h, w)
+            if label == "group":
+                out[w] = run.run_group(group, {"Image": image, "Depth": depth, **sockets})
+            else:
+                out[w] = dof.apply(image, {"depth": depth}, **scenes.SETTINGS)
+            out[w] = out[w][..., :3]
+        change[label] = scenes.psnr(area_downsample(out[512], 128, 256), out[256])
+    assert change["group"] >= change["core"] - DOF_RESOLUTION_SLACK_DB
