@@ -3,7 +3,9 @@
 Each row is a group's (or built-in node's) compositor cost beyond a pass-through
 tree (Image node straight to the output): each render of a tree is paired with a
 render of the pass-through just before it, and the row is the median of those
-differences (a busy machine slows both of a pair alike). Outputs are uncompressed
+differences (a busy machine slows both of a pair alike). All trees but Defocus
+(too slow to repeat) are measured in interleaved rounds, so that a slow spell
+falls on a group and the built-in it is compared with alike. Outputs are uncompressed
 32-bit EXR (``exr_codec = 'NONE'``: compressing different content would skew the
 comparison). A socket value is nudged between runs so that no result can be
 reused. The ``error`` of an RTFX row is the group's output against the numpy core
@@ -56,42 +58,51 @@ def _hdr_scene(height, width):
     return img
 
 
-class _PassThrough:
-    """The pass-through tree of one frame size, rendered before each measured render."""
+class _Rounds:
+    """Trees of one frame size measured in rounds: a round renders every tree once,
+    each right after a render of the pass-through tree, and a tree's cost is the
+    median of its differences. Interleaved, a slow spell of the machine falls on
+    every tree of a comparison alike."""
 
     def __init__(self, image):
-        h, w = image.shape[:2]
-        self.scratch = runner.Scratch(w, h)
-        tree = self.scratch.tree
-        tree.links.new(self.scratch.source("Image", image), compat.output_socket(tree))
-        self.times = []
+        self.image = image
+        self.base = self._scratch()
+        tree = self.base.tree
+        tree.links.new(self.base.source("Image", image), compat.output_socket(tree))
+        self.base_times, self.trees = [], {}
 
-    def render(self):
-        seconds = self.scratch.render()[1]
-        self.times.append(seconds)
-        return seconds
+    def _scratch(self):
+        h, w = self.image.shape[:2]
+        return runner.Scratch(w, h)
+
+    def add(self, key, build, nudge=None):
+        """Measure the tree made by ``build(scratch, src) -> (node, output)``; ``nudge(node,
+        i)`` changes a socket before render ``i`` so that no result can be reused."""
+        scratch = self._scratch()
+        node, out = build(scratch, scratch.source("Image", self.image))
+        scratch.tree.links.new(out, compat.output_socket(scratch.tree))
+        self.trees[key] = (scratch, node, nudge)
+
+    def run(self, repeats):
+        """``{key: (median cost in seconds, last result)}``; the first round, which loads
+        images and compiles, is not counted."""
+        costs = {key: [] for key in self.trees}
+        results = {}
+        for i in range(repeats + 1):
+            for key, (scratch, node, nudge) in self.trees.items():
+                if nudge is not None:
+                    nudge(node, i)
+                before = self.base.render()[1]
+                results[key], seconds = scratch.render()
+                if i:
+                    self.base_times.append(before)
+                    costs[key].append(seconds - before)
+        return {key: (max(statistics.median(c), 0.0), results[key]) for key, c in costs.items()}
 
     def close(self):
-        self.scratch.close()
-
-
-def _timed(build, inputs, repeats, base, nudge=None):
-    """Median cost beyond ``base`` (a :class:`_PassThrough`) of a tree made by
-    ``build(scratch, src) -> (node, output)``, and its last result."""
-    h, w = inputs["Image"].shape[:2]
-    with runner.Scratch(w, h) as scratch:
-        src = scratch.source("Image", inputs["Image"])
-        node, out = build(scratch, src)
-        scratch.tree.links.new(out, compat.output_socket(scratch.tree))
-        costs, result = [], None
-        for i in range(repeats + 1):
-            if nudge is not None:
-                nudge(node, i)
-            before = base.render()
-            result, seconds = scratch.render()
-            if i:  # the first render loads images and compiles: not counted
-                costs.append(seconds - before)
-    return max(statistics.median(costs), 0.0), result
+        for scratch, _, _ in self.trees.values():
+            scratch.close()
+        self.base.close()
 
 
 def _group(name, values, extra=None, output="Image", **variant):
@@ -224,88 +235,107 @@ def _ratio(a, b):
     return f"{a / b:.2f}x" if b > 1e-3 else "n/a (below the noise of a run)"
 
 
-def _measure(img, depth, repeats, base, quick):
+def _filter_values(effect):
+    return {p.label: p.default for p in effect.params}
+
+
+FILTER_GROUPS = (("RTFX Edges", filters.EDGES, filters.apply_edges),
+                 ("RTFX Illustration", filters.ILLUSTRATION, filters.apply_illustration),
+                 ("RTFX Camera", filters.CAMERA, filters.apply_camera),
+                 ("RTFX Projector", filters.PROJECTOR, filters.apply_projector))
+
+
+def _add_trees(rounds, width, depth):
+    """Every measured tree but Defocus (too slow to repeat), in one set of rounds."""
+    strength = _nudge_socket("Strength", 0.5)
+    rounds.add("glare", _group("RTFX Glare", {"Streaks": 4}, streaks=4), strength)
+    rounds.add("glare fixed", _tree(builder.ensure(glare_spec.fixed_part_spec()), {}), strength)
+    for kind in ("BLOOM", "STREAKS"):
+        rounds.add(kind, _builtin("CompositorNodeGlare", _glare_setup(kind)),
+                   _nudge_socket("Threshold", 1.0) if compat.IS_5X else None)
+    rounds.add("dof", _group("RTFX Z Defocus", _dof_sockets(width), extra={"Depth": depth},
+                             width=width, max_blur=DEFOCUS_BLUR_PX / width),
+               _nudge_socket("F-Stop", 0.5))
+    for name, effect, _ in FILTER_GROUPS:
+        rounds.add(name, _group(name, _filter_values(effect)))
+    offset = filters.THICKNESS.default * width / 2.0
+    rounds.add("edge taps", _tree(builder.ensure(_edge_taps_spec(offset)), {}),
+               _nudge_socket("Offset", offset))
+    rounds.add("SOBEL", _builtin("CompositorNodeFilter",
+                                 lambda n: compat.set_option(n, "filter_type", "SOBEL")))
+    return offset
+
+
+def _dof_settings(width):
+    return {"focal_length": 50.0, "f_stop": 0.5, "focus_distance": 5.0,
+            "max_blur": DEFOCUS_BLUR_PX / width}
+
+
+def _dof_sockets(width):
+    return {"Focal Length": 50.0, "F-Stop": 0.5, "Focus Distance": 5.0,
+            "Max Blur": DEFOCUS_BLUR_PX / width}
+
+
+def _measure(img, depth, repeats, quick):
     h, w = img.shape[:2]
     size = f"{w}x{h}"
-    rows = []
-
-    def timed(build, nudge=None, n=repeats):
-        return _timed(build, {"Image": img}, n, base, nudge)
-
-    # Glare: glow + 4 streaks, beside Bloom and Streaks at High quality.
-    t_glare, out = timed(_group("RTFX Glare", {"Streaks": 4}, streaks=4),
-                         _nudge_socket("Strength", 0.5))
+    rounds = _Rounds(img)
+    try:
+        offset = _add_trees(rounds, w, depth)
+        got = rounds.run(repeats)
+        base = statistics.median(rounds.base_times)
+    finally:
+        rounds.close()
+    slow = _Rounds(img)
+    try:
+        slow.add("DEFOCUS", _builtin("CompositorNodeDefocus", _defocus_setup,
+                                     extra={"Z": depth}))
+        got.update(slow.run(repeats if quick else 1))
+    finally:
+        slow.close()
+    cost = {key: value[0] for key, value in got.items()}
+    bloom, streaks = cost["BLOOM"], cost["STREAKS"]
+    rows = [_row("pass-through", "blender: Image -> output", base, size,
+                 note="baseline: the other rows are costs beyond it")]
     ref, _ = glare.glare(img, streaks=4)
-    t_fixed, _ = timed(_tree(builder.ensure(glare_spec.fixed_part_spec()), {}),
-                       _nudge_socket("Strength", 0.5))
-    builtin = {}
-    for kind in ("BLOOM", "STREAKS"):
-        builtin[kind], _ = timed(_builtin("CompositorNodeGlare", _glare_setup(kind)),
-                                 _nudge_socket("Threshold", 1.0) if compat.IS_5X else None)
-    bloom, streaks = builtin["BLOOM"], builtin["STREAKS"]
-    rows.append(_row("glare", "node group", t_glare, size, _errors(out, ref),
-                     f"RTFX Glare, glow + 4 streaks, defaults: {_ratio(t_glare, bloom)} "
-                     f"Bloom High (target <= 0.25x), {_ratio(t_glare, streaks)} Streaks "
+    rows.append(_row("glare", "node group", cost["glare"], size, _errors(got["glare"][1], ref),
+                     f"RTFX Glare, glow + 4 streaks, defaults: {_ratio(cost['glare'], bloom)} "
+                     f"Bloom High (target <= 0.25x), {_ratio(cost['glare'], streaks)} Streaks "
                      "High (target <= 0.1x)"))
-    rows.append(_row("glare", "fixed part", t_fixed, size, note=(
+    rows.append(_row("glare", "fixed part", cost["glare fixed"], size, note=(
         "RTFX Glare without glow or streaks (bright pass, buffer, upscale, composite): "
-        f"{_ratio(t_fixed, bloom)} Bloom High, {_ratio(t_fixed, streaks)} Streaks High")))
+        f"{_ratio(cost['glare fixed'], bloom)} Bloom High, "
+        f"{_ratio(cost['glare fixed'], streaks)} Streaks High")))
     rows.append(_row("glare", "blender: Glare Bloom High", bloom, size))
     rows.append(_row("glare", "blender: Glare Streaks High", streaks, size))
 
-    # Defocus with a 32 px largest blur radius.
-    settings = {"focal_length": 50.0, "f_stop": 0.5, "focus_distance": 5.0,
-                "max_blur": DEFOCUS_BLUR_PX / w}
-    sockets = {"Focal Length": 50.0, "F-Stop": 0.5, "Focus Distance": 5.0,
-               "Max Blur": DEFOCUS_BLUR_PX / w}
-    t_dof, out = timed(_group("RTFX Z Defocus", sockets, extra={"Depth": depth},
-                              width=w, max_blur=DEFOCUS_BLUR_PX / w),
-                       _nudge_socket("F-Stop", 0.5))
-    ref = dof.apply(img, {"depth": depth}, **settings)
-    t_def, _ = timed(_builtin("CompositorNodeDefocus", _defocus_setup, extra={"Z": depth}),
-                     n=repeats if quick else 1)
+    ref = dof.apply(img, {"depth": depth}, **_dof_settings(w))
+    t_dof, t_def = cost["dof"], cost["DEFOCUS"]
     share = f"1/{t_def / t_dof:.0f}" if t_dof > 1e-3 else "n/a"
-    rows.append(_row("dof", "node group", t_dof, size, _errors(out, ref),
+    rows.append(_row("dof", "node group", t_dof, size, _errors(got["dof"][1], ref),
                      f"RTFX Z Defocus, largest blur {DEFOCUS_BLUR_PX} px: {share} of Defocus "
                      "(target <= 1/30)"))
     rows.append(_row("dof", f"blender: Defocus max blur {DEFOCUS_BLUR_PX}", t_def, size,
                      note="Z buffer, f/0.5"))
 
-    # Filters; Edges beside Filter Sobel.
-    t_sobel, _ = timed(_builtin("CompositorNodeFilter",
-                                lambda n: compat.set_option(n, "filter_type", "SOBEL")))
-    for name, effect, fn in (("RTFX Edges", filters.EDGES, filters.apply_edges),
-                             ("RTFX Illustration", filters.ILLUSTRATION,
-                              filters.apply_illustration),
-                             ("RTFX Camera", filters.CAMERA, filters.apply_camera),
-                             ("RTFX Projector", filters.PROJECTOR, filters.apply_projector)):
-        values = {p.label: p.default for p in effect.params}
-        t, out = timed(_group(name, values))
+    sobel = cost["SOBEL"]
+    for name, effect, fn in FILTER_GROUPS:
+        values = _filter_values(effect)
         ref = fn(img, {}, **{p.name: v for p, v in zip(effect.params, values.values(),
                                                        strict=True)})
         note = name if effect is not filters.EDGES else (
-            f"{name}: {_ratio(t, t_sobel)} Filter Sobel (target <= 3x)")
-        rows.append(_row(effect.name, "node group", t, size, _errors(out, ref), note))
-    offset = filters.THICKNESS.default * w / 2.0
-    t_taps, _ = timed(_tree(builder.ensure(_edge_taps_spec(offset)), {}),
-                      _nudge_socket("Offset", offset))
-    rows.append(_row("edges", "fixed part", t_taps, size, note=(
+            f"{name}: {_ratio(cost[name], sobel)} Filter Sobel (target <= 3x)")
+        rows.append(_row(effect.name, "node group", cost[name], size,
+                         _errors(got[name][1], ref), note))
+    rows.append(_row("edges", "fixed part", cost["edge taps"], size, note=(
         f"the edge formula's four samples alone (Translate +-{offset:.1f} px, bilinear, "
-        f"summed): {_ratio(t_taps, t_sobel)} Filter Sobel")))
-    rows.append(_row("edges", "blender: Filter Sobel", t_sobel, size))
+        f"summed): {_ratio(cost['edge taps'], sobel)} Filter Sobel")))
+    rows.append(_row("edges", "blender: Filter Sobel", sobel, size))
     return rows
 
 
 def run(quick=False):
     h, w = (108, 192) if quick else (1080, 1920)
-    repeats = 2 if quick else 5
-    img = _hdr_scene(h, w)
-    base = _PassThrough(img)
-    try:
-        rows = _measure(img, _depth(h, w), repeats, base, quick)
-    finally:
-        base.close()
-    rows.insert(0, _row("pass-through", "blender: Image -> output",
-                        statistics.median(base.times), f"{w}x{h}",
-                        note="baseline: the other rows are costs beyond it"))
+    repeats = 2 if quick else 7
+    rows = _measure(_hdr_scene(h, w), _depth(h, w), repeats, quick)
     return rows + _resolution_change(h, w)
