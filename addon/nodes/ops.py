@@ -13,6 +13,7 @@ CAMERA_INPUTS = {
     "Focal Length": "focal_length",
     "Sensor Width": "sensor_width",
     "Sensor Fit": "sensor_fit",
+    "Orthographic": "ortho",
     "F-Stop": "f_stop",
     "Focus Distance": "focus_distance",
 }
@@ -25,6 +26,7 @@ CAMERA_DRIVERS = {
     "Sensor Width": ("h if fit == 2 else w",
                      {"w": "sensor_width", "h": "sensor_height", "fit": "sensor_fit"}),
     "Sensor Fit": ("v", {"v": "sensor_fit"}),
+    "Orthographic": ("v == 1", {"v": "type"}),  # PERSP 0, ORTHO 1, PANO 2
     "F-Stop": ("v", {"v": "dof.aperture_fstop"}),
     "Focus Distance": ("v", {"v": "dof.focus_distance"}),
 }
@@ -118,7 +120,9 @@ def fill_camera(scene, node):
     lens = camera.lens_settings(scene)
     if not lens:
         return False
-    lens["sensor_fit"] = SENSOR_FITS.index(camera.lens_extra(scene)["sensor_fit"])
+    extra = camera.lens_extra(scene)
+    lens["sensor_fit"] = SENSOR_FITS.index(extra["sensor_fit"])
+    lens["ortho"] = extra["ortho"]
     for socket, key in CAMERA_INPUTS.items():
         if socket in node.inputs:
             node.inputs[socket].default_value = lens[key]

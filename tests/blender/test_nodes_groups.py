@@ -226,6 +226,18 @@ def test_defocus_close_to_core(nodes, near_blur, fit):
         assert err.mean() <= 0.1 * blurred
 
 
+def test_defocus_orthographic_camera_does_not_blur(nodes):
+    from addon.core import dof
+
+    api, _, run = nodes
+    img, depth, settings, sockets = _dof_inputs()
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, **settings)
+    out = run.run_group(group, {"Image": img, "Depth": depth, **sockets, "Orthographic": True})
+    ref = dof.apply(img, {"depth": depth}, ortho=True, **settings)
+    assert np.abs(ref[..., :3] - img[..., :3]).max() == 0.0
+    assert np.abs(out[..., :3] - img[..., :3]).max() <= 1e-6 * np.abs(img).max()
+
+
 def test_defocus_hard_inputs_are_finite(nodes):
     api, _, run = nodes
     img, depth, settings, sockets = _dof_inputs()

@@ -69,6 +69,10 @@ def test_sync_camera_follows_sensor_fit_and_off_axis_focus_object(bpy, registere
         depth = camera.focus_distance(cam)
         assert depth < (target.location - cam.location).length - 0.1  # off the view axis
         assert node.inputs["Focus Distance"].default_value == pytest.approx(depth, rel=1e-5)
+    assert not node.inputs["Orthographic"].default_value
+    cam.data.type = "ORTHO"
+    scene.frame_set(1)
+    assert node.inputs["Orthographic"].default_value
 
 
 def test_sync_camera_without_camera_cancels(bpy, registered):

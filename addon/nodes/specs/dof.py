@@ -5,8 +5,8 @@ levels built (the core's :func:`levels_needed` of the largest blur radius in
 pixels, which depends on the render width: :func:`variant` takes it), and
 ``near`` (whether the near-field spread is built at all). The camera inputs are
 plain sockets (an operator fills them from the scene camera and can drive them),
-Sensor Fit included: the sensor spans the larger image side (Auto), the width or
-the height.
+Sensor Fit included (the sensor spans the larger image side, the width or the
+height), and Orthographic (no depth blur).
 """
 
 from ...core import dof as core
@@ -14,7 +14,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 12
+VERSION = 13
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
@@ -46,6 +46,7 @@ def _radius(g):
     # NaN and +Inf depth are background; z <= f (z = 0, -Inf) counts as z = f.
     z = g.max(f, g.min(1e20, g.mul("in.Depth", 1000.0)))
     c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))
+    c = g.mul(c, g.sub(1.0, "in.Orthographic"))  # an orthographic camera: no depth blur
     limit = g.mul("in.Max Blur", common.to_pixels(g, 1.0, "in.Image", "X"))
     r = g.math("MINIMUM", limit, g.max(g.mul(limit, -1.0), g.mul(c, 0.5)))
     return r, limit
@@ -228,6 +229,8 @@ def spec(*, levels=3, near=False):
                 doc="The camera's Sensor Fit: " + ", ".join(
                     f"{i} {fit.title()}" for i, fit in enumerate(core.SENSOR_FITS))
                 + " (Auto: the larger side; Vertical: Sensor Width is the sensor height)"))
+            inputs.append(socket("Orthographic", "BOOLEAN", default=False,
+                                 doc="The camera is orthographic: no depth blur"))
     return g.spec(
         NAME, version=VERSION, inputs=inputs,
         outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
