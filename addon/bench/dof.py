@@ -152,9 +152,10 @@ def _lens_scene(scene, width, height):
     return scene.camera
 
 
-def _defocus(scene, exr_path, size, blur_max, folder):
-    """Blender's Defocus node (Z buffer, the scene camera, ``LENS`` f-stop) on the
-    pinhole EXR; returns ``(pixels, seconds)``."""
+def _composite(scene, exr_path, size, folder, add_node):
+    """Composite the pinhole EXR (image and Z) through the node ``add_node(tree, temp)
+    -> (node, depth input name)`` makes; returns ``(pixels, seconds)``, the seconds
+    including the EXR's load."""
     import bpy
 
     from .. import compat
@@ -171,11 +172,9 @@ def _defocus(scene, exr_path, size, blur_max, folder):
         source = tree.nodes.new("CompositorNodeImage")
         source.image = image
         source.layer = bpy.context.view_layer.name
-        node = tree.nodes.new("CompositorNodeDefocus")
-        node.use_zbuffer, node.f_stop, node.blur_max, node.scene = True, LENS["f_stop"], \
-            blur_max, temp
+        node, depth_input = add_node(tree, temp)
         tree.links.new(compat.find_socket(source.outputs, "Combined"), node.inputs["Image"])
-        tree.links.new(compat.find_socket(source.outputs, "Depth"), node.inputs["Z"])
+        tree.links.new(compat.find_socket(source.outputs, "Depth"), node.inputs[depth_input])
         tree.links.new(node.outputs["Image"], compat.output_socket(tree))
         temp.render.filepath = os.path.join(folder, "defocus.exr")
         started = time.perf_counter()
@@ -186,13 +185,41 @@ def _defocus(scene, exr_path, size, blur_max, folder):
         bpy.data.images.remove(image)
 
 
+def _defocus_node(blur_max):
+    """Blender's Defocus node: Z buffer, the scene camera, the ``LENS`` f-stop."""
+    def add(tree, temp):
+        node = tree.nodes.new("CompositorNodeDefocus")
+        node.use_zbuffer, node.f_stop, node.blur_max, node.scene = True, LENS["f_stop"], \
+            blur_max, temp
+        return node, "Z"
+    return add
+
+
+def _group_node(width, blur_max):
+    """The RTFX Z Defocus group with the ``LENS`` camera and horizontal sensor fit."""
+    def add(tree, temp):
+        from .. import api, compat
+
+        group = api.ensure_node_group("RTFX Z Defocus", width=width, max_blur=blur_max / width)
+        node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
+        node.node_tree = group
+        values = {"Focal Length": LENS["focal_length"], "Sensor Width": LENS["sensor_width"],
+                  "Sensor Fit": 1, "F-Stop": LENS["f_stop"],
+                  "Focus Distance": LENS["focus_distance"], "Max Blur": blur_max / width}
+        for name, value in values.items():
+            node.inputs[name].default_value = value
+        return node, "Depth"
+    return add
+
+
 def thin_lens_rows(folder, *, width=640, height=360, pinhole_samples=32, lens_samples=256,
                    blur_max_px=32):
     """The pinhole frame and its Z pass through RTFX and through Blender's Defocus,
     against the same frame rendered by Cycles with a real thin lens (same seed),
     PSNR after the tone map. Starts a new empty Blender file; renders into ``folder``.
     Measured here at 640x360 (32 and 256 samples, bpy 5.0.1): nothing 22.4 dB, Defocus
-    31.0 dB in 1.6 s, RTFX fast 32.1 dB in 0.025 s (32.8 with near blur 0.5), reference
+    31.0 dB in 1.6-2.3 s, the RTFX Z Defocus group 32.1 dB in 0.15 s (both with the
+    EXR's load), RTFX fast 32.1 dB in 0.025-0.04 s (32.8 with near blur 0.5), reference
     35.6 dB."""
     import bpy
 
@@ -208,13 +235,19 @@ def thin_lens_rows(folder, *, width=640, height=360, pinhole_samples=32, lens_sa
     camera.data.dof.use_dof, scene.cycles.samples = True, lens_samples
     lens = render_frame(scene, scene.frame_current, ["image"], os.path.join(folder, "lens"))[0]
     truth, image, depth = lens["image"][..., :3], pin["image"][..., :3], pin["depth"]
-    defocused, t_defocus = _defocus(scene, pin_exr, (width, height), blur_max_px, folder)
+    defocused, t_defocus = _composite(scene, pin_exr, (width, height), folder,
+                                      _defocus_node(blur_max_px))
+    grouped, t_group = _composite(scene, pin_exr, (width, height), folder,
+                                  _group_node(width, blur_max_px))
     settings = dict(LENS, max_blur=blur_max_px / width)
     rows = [{"effect": "dof", "path": "none (pinhole)", "seconds": 0.0, "size": size,
              "error": {"psnr_db": psnr(image, truth)}, "note": "against Cycles thin lens"},
             {"effect": "dof", "path": f"blender: Defocus max blur {blur_max_px}",
              "seconds": t_defocus, "size": size,
              "error": {"psnr_db": psnr(defocused[..., :3], truth)},
+             "note": "compositor on the pinhole EXR, including its load"},
+            {"effect": "dof", "path": "RTFX Z Defocus node group", "seconds": t_group,
+             "size": size, "error": {"psnr_db": psnr(grouped[..., :3], truth)},
              "note": "compositor on the pinhole EXR, including its load"}]
     for path, near in (("fast", 0.0), ("fast + near blur 0.5", 0.5)):
         t, out = timed(lambda n=near: dof.apply(image, {"depth": depth}, near_blur=n,

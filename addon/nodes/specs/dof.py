@@ -7,6 +7,13 @@ pixels, which depends on the render width: :func:`variant` takes it), and
 plain sockets (an operator fills them from the scene camera and can drive them),
 Sensor Fit included (the sensor spans the larger image side, the width or the
 height), and Orthographic (no depth blur).
+
+Octaves are exact 2x2 halvings while their sizes stay even, and then equal the core
+to float rounding. A halving to an odd size is rounded up to even instead (Blender
+places an odd-sized buffer half a texel off), which the core does not do: at
+1920x1080 only the third octave (135 rows) is odd, 69 dB against the core; where
+the first octave is odd (heights of 2 mod 4, such as 90) the mean difference
+reaches 15% of the image's mean.
 """
 
 from ...core import dof as core
