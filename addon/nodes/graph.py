@@ -165,6 +165,12 @@ class Graph:
         return f"{key}.Value"
 
     # --- images (compositor) ----------------------------------------------------
+    def set_alpha(self, image, alpha):
+        """``image`` with its alpha replaced by ``alpha`` (Set Alpha, Replace Alpha)."""
+        key = self.node("CompositorNodeSetAlpha", {"Image": image, "Alpha": alpha},
+                        options={"alpha_mode": "REPLACE_ALPHA"})
+        return f"{key}.Image"
+
     def translate(self, image, x, y, *, extension="EXTEND", interpolation="BILINEAR"):
         key = self.node(
             "CompositorNodeTranslate", {"Image": image, "X": x, "Y": y},

@@ -129,9 +129,7 @@ def _whole_pass_spec(k, alpha):
             a_sum = g.mul(g.separate(terms[0][0])[3], terms[0][1])
             for img, w in terms[1:]:
                 a_sum = g.math("MULTIPLY_ADD", g.separate(img)[3], w, a_sum)
-            key = g.node("CompositorNodeSetAlpha", {"Image": rgb, "Alpha": a_sum},
-                         options={"alpha_mode": "REPLACE_ALPHA"})
-            rgb = f"{key}.Image"
+            rgb = g.set_alpha(rgb, a_sum)
         g.link(rgb, "out.Image")
     return g.spec(
         f".RTFX Kawase Pass {k}{' RGBA' if alpha else ''}", version=1,
@@ -147,6 +145,15 @@ def whole_pass(g: Graph, image, k, *, alpha=False):
     ``alpha``, alpha too (a weight carried in alpha is blurred like its colour)."""
     key = g.group(_whole_pass_spec(int(k), bool(alpha) and k > 0), {"Image": image})
     return f"{key}.Image"
+
+
+def add_strength(g: Graph, delta, rgb):
+    """Link ``out.Image`` = rgb + Strength * delta (Vector Math, three channels per
+    node) with the group image's own alpha, sanitised."""
+    out = g.node("ShaderNodeVectorMath", {"#0": delta, "#1": "in.Strength", "#2": rgb},
+                 props={"operation": "MULTIPLY_ADD"})
+    alpha = g.sanitize(g.separate("in.Image")[3])
+    g.link(g.set_alpha(f"{out}.Vector", alpha), "out.Image")
 
 
 def to_pixels(g: Graph, relative, image, axis="Y"):

@@ -131,9 +131,7 @@ def _packed(g, image, weight):
     """``(image.rgb * weight, weight)`` in one RGBA image: the weight rides in alpha
     and each pass blurs both."""
     colour = common.scale_colour(g, image, g.combine(weight, weight, weight, 1.0))
-    key = g.node("CompositorNodeSetAlpha", {"Image": colour, "Alpha": weight},
-                 options={"alpha_mode": "REPLACE_ALPHA"})
-    return f"{key}.Image"
+    return g.set_alpha(colour, weight)
 
 
 def _levels(g, scaled, minima, n):
@@ -181,17 +179,13 @@ def _near_layer(g, near_r, scaled, n):
 def spec(*, levels=3, near=False):
     g = Graph()
     alpha = g.sanitize(g.separate("in.Image")[3])
-    key = g.node("CompositorNodeSetAlpha", {"Image": g.vsanitize("in.Image"), "Alpha": alpha},
-                 options={"alpha_mode": "REPLACE_ALPHA"})
-    sharp = f"{key}.Image"
+    sharp = g.set_alpha(g.vsanitize("in.Image"), alpha)
     signed, limit = _radius(g)
     radius = g.math("ABSOLUTE", signed)
     top = core.level_spec(levels)[0]
     # The radius rides in the pyramid's alpha (the sharp frame keeps its own): one
     # resampling per octave gives both the octave's colour and its mean radius r_o.
-    key = g.node("CompositorNodeSetAlpha", {"Image": sharp, "Alpha": radius},
-                 options={"alpha_mode": "REPLACE_ALPHA"})
-    scaled = _pyramid(g, f"{key}.Image", top)
+    scaled = _pyramid(g, g.set_alpha(sharp, radius), top)
     minima = _min_pyramid(g, g.combine(radius, radius, radius, 1.0), top)
     lv = _levels(g, scaled, minima, levels)
     blend, octave = lv[levels], top

@@ -51,15 +51,8 @@ def _spec(name, effect, g):
 
 
 def _vfinish(g, rgb, look):
-    """out.rgb = rgb + Strength * (look - rgb), alpha from the (sanitised) image:
-    Vector Math, three channels per node."""
-    out = g.node("ShaderNodeVectorMath",
-                 {"#0": g.vmath("SUBTRACT", look, rgb), "#1": "in.Strength", "#2": rgb},
-                 props={"operation": "MULTIPLY_ADD"})
-    alpha = g.sanitize(g.separate("in.Image")[3])
-    key = g.node("CompositorNodeSetAlpha", {"Image": f"{out}.Vector", "Alpha": alpha},
-                 options={"alpha_mode": "REPLACE_ALPHA"})
-    g.link(f"{key}.Image", "out.Image")
+    """out.rgb = rgb + Strength * (look - rgb), alpha from the (sanitised) image."""
+    common.add_strength(g, g.vmath("SUBTRACT", look, rgb), rgb)
 
 
 def _edges_or_illustration(name, effect, pale):

@@ -231,12 +231,7 @@ def _composite(g, glare, rgb):
     frame_size = common.size_of(g, "in.Image")
     frame = common.onto(g, rgb, common.magnify(g, glare, frame_size))
     g.link(frame, "out.Glare")
-    alpha = g.sanitize(g.separate("in.Image")[3])
-    comp = g.node("ShaderNodeVectorMath", {"#0": frame, "#1": "in.Strength", "#2": rgb},
-                  props={"operation": "MULTIPLY_ADD"})
-    key = g.node("CompositorNodeSetAlpha", {"Image": f"{comp}.Vector", "Alpha": alpha},
-                 options={"alpha_mode": "REPLACE_ALPHA"})
-    g.link(f"{key}.Image", "out.Image")
+    common.add_strength(g, frame, rgb)
 
 
 def spec(*, streaks=4, glow_passes=5, halvings=2):
