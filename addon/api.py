@@ -19,6 +19,7 @@ from . import compat
 from .core.params import GLARE_WEIGHT_AOV
 from .nodes import builder
 from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
+from .nodes.specs import dof as dof_spec
 
 GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
@@ -57,15 +58,6 @@ def _socket_name(group, key):
         if name.lower().replace(" ", "_").replace("-", "_") == key.lower():
             return name
     raise ValueError(f"{group.name}: no input {key!r} (inputs: {', '.join(names)})")
-
-
-def _sensor_fit_code(fit):
-    """The Z Defocus Sensor Fit input for a camera's ``sensor_fit`` name."""
-    from .core.dof import SENSOR_FITS
-
-    if fit.upper() not in SENSOR_FITS:
-        raise ValueError(f"sensor_fit: must be one of {', '.join(SENSOR_FITS)}, got {fit!r}")
-    return SENSOR_FITS.index(fit.upper())
 
 
 def _render_layers(tree):
@@ -119,7 +111,7 @@ def add_effect(scene, name, **inputs):
         if key in STRUCTURAL:
             continue
         if key == "sensor_fit" and isinstance(value, str):
-            value = _sensor_fit_code(value)
+            value = dof_spec.sensor_fit_code(value)
         values[_socket_name(group, key)] = value
     made_tree = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)

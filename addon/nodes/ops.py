@@ -5,6 +5,7 @@ from the scene camera. Thin: the work is :mod:`addon.api`; errors are reported."
 import bpy
 
 from .. import api, camera, compat
+from .specs import dof as dof_spec
 
 EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
 
@@ -115,13 +116,11 @@ def defocus_nodes(tree):
 
 def fill_camera(scene, node):
     """Copy the scene camera's lens into a Z Defocus node; False without a camera."""
-    from ..core.dof import SENSOR_FITS
-
     lens = camera.lens_settings(scene)
     if not lens:
         return False
     extra = camera.lens_extra(scene)
-    lens["sensor_fit"] = SENSOR_FITS.index(extra["sensor_fit"])
+    lens["sensor_fit"] = dof_spec.sensor_fit_code(extra["sensor_fit"])
     lens["ortho"] = extra["ortho"]
     for socket, key in CAMERA_INPUTS.items():
         if socket in node.inputs:
@@ -133,6 +132,7 @@ def drive_camera(scene, node):
     """Drivers that keep a Z Defocus node's camera inputs equal to the scene camera
     (the focus object's distance when one is set)."""
     cam = scene.camera
+    target = cam.data.dof.focus_object
     for socket, (expression, paths) in CAMERA_DRIVERS.items():
         if socket not in node.inputs:
             continue
@@ -140,7 +140,6 @@ def drive_camera(scene, node):
         sock.driver_remove("default_value")
         drv = sock.driver_add("default_value").driver
         drv.type = "SCRIPTED"
-        target = cam.data.dof.focus_object
         if socket == "Focus Distance" and target is not None:
             expression = FOCUS_OBJECT_DEPTH
             for name, (which, channel) in FOCUS_OBJECT_CHANNELS.items():

@@ -35,6 +35,15 @@ def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, *
     return {"levels": max(1, int(levels)), "near": bool(near_blur)}
 
 
+def sensor_fit_code(fit):
+    """The ``Sensor Fit`` input's value for a camera's sensor fit name ("AUTO",
+    "HORIZONTAL", "VERTICAL", any case)."""
+    if str(fit).upper() not in core.SENSOR_FITS:
+        raise ValueError(f"sensor_fit: must be one of {', '.join(core.SENSOR_FITS)}, "
+                         f"got {fit!r}")
+    return core.SENSOR_FITS.index(str(fit).upper())
+
+
 def _radius(g):
     """Signed blur radius in pixels (near negative), clamped to Max Blur * W."""
     f = g.max(1e-3, "in.Focal Length")
