@@ -8,16 +8,13 @@ linear already; 8-bit files tagged sRGB are decoded with the sRGB curve.
 """
 
 import os
-import struct
 import tempfile
 
 import numpy as np
 
 from .. import compat
 from .enable import PASSES
-
-EXR_MAGIC = b"\x76\x2f\x31\x01"
-_HEADER_LIMIT = 1 << 20  # headers are small; refuse to read megabytes looking for one
+from .exr_check import check, is_exr
 
 
 class ExrHeader:
@@ -51,65 +48,15 @@ class ExrHeader:
 
 
 def read_exr_header(path):
-    """Parse the header(s) of the OpenEXR file ``path``; ValueError if it is not one.
+    """The structure of the OpenEXR file ``path``, checked against its size (see
+    :mod:`.exr_check`), as an :class:`ExrHeader`; ValueError if it is not sound.
 
-    Multi-part files (Blender 5 writes one part per pass) are read part by part and
-    their channels collected."""
-    with open(path, "rb") as f:
-        data = f.read(_HEADER_LIMIT)
-    if data[:4] != EXR_MAGIC:
-        raise ValueError(f"{path}: not an OpenEXR file")
-    (flags,) = struct.unpack_from("<i", data, 4)
-    multipart = bool(flags & 0x1000)
-    pos, channels, window = 8, [], None
-    try:
-        while True:
-            attrs, pos = _read_attributes(data, pos)
-            channels += attrs.get("channels", [])
-            window = window or attrs.get("dataWindow")
-            if not multipart or data[pos] == 0:
-                break
-    except (ValueError, IndexError, struct.error) as exc:
-        raise ValueError(f"{path}: damaged OpenEXR header ({exc})") from None
-    if window is None or not channels:
-        raise ValueError(f"{path}: OpenEXR header without channels or data window")
-    x0, y0, x1, y1 = window
-    return ExrHeader(x1 - x0 + 1, y1 - y0 + 1, channels)
-
-
-def _read_attributes(data, pos):
-    """One header's attributes from ``pos``: ``({name: value}, position after it)``."""
-    attrs = {}
-    while True:
-        end = data.index(b"\0", pos)
-        name = data[pos:end].decode("latin-1")
-        if not name:
-            return attrs, end + 1
-        type_end = data.index(b"\0", end + 1)
-        kind = data[end + 1 : type_end]
-        (size,) = struct.unpack_from("<i", data, type_end + 1)
-        value = data[type_end + 5 : type_end + 5 + size]
-        if size < 0 or len(value) != size:
-            raise ValueError("truncated attribute")
-        pos = type_end + 5 + size
-        if name == "channels" and kind == b"chlist":
-            attrs["channels"] = _channel_names(value)
-        elif name == "dataWindow" and kind == b"box2i":
-            attrs["dataWindow"] = struct.unpack("<4i", value)
-
-
-def _channel_names(value):
-    names, pos = [], 0
-    while pos < len(value) and value[pos] != 0:
-        end = value.index(b"\0", pos)
-        names.append(value[pos:end].decode("latin-1"))
-        pos = end + 1 + 16  # pixel type, pLinear + reserved, x/y sampling
-    return names
-
-
-def is_exr(path):
-    with open(path, "rb") as f:
-        return f.read(4) == EXR_MAGIC
+    Multi-part files (Blender 5 writes one part per pass) have their channels
+    collected over all parts."""
+    exr = check(path)
+    part = exr.parts[0]
+    channels = [c.name for p in exr.parts for c in p.channels]
+    return ExrHeader(part.width, part.height, channels)
 
 
 def _srgb_to_linear(x):
