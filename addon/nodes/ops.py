@@ -8,6 +8,15 @@ from .. import api, camera, compat
 from .specs import dof as dof_spec
 
 EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
+GROUP_ITEMS = [(name, name, f"Add {name}") for name in api.group_names()]
+
+#: Editor tree type -> the kind of RTFX groups it takes.
+TREE_KINDS = {tree_type: kind for kind, tree_type in compat.TREE_TYPES.items()}
+
+
+def editor_kind(context):
+    """``"compositor"`` or ``"shader"`` for a node editor showing such a tree, else None."""
+    return TREE_KINDS.get(getattr(context.space_data, "tree_type", ""))
 
 #: Z Defocus input -> the lens setting that fills it.
 CAMERA_INPUTS = {
@@ -78,22 +87,25 @@ class RTFX_OT_add_effect(bpy.types.Operator):
 
 
 class RTFX_OT_add_group_node(bpy.types.Operator):
-    """Add an RTFX node group to the tree being edited"""
+    """Add an RTFX node group to the compositor or shader tree being edited"""
 
     bl_idname = "rtfx.add_group_node"
     bl_label = "Add RTFX Group"
     bl_options = {"REGISTER", "UNDO"}
 
-    effect: bpy.props.EnumProperty(name="Group", items=EFFECT_ITEMS)
+    effect: bpy.props.EnumProperty(name="Group", items=GROUP_ITEMS)
 
     @classmethod
     def poll(cls, context):
-        space = context.space_data
-        return getattr(space, "edit_tree", None) is not None and \
-            space.tree_type == "CompositorNodeTree"
+        return getattr(context.space_data, "edit_tree", None) is not None and \
+            editor_kind(context) is not None
 
     def execute(self, context):
         tree = context.space_data.edit_tree
+        kind = editor_kind(context)
+        if self.effect not in api.group_names(kind):
+            self.report({"ERROR"}, f"{self.effect} is not a {kind} node group")
+            return {"CANCELLED"}
         try:
             group = api.ensure_node_group(self.effect)
         except (ValueError, RuntimeError) as exc:
@@ -101,7 +113,7 @@ class RTFX_OT_add_group_node(bpy.types.Operator):
             return {"CANCELLED"}
         for node in tree.nodes:
             node.select = False
-        node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
+        node = tree.nodes.new(compat.group_node_type(kind))
         node.node_tree = group
         node.location = context.space_data.cursor_location
         node.select = True

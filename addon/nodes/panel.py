@@ -1,5 +1,6 @@
-"""Compositor sidebar panel (category RTFX) and Add-menu entries for the RTFX
-node groups: add effects, sync the camera, and see which passes are enabled and why."""
+"""Compositor sidebar panel (category RTFX) and the RTFX submenu of the Add menu
+(compositor and shader editors, each with its own groups): add effects, sync the
+camera, and see which passes are enabled and why."""
 
 import bpy
 
@@ -44,20 +45,38 @@ class RTFX_PT_nodes(bpy.types.Panel):
         box.label(text=f"{api.GLARE_AOV} AOV: {'on' if aov else 'off'}")
 
 
+class NODE_MT_rtfx_add(bpy.types.Menu):
+    """Add > RTFX: the RTFX groups for the tree being edited"""
+
+    bl_idname = "NODE_MT_rtfx_add"
+    bl_label = "RTFX"
+
+    @classmethod
+    def poll(cls, context):
+        return ops.editor_kind(context) is not None
+
+    def draw(self, context):
+        for name in api.group_names(ops.editor_kind(context)):
+            self.layout.operator(ops.RTFX_OT_add_group_node.bl_idname, text=name).effect = name
+
+
 def draw_add_menu(self, context):
-    if not _is_compositor(context):
+    if ops.editor_kind(context) is None:
         return
-    layout = self.layout
-    layout.separator()
-    for name in api.group_names(compat.COMPOSITOR):
-        layout.operator(ops.RTFX_OT_add_group_node.bl_idname, text=name).effect = name
+    self.layout.separator()
+    self.layout.menu(NODE_MT_rtfx_add.bl_idname)
+
+
+CLASSES = (RTFX_PT_nodes, NODE_MT_rtfx_add)
 
 
 def register():
-    bpy.utils.register_class(RTFX_PT_nodes)
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
     bpy.types.NODE_MT_add.append(draw_add_menu)
 
 
 def unregister():
     bpy.types.NODE_MT_add.remove(draw_add_menu)
-    bpy.utils.unregister_class(RTFX_PT_nodes)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -6,9 +6,8 @@ simulation grid covers, so the images line up without relying on the UV map.
 
 import bpy
 
-from .. import compat
-from ..nodes import builder
-from . import shader_spec
+from .. import api, compat
+from ..nodes.specs import water as water_spec
 
 IMAGE_NODE = "RTFX Water Normal"
 HEIGHT_NODE = "RTFX Water Height"
@@ -16,7 +15,7 @@ GROUP_NODE = "RTFX Water"
 
 
 def ensure_group():
-    return builder.ensure(shader_spec.SPEC)
+    return api.ensure_node_group(water_spec.NAME)
 
 
 def _image_node(nodes, name, image, location):
@@ -97,6 +96,6 @@ def remove(obj):
     s.material = None
     if mat.name in bpy.data.materials:
         bpy.data.materials.remove(mat)
-    group = bpy.data.node_groups.get(shader_spec.SPEC["name"])
+    group = bpy.data.node_groups.get(water_spec.NAME)
     if group is not None and group.users == 0:  # the last water plane is gone
         bpy.data.node_groups.remove(group)

@@ -63,6 +63,7 @@ def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
     assert left == []  # the groups built for the export, nested ones too, are gone again
     names = sorted(api.group_names())
     assert sorted(result["groups"]) == names and len(names) >= 3
+    assert {"RTFX Glare Weight", "RTFX Fresnel", "RTFX Water"} <= set(names)
     assert fresh["listed"] == names  # the Asset Browser's view: assets only
     assets_written = sorted(n for n, data in fresh["groups"].items() if data is not None)
     assert assets_written == names

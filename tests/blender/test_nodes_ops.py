@@ -85,3 +85,88 @@ def test_add_glare_with_weight_enables_only_the_aov(bpy, registered):
     assert bpy.ops.rtfx.add_effect(effect="RTFX Glare", use_glare_weight=True) == {"FINISHED"}
     assert [a.name for a in scene.view_layers[0].aovs] == ["rtfx_luminance"]
     assert not scene.view_layers[0].use_pass_z
+
+
+class _Layout:
+    """Records what a menu draws."""
+
+    def __init__(self):
+        self.calls = []
+
+    def separator(self):
+        self.calls.append(("separator",))
+
+    def menu(self, idname):
+        self.calls.append(("menu", idname))
+
+    def operator(self, idname, text=""):
+        entry = type("Props", (), {})()
+        self.calls.append(("operator", idname, text, entry))
+        return entry
+
+
+def _editor(bpy, tree_type, tree):
+    space = type("Space", (), {"tree_type": tree_type, "edit_tree": tree,
+                               "cursor_location": (10.0, 20.0)})()
+    return type("Context", (), {"space_data": space})()
+
+
+def _draw(menu_draw, context):
+    layout = _Layout()
+    menu_draw(type("Menu", (), {"layout": layout})(), context)
+    return layout.calls
+
+
+@pytest.mark.parametrize("tree_type, groups", [
+    ("CompositorNodeTree", ("RTFX Glare", "RTFX Z Defocus", "RTFX Edges", "RTFX Illustration",
+                            "RTFX Camera", "RTFX Projector", "RTFX HDR Alpha Encode",
+                            "RTFX HDR Alpha Decode")),
+    ("ShaderNodeTree", ("RTFX Glare Weight", "RTFX Fresnel", "RTFX Water")),
+])
+def test_add_menu_has_an_rtfx_submenu_with_the_editors_groups(bpy, registered, tree_type,
+                                                              groups):
+    from addon.nodes import panel
+
+    context = _editor(bpy, tree_type, None)
+    assert _draw(panel.draw_add_menu, context) == [("separator",), ("menu", "NODE_MT_rtfx_add")]
+    assert panel.NODE_MT_rtfx_add.poll(context)
+    items = _draw(panel.NODE_MT_rtfx_add.draw, context)
+    assert [(c[1], c[2], c[3].effect) for c in items] == [
+        ("rtfx.add_group_node", name, name) for name in groups]
+    # The menu is in NODE_MT_add itself, which every node editor draws.
+    assert panel.draw_add_menu in bpy.types.NODE_MT_add._dyn_ui_initialize()
+
+
+def test_add_menu_draws_nothing_in_other_editors(bpy, registered):
+    from addon.nodes import panel
+
+    context = _editor(bpy, "GeometryNodeTree", None)
+    assert _draw(panel.draw_add_menu, context) == []
+    assert not panel.NODE_MT_rtfx_add.poll(context)
+
+
+@pytest.mark.parametrize("name, kind", [("RTFX Water", "shader"), ("RTFX Fresnel", "shader"),
+                                        ("RTFX Edges", "compositor")])
+def test_add_group_node_adds_the_group_in_its_editor(bpy, registered, name, kind):
+    from addon import compat
+
+    tree = bpy.data.node_groups.new("edited", compat.TREE_TYPES[kind])
+    context = _editor(bpy, tree.bl_idname, tree)
+    reports = []
+    op = type("Op", (), {"effect": name, "report": lambda self, *a: reports.append(a)})()
+    assert registered.RTFX_OT_add_group_node.poll(context)
+    assert registered.RTFX_OT_add_group_node.execute(op, context) == {"FINISHED"}
+    node = tree.nodes.active
+    assert node.bl_idname == compat.group_node_type(kind)
+    assert node.node_tree.name == name and tuple(node.location) == (10.0, 20.0)
+    assert not reports
+
+
+def test_add_group_node_refuses_a_group_of_the_other_kind(bpy, registered):
+    tree = bpy.data.node_groups.new("edited", "CompositorNodeTree")
+    context = _editor(bpy, tree.bl_idname, tree)
+    reports = []
+    op = type("Op", (), {"effect": "RTFX Water", "report": lambda self, *a: reports.append(a)})()
+    assert registered.RTFX_OT_add_group_node.execute(op, context) == {"CANCELLED"}
+    assert reports == [({"ERROR"}, "RTFX Water is not a compositor node group")]
+    assert len(tree.nodes) == 0

@@ -3,7 +3,7 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, filters, glare, hdr_alpha, shader
+from . import dof, filters, glare, hdr_alpha, shader, water
 
 
 def _no_variant(**settings):
@@ -21,10 +21,11 @@ SPECS = {
     hdr_alpha.DECODE: lambda **variant: hdr_alpha.decode_spec(),
     shader.GLARE_WEIGHT: lambda **variant: shader.glare_weight_spec(),
     shader.FRESNEL: lambda **variant: shader.fresnel_spec(),
+    water.NAME: water.spec,
 }
 
 #: Groups for materials (shader trees) rather than the compositor.
-SHADER_GROUPS = (shader.GLARE_WEIGHT, shader.FRESNEL)
+SHADER_GROUPS = (shader.GLARE_WEIGHT, shader.FRESNEL, water.NAME)
 
 
 VARIANTS = {name: _no_variant for name in SPECS}

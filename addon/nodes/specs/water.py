@@ -11,8 +11,10 @@ incident light at grazing angles, the point the talk makes about Fresnel.
 ``1 - N.E`` is Layer Weight's Facing output (Blend 0.5) with the rippled normal.
 """
 
+NAME = "RTFX Water"
+
 SPEC = {
-    "name": "RTFX Water",
+    "name": NAME,
     "kind": "shader",
     "version": 1,
     "inputs": [
@@ -72,3 +74,8 @@ SPEC = {
         ("normal_map.Normal", "out.Normal"),
     ],
 }
+
+
+def spec(**variant):
+    """The group's spec (it has no variants)."""
+    return SPEC
