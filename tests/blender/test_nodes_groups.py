@@ -80,14 +80,62 @@ def test_hdr_alpha_encode_hard_inputs_are_finite(nodes):
 
 @pytest.mark.parametrize("streaks", [0, 4])
 def test_glare_close_to_core(nodes, streaks):
+    api, _, run = nodes
+    _glare_matches_core(nodes, api.ensure_node_group("RTFX Glare", streaks=streaks), streaks)
+
+
+@pytest.mark.parametrize("streaks", [2, 6, 8])
+def test_every_streaks_value_the_socket_allows_is_the_cores(nodes, streaks):
+    """The default group (as the Add menu builds it) takes every Streaks value of its
+    socket's range: 8 lights eight full streaks, not eight-eighths of four."""
+    from addon import compat
+
+    api, _, _ = nodes
+    group = api.ensure_node_group("RTFX Glare")
+    sock = next(s for s in compat.interface_sockets(group, "INPUT") if s.name == "Streaks")
+    assert (sock.min_value, sock.max_value) == (0, 8)
+    _glare_matches_core(nodes, group, streaks)
+
+
+def test_odd_streaks_give_a_full_star_of_that_many_directions(nodes):
+    """The core takes even counts; the socket also allows odd ones, which light that
+    many evenly spread streaks: the star carries the same energy as four streaks
+    (each streak is normalised, the star is their mean), not a fraction of it."""
+    api, _, run = nodes
+    group = api.ensure_node_group("RTFX Glare")
+    img = _scene_image()
+
+    def star(n):
+        inputs = {"Image": img, "Streaks": n, "Streak Angle": 10.0}
+        glare = run.run_group(group, inputs, output="Glare")[..., :3]
+        return glare - run.run_group(group, {**inputs, "Streaks": 0}, output="Glare")[..., :3]
+
+    four, three = star(4), star(3)
+    assert abs(three.sum() - four.sum()) <= 0.05 * four.sum()
+    assert np.abs(three - four).sum() >= 0.1 * four.sum()  # other directions
+
+
+def test_streaks_beyond_the_socket_range_clamp_to_it(nodes):
     from addon.core import glare
 
     api, _, run = nodes
+    group = api.ensure_node_group("RTFX Glare")
     img = _scene_image()
-    group = api.ensure_node_group("RTFX Glare", streaks=streaks)
-    out = run.run_group(group, {"Image": img, "Streaks": streaks}, output="Glare")[..., :3]
-    from addon import compat
+    many = run.run_group(group, {"Image": img, "Streaks": 12}, output="Glare")[..., :3]
+    none = run.run_group(group, {"Image": img, "Streaks": -3}, output="Glare")[..., :3]
+    _, eight = glare.glare(img, streaks=8)
+    _, zero = glare.glare(img, streaks=0)
+    assert np.abs(many - eight).mean() <= 0.01 * eight.mean()
+    assert np.abs(none - zero).mean() <= 0.01 * zero.mean()
 
+
+def _glare_matches_core(nodes, group, streaks):
+    from addon import compat
+    from addon.core import glare
+
+    _, _, run = nodes
+    img = _scene_image()
+    out = run.run_group(group, {"Image": img, "Streaks": streaks}, output="Glare")[..., :3]
     _, ref = glare.glare(img, streaks=streaks)
     err = np.abs(out - ref)
     if compat.has_extend():
@@ -130,7 +178,7 @@ def test_glare_without_streaks_builds_no_streak_branch(nodes):
         return sum(1 for n in group.nodes if getattr(n, "node_tree", None)
                    and n.node_tree.name == glare.STREAK_PASS)
 
-    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=4)) == 4 * 3
+    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=4)) == glare.MAX_STREAKS * 3
     assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=0)) == 0
 
 

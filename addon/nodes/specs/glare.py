@@ -1,11 +1,14 @@
 """RTFX Glare: the step-by-step recipe of :mod:`addon.core.glare` as nodes.
 
-Structure that depends on settings (the variant): how many streak branches are
-built (``streaks``; 0 builds none), how many glow passes (``glow_passes``) and how
-many exact halvings shrink the frame to the glare buffer (``halvings``, from
-``buffer_size``: a Buffer Size below 1/2^halvings is finished with one bilinear
-scale). The sockets keep working within the built structure: Streaks selects how
-many of the built branches are lit and spreads them evenly.
+Structure that depends on settings (the variant): whether streak branches are
+built (``streaks`` 0 builds none; any other value builds one branch per direction
+the Streaks socket allows, :data:`MAX_STREAKS`), how many glow passes
+(``glow_passes``) and how many exact halvings shrink the frame to the glare buffer
+(``halvings``, from ``buffer_size``: a Buffer Size below 1/2^halvings is finished
+with one bilinear scale). Every value of the Streaks socket does what the core does
+with it: it lights that many branches, spread evenly, each 1/Streaks of the star,
+and switches the others off (values beyond the socket's range, which Python can
+set, are clamped to it).
 """
 
 import math
@@ -15,15 +18,19 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Glare"
-VERSION = 11
+VERSION = 12
 SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
            "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
            "buffer_size")
 
 
+#: Streak branches built when the group has streaks: the most the parameter allows.
+MAX_STREAKS = core.EFFECT.param("streaks").max
+
+
 def variant(*, streaks=4, glow_passes=5, buffer_size=0.25, **_):
     halvings = max(0, int(math.floor(math.log2(1.0 / max(buffer_size, 1e-3)) + 1e-9)))
-    return {"streaks": int(streaks), "glow_passes": int(glow_passes),
+    return {"streaks": MAX_STREAKS if int(streaks) else 0, "glow_passes": int(glow_passes),
             "halvings": min(halvings, 6)}
 
 
@@ -201,7 +208,10 @@ def _streak_pass_spec():
 
 
 def _streaks(g, buf, built):
-    count = g.max(1.0, "in.Streaks")
+    # Whole directions in [0, built]: the socket's range, also for values set from
+    # Python (which Blender does not clamp); 0 lights none.
+    lit_count = g.min(float(built), g.max(0.0, g.math("ROUND", "in.Streaks")))
+    count = g.max(1.0, lit_count)
     weights = [_streak_weights(g, n) for n in range(1, core.STREAK_PASSES + 1)]
     # A step is 1/STREAK_STEPS of the frame height: h0 / STREAK_STEPS buffer texels.
     step = g.div(common.to_pixels(g, 1.0, buf), float(core.STREAK_STEPS))
@@ -217,7 +227,7 @@ def _streaks(g, buf, built):
             inputs = {"Image": img, "X": g.mul(cos, b), "Y": g.mul(sin, b)}
             inputs.update({f"W{s}": weights[n - 1][s] for s in range(4)})
             img = f"{g.group(sub, inputs)}.Image"
-        lit = g.div(g.math("LESS_THAN", float(j), "in.Streaks"), count)
+        lit = g.div(g.math("LESS_THAN", float(j), lit_count), count)
         star = (common.scale_colour(g, img, g.combine(lit, lit, lit, 1.0)) if star is None
                 else g.mix(star, img, lit, blend="ADD"))
     return star
