@@ -46,9 +46,16 @@ class SpecError(ValueError):
     """A spec that cannot be built (unknown node type, socket or reference)."""
 
 
-def spec_hash(spec):
-    """A stable digest of the spec's data."""
-    text = json.dumps(spec, sort_keys=True, default=repr)
+def spec_hash(spec, version=None):
+    """A stable digest of the spec's data and of the Blender version building it
+    (``version``: ``(major, minor)``, default the running one).
+
+    The same spec makes different nodes on different versions (4.5 properties
+    where 5.x has menu sockets, which an older Blender drops when it reads the
+    group): a group built, or appended from a library written, by another version
+    is stale and rebuilt rather than trusted."""
+    version = list(bpy.app.version[:2] if version is None else version)
+    text = json.dumps([spec, version], sort_keys=True, default=repr)
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 

@@ -59,6 +59,23 @@ def test_ensure_is_idempotent(api, bpy):
     assert _groups(bpy) == before
 
 
+def test_a_group_built_by_another_blender_version_is_rebuilt(api, bpy):
+    """A group from another version (appended from a library, or in a file saved by
+    it) has that version's nodes: the hash names the version, so it is not reused."""
+    from addon.nodes import builder
+    from addon.nodes.specs import SPECS
+
+    spec = SPECS["RTFX Edges"]()
+    first = api.ensure_node_group("RTFX Edges")
+    mine = first[builder.HASH_KEY]
+    other = (4, 5) if bpy.app.version[:2] != (4, 5) else (5, 0)
+    assert builder.spec_hash(spec, other) != mine == builder.spec_hash(spec)
+    first[builder.HASH_KEY] = builder.spec_hash(spec, other)
+    again = api.ensure_node_group("RTFX Edges")
+    assert again[builder.HASH_KEY] == mine and again.name == "RTFX Edges"
+    assert builder.find("RTFX Edges") == again
+
+
 def test_stale_group_is_rebuilt_in_place_keeping_users(api, bpy):
     from addon import compat
 
