@@ -6,8 +6,13 @@
 //
 //   blender -b -y FILE.blend --python-expr "<run rtfx.cli>" -- render - --frames A-B -o DIR ...
 //
-// Every task passes --skip-existing, so a requeued or interrupted task resumes
-// where it stopped (RTFX only ever renames finished frames into place).
+// Each submission writes into a fresh folder, ROOT/<job name>/<submission time>, as
+// Flamenco's own job types do, so a job submitted again after a change renders
+// everything again. With "Resume" on, the tasks write into ROOT itself and pass
+// --skip-existing: frames already there are kept (RTFX only ever renames finished
+// frames into place, so an existing frame is whole).
+
+const path = require("path");
 
 const RTFX_MODULE_DEFAULT = "bl_ext.user_default.rtfx";
 
@@ -26,7 +31,15 @@ const JOB_TYPE = {
       description: "Frames rendered before each task's first frame only to build up glare " +
                    "afterimages (not written); 0 when the chain has no afterimage" },
     { key: "render_output_root", type: "string", subtype: "dir_path", required: true,
-      visible: "submission", description: "Folder the finished frames are written to" },
+      visible: "submission",
+      description: "Base folder: each submission writes into <job name>/<submission time> " +
+                   "inside it (with Resume, into the folder itself)" },
+    { key: "resume", type: "bool", default: false, visible: "submission",
+      description: "Write into the base folder itself and keep the frames already there " +
+                   "(--skip-existing), e.g. to finish an interrupted job; off: a fresh folder" },
+    { key: "rtfx_scene", type: "string", default: "", eval: "C.scene.name",
+      evalInfo: { showLinkButton: true, description: "The scene being submitted" },
+      visible: "submission", description: "Scene to render (--scene); empty: the file's active scene" },
     { key: "rtfx_preset", type: "string", subtype: "file_path", default: "",
       visible: "submission",
       description: "Optional RTFX preset file (or shipped preset name); empty: the scene's chain" },
@@ -43,15 +56,38 @@ const JOB_TYPE = {
 
 function compileJob(job) {
   const settings = job.settings;
-  for (const task of authorRenderTasks(settings)) {
+  const output = outputFolder(job);
+  print("RTFX Render: frames go to", output);
+  for (const task of authorRenderTasks(settings, output)) {
     job.addTask(task);
   }
 }
 
+// The folder the tasks write into: ROOT/<job name>/<submission time>, or ROOT when
+// resuming. Flamenco provides formatTimestampLocal (its own job types name their
+// output folders with it); elsewhere the creation time is written out the same way.
+function outputFolder(job) {
+  const settings = job.settings;
+  if (settings.resume) {
+    return settings.render_output_root;
+  }
+  const created = job.created instanceof Date ? job.created : new Date(job.created);
+  const stamp = typeof formatTimestampLocal === "function"
+    ? formatTimestampLocal(created)
+    : created.toISOString().replace(/\.\d+Z$/, "").replace("T", "_").replace(/:/g, "-");
+  const name = String(job.name || "job").replace(/[\/\\:*?"<>|]+/g, "_");
+  return path.join(settings.render_output_root, name, stamp);
+}
+
 // The RTFX command-line arguments (after Blender's "--") for one chunk of frames.
-function rtfxArgs(settings, chunk) {
-  const args = ["render", "-", "--frames", chunk.replace(/\s+/g, ""),
-                "-o", settings.render_output_root, "--skip-existing"];
+function rtfxArgs(settings, chunk, output) {
+  const args = ["render", "-", "--frames", chunk.replace(/\s+/g, ""), "-o", output];
+  if (settings.resume) {
+    args.push("--skip-existing");
+  }
+  if (settings.rtfx_scene) {
+    args.push("--scene", settings.rtfx_scene);
+  }
   if (settings.afterimage_preroll > 0) {
     args.push("--afterimage-preroll", String(settings.afterimage_preroll));
   }
@@ -74,7 +110,7 @@ function pythonExpr(settings) {
   return `import sys, ${module}.cli as c; sys.exit(c.main())`;
 }
 
-function authorRenderTasks(settings) {
+function authorRenderTasks(settings, output) {
   const tasks = [];
   for (const chunk of frameChunker(settings.frames, settings.chunk_size)) {
     const task = author.Task(`rtfx-${chunk}`, "blender");
@@ -83,7 +119,7 @@ function authorRenderTasks(settings) {
       exeArgs: "{blenderArgs}",
       argsBefore: [],
       blendfile: settings.blendfile,
-      args: ["--python-expr", pythonExpr(settings), "--", ...rtfxArgs(settings, chunk)],
+      args: ["--python-expr", pythonExpr(settings), "--", ...rtfxArgs(settings, chunk, output)],
     }));
     tasks.push(task);
   }

@@ -13,7 +13,8 @@ one are rendered again for the afterimage only, and ``--afterimage-preroll N``
 renders the N frames before a chunk's first (from the scene's start on) the same
 way, so a chunked or resumed run writes the frames an uninterrupted run would. One line per frame is printed; a failed frame makes the exit status 1
 after the others finish, and the failures are listed at the end.
-SCENE ``-`` (or omitted) is the file already open in Blender.
+SCENE ``-`` (or omitted) is the file already open in Blender; ``--scene NAME``
+renders another scene of the file than its active one.
 """
 
 import os
@@ -33,6 +34,9 @@ def add_arguments(parser):
     which.add_argument("--frame", type=int, default=None, help="one frame")
     parser.add_argument("--chunk", default="", metavar="I/N", help="render piece I of N")
     parser.add_argument("-o", "--output", default="", metavar="DIR", help="output folder")
+    parser.add_argument("--scene", default="", metavar="NAME", dest="scene_name",
+                        help="the scene to render, for files with several (default: the "
+                        "file's active scene)")
     chain_args.add_arguments(parser)
     parser.add_argument("--engine", default="", help="render engine (e.g. CYCLES)")
     parser.add_argument("--samples", type=int, default=None, help="render samples")
@@ -117,7 +121,7 @@ def _run(args):
 
     frame_list, chunk, size = check_arguments(args)
     try:
-        scene = open_scene(args.scene)
+        scene = open_scene(args.scene, args.scene_name)
         base = job.scene_chain(scene)
         chain = chain_args.build_chain(args, base)
     except ValueError as exc:
@@ -147,7 +151,10 @@ def _run(args):
     first = frame_list[0]
     preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []
+    # Another scene than the file's active one renders its own first view layer.
+    view_layer = None if scene == bpy.context.scene else scene.view_layers[0]
     for result in job.frames(scene, chain, frame_list, path_of, preroll=preroll,
+                             view_layer=view_layer,
                              keep_passes=args.keep_passes, skip_existing=args.skip_existing):
         print(result.line(), flush=True)
         if result.error:

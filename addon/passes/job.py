@@ -67,14 +67,29 @@ def camera_extra(scene, chain):
     return {"dof": given}
 
 
+#: The Flamenco add-on submits a copy of the file, ``NAME.flamenco.blend``.
+FARM_COPY_SUFFIX = ".flamenco"
+
+
+def blend_stem(path):
+    """The name frames are called after: the .blend's file name without extension,
+    and without the suffix of the copy Flamenco submits (``shot010.flamenco.blend``
+    names frames ``shot010_####``)."""
+    stem = os.path.splitext(os.path.basename(path))[0]
+    if stem.endswith(FARM_COPY_SUFFIX) and len(stem) > len(FARM_COPY_SUFFIX):
+        stem = stem[: -len(FARM_COPY_SUFFIX)]
+    return stem
+
+
 def output_path(scene, frame, folder=""):
     """Where ``frame`` goes: the scene's output path with ``#`` expanded and the
-    format's extension, or ``folder/<file name>_####.<ext>`` when ``folder`` is given."""
+    format's extension, or ``folder/<file name>_####.<ext>`` when ``folder`` is given
+    (the file name as :func:`blend_stem` gives it)."""
     import bpy
 
     if not folder:
         return scene.render.frame_path(frame=frame)
-    stem = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or scene.name
+    stem = blend_stem(bpy.data.filepath) or scene.name
     keep = scene.render.filepath
     try:
         scene.render.filepath = os.path.join(os.path.abspath(folder), f"{stem}_####")

@@ -23,8 +23,9 @@ def check_blend(path):
         raise ValueError(f"SCENE {path!r}: not a .blend file")
 
 
-def open_scene(path):
-    """Open ``path`` (unless ``-``) and return its active scene."""
+def open_scene(path, name=""):
+    """Open ``path`` (unless ``-``) and return its scene ``name`` (default its
+    active scene); ValueError naming the file's scenes when there is no such one."""
     import bpy
 
     check_blend(path)
@@ -33,5 +34,11 @@ def open_scene(path):
             bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
         except RuntimeError as exc:
             raise ValueError(f"SCENE {path!r}: Blender cannot open it ({exc})") from None
-    return bpy.context.scene
+    if not name:
+        return bpy.context.scene
+    scene = bpy.data.scenes.get(name)
+    if scene is None:
+        known = ", ".join(repr(s.name) for s in bpy.data.scenes)
+        raise ValueError(f"--scene: {path!r} has no scene {name!r} (scenes: {known})")
+    return scene
 

@@ -47,17 +47,27 @@ globalThis.frameChunker = (text, size) => {
   return out;
 };
 eval(fs.readFileSync(process.argv[process.argv.length - 2], "utf8") + "\n;globalThis.JOB_TYPE = JOB_TYPE; globalThis.compileJob = compileJob;");
-const job = { settings: JSON.parse(process.argv[process.argv.length - 1]), addTask: (t) => tasks.push(t) };
+const given = JSON.parse(process.argv[process.argv.length - 1]);
+const job = { settings: given.settings, name: given.name, created: new Date(given.created),
+              addTask: (t) => tasks.push(t) };
 compileJob(job);
 console.log(JSON.stringify({ tasks, keys: JOB_TYPE.settings.map((s) => s.key) }));
 """
 
 
-def _compile(settings):
+JOB_NAME = "shot010 / take 2"
+CREATED = "2026-12-17T10:20:30Z"
+#: Where a submission of that job writes (outside Flamenco, which formats the time
+#: in local time with formatTimestampLocal, the UTC time is written the same way).
+FRESH = "/render/shot010/shot010 _ take 2/2026-12-17_10-20-30"
+
+
+def _compile(settings, *, name=JOB_NAME, created=CREATED):
     node = shutil.which("node")
     if node is None:
         pytest.skip("node is not installed")
-    proc = subprocess.run([node, "-e", HARNESS, "--", JOB, json.dumps(settings)],
+    job = {"settings": settings, "name": name, "created": created}
+    proc = subprocess.run([node, "-e", HARNESS, "--", JOB, json.dumps(job)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
@@ -72,6 +82,7 @@ SETTINGS = {
     "rtfx_effects": "glare,dof",
     "rtfx_set": "glare.strength=0.6  dof.f_stop=2",
     "rtfx_module": "bl_ext.user_default.rtfx",
+    "rtfx_scene": "Close-up",
     "blendfile": "/projects/shot010.blend",
 }
 
@@ -92,12 +103,29 @@ def test_job_command_lines_parse_and_cover_the_frames_once(bpy):
         ours = args[args.index("--") + 1 :]
         parsed = parser.parse_args(ours)  # raises UsageError if the CLI refuses it
         assert parsed.command == "render" and parsed.scene == "-"
-        assert parsed.skip_existing and parsed.output == "/render/shot010"
+        assert not parsed.skip_existing and parsed.output == FRESH
+        assert parsed.scene_name == "Close-up"
         assert parsed.preset == "night_rain_city" and parsed.effects == "glare,dof"
         assert parsed.overrides == ["glare.strength=0.6", "dof.f_stop=2"]
         assert parsed.afterimage_preroll == 20
         covered += frames.parse_frames(parsed.frames)
     assert covered == frames.parse_frames("1-23,40")  # every frame once, in order
+
+
+def test_each_submission_writes_a_fresh_folder_unless_resuming(bpy):
+    def outputs(settings, **job):
+        parsed = [cli.build_parser().parse_args(_ours(t)) for t in _compile(settings, **job)["tasks"]]
+        return {(p.output, p.skip_existing) for p in parsed}
+
+    assert outputs(SETTINGS) == {(FRESH, False)}
+    later = outputs(SETTINGS, created="2026-12-17T11:00:00Z")
+    assert later == {("/render/shot010/shot010 _ take 2/2026-12-17_11-00-00", False)}
+    assert outputs({**SETTINGS, "resume": True}) == {("/render/shot010", True)}
+
+
+def _ours(task):
+    args = task["commands"][0]["params"]["args"]
+    return args[args.index("--") + 1 :]
 
 
 def test_job_without_optional_settings(bpy):
@@ -107,7 +135,8 @@ def test_job_without_optional_settings(bpy):
     (task,) = _compile(settings)["tasks"]
     ours = task["commands"][0]["params"]["args"]
     ours = ours[ours.index("--") + 1 :]
-    for option in ("--preset", "--set", "--effects", "--afterimage-preroll"):
+    for option in ("--preset", "--set", "--effects", "--afterimage-preroll", "--scene",
+                   "--skip-existing"):
         assert option not in ours
     assert "bl_ext.user_default.rtfx.cli" in task["commands"][0]["params"]["args"][1]
     parsed = cli.build_parser().parse_args(ours)
