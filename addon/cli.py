@@ -22,6 +22,7 @@ SUBCOMMANDS = {
     "passes": ("passes.cli_passes", "print which render passes an effect chain needs and why"),
     "bench": ("bench", "print speed and error figures"),
     "presets": ("presets.cli_presets", "list, check, show, import and export look presets"),
+    "gloss-mips": ("gloss.cli", "write the gloss-filtered mip levels of an environment as EXRs"),
 }
 
 

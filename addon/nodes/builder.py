@@ -133,6 +133,11 @@ def _fill(tree, spec):
             # every node write costs time in proportion to the tree's size, so
             # repeated parts are groups of their own, and readable as such.
             node.node_tree = ensure(settings["group"])
+        if "image" in settings:
+            image = bpy.data.images.get(settings["image"])
+            if image is None:
+                raise SpecError(f"{spec['name']}: no image {settings['image']!r}")
+            node.image = image
         node.label = settings.get("label", "")
         for prop, value in settings.get("props", {}).items():
             setattr(node, prop, value)

@@ -3,7 +3,7 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, filters, glare, hdr_alpha, shader, water
+from . import dof, filters, glare, gloss, hdr_alpha, shader, water
 
 
 def _no_variant(**settings):
@@ -22,11 +22,13 @@ SPECS = {
     shader.GLARE_WEIGHT: lambda **variant: shader.glare_weight_spec(),
     shader.FRESNEL: lambda **variant: shader.fresnel_spec(),
     water.NAME: water.spec,
+    gloss.NAME: gloss.spec,
 }
 
 #: Groups for materials (shader trees) rather than the compositor.
-SHADER_GROUPS = (shader.GLARE_WEIGHT, shader.FRESNEL, water.NAME)
+SHADER_GROUPS = (shader.GLARE_WEIGHT, shader.FRESNEL, water.NAME, gloss.NAME)
 
 
 VARIANTS = {name: _no_variant for name in SPECS}
 VARIANTS.update({glare.NAME: glare.variant, dof.NAME: dof.variant})
+VARIANTS[gloss.NAME] = gloss.variant
