@@ -105,6 +105,12 @@ def _check(image, spread, levels, environment):
     return arr
 
 
+def sanitize_input(image, *, ceiling=GLOSS_CEILING):
+    """Level 0 as :func:`gloss_mips` makes it: NaN and -Inf to 0, clamped to
+    ``+-ceiling``."""
+    return sanitize(check_image(image, allow_2d=True), ceiling=ceiling)
+
+
 def level_sizes(height, width, levels=None):
     """``(h, w)`` of levels 0 .. levels - 1 (default: down to 1 pixel on the longer
     axis): each level ``max(1, h // 2) x max(1, w // 2)`` of the one above."""
@@ -232,8 +238,7 @@ def gloss_mips(image, levels=None, *, spread=1.0, environment=False, ceiling=GLO
 
     Returns a list of float32 arrays, largest first.
     """
-    arr = _check(image, spread, levels, environment)
-    arr = sanitize(arr, ceiling=ceiling)
+    arr = sanitize_input(_check(image, spread, levels, environment), ceiling=ceiling)
     out = [arr]
     for _ in level_sizes(*arr.shape[:2], levels)[1:]:
         out.append(next_level(out[-1], spread=float(spread), environment=environment))
@@ -318,8 +323,7 @@ def reference(image, levels=None, *, spread=1.0, environment=False, ceiling=GLOS
     """Each level as the ideal blur it stands for (see the module docstring): a list
     like :func:`gloss_mips`'s, float64. Slow (a dense sum per level; on the sphere
     every texel of level 0 for every texel of the level): for small images."""
-    arr = _check(image, spread, levels, environment)
-    arr = sanitize(arr, ceiling=ceiling)
+    arr = sanitize_input(_check(image, spread, levels, environment), ceiling=ceiling)
     squeeze = arr.ndim == 2
     arr3 = arr[..., None] if squeeze else arr
     out = [arr.astype(np.float64)]

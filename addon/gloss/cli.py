@@ -12,6 +12,9 @@ import sys
 
 from ..cli import UsageError
 
+#: Levels shown by --preview.
+PREVIEW_LEVELS = (2, 3, 4, 5)
+
 
 def add_arguments(parser):
     parser.add_argument("input", metavar="INPUT", help="image file Blender reads (EXR, HDR, PNG, ...)")
@@ -29,6 +32,9 @@ def add_arguments(parser):
                       help="a flat texture with mirrored borders")
     parser.add_argument("--stem", default="", help="file name stem (default: the input's)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing level files")
+    parser.add_argument("--preview", default="", metavar="IMAGE",
+                        help="also write a sheet of box mips (top) against gloss mips "
+                        "(bottom), levels 2 to 5 magnified (.png, .exr, ...)")
 
 
 def _check(args):
@@ -40,6 +46,15 @@ def _check(args):
         raise UsageError(f"--levels: must be at least 1, got {args.levels}")
     if not 0.0 <= args.spread <= 4.0:
         raise UsageError(f"--spread: must be in [0, 4], got {args.spread}")
+    if args.preview:
+        from ..passes.write import FORMATS
+
+        ext = os.path.splitext(args.preview)[1].lower()
+        if ext not in FORMATS:
+            raise UsageError(f"--preview {args.preview!r}: unknown image type {ext!r} "
+                             f"(use {', '.join(FORMATS)})")
+        if os.path.realpath(args.preview) == os.path.realpath(args.input):
+            raise UsageError("--preview: would overwrite INPUT")
 
 
 def run(args):
@@ -68,4 +83,19 @@ def run(args):
     print(f"{args.input}: {w}x{h} {kind}, {len(paths)} levels, spread {args.spread}")
     for path in paths:
         print(f"  {path}")
+    if args.preview:
+        _preview(pixels, args, environment)
+        print(f"  preview {args.preview}")
     return 0
+
+
+def _preview(pixels, args, environment):
+    from ..passes.write import output_scene, remove_scene, write_image
+    from .preview import sheet
+
+    image = sheet(pixels, PREVIEW_LEVELS, spread=args.spread, environment=environment)
+    scene = output_scene(args.preview)
+    try:
+        write_image(image, args.preview, scene)
+    finally:
+        remove_scene(scene)

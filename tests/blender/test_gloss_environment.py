@@ -225,3 +225,25 @@ def test_a_hand_made_world_is_not_replaced(bpy, gloss_scene):
     with pytest.raises(ValueError, match="its own nodes"):
         files.gloss_environment(images[0], str(tmp / "again"), world=world)
     assert not os.path.exists(tmp / "again")
+
+
+REAL = os.environ.get("RTFX_REALFILES", "/work/shared/realfiles") + \
+    "/exr/oei_TestImages_BrightRingsNanInf.exr"
+
+
+@pytest.mark.skipif(not os.path.exists(REAL), reason="third-party test files not present")
+def test_a_real_exr_with_nan_and_inf_gives_finite_levels_and_a_preview(bpy, tmp_path):
+    out = tmp_path / "mips"
+    preview = tmp_path / "sheet.png"
+    assert cli.main(["gloss-mips", REAL, "-o", str(out), "--flat", "--levels", "6",
+                     "--preview", str(preview)]) == 0
+    source = gloss.sanitize_input(_read(REAL)[..., :3])
+    names = sorted(os.listdir(out))
+    assert len(names) == 6
+    for name in names:
+        level = _read(out / name)[..., :3]
+        assert np.isfinite(level).all()
+        np.testing.assert_allclose(level.mean(axis=(0, 1)), source.mean(axis=(0, 1)),
+                                   rtol=1e-4)
+    sheet = _read(preview)
+    assert sheet.shape[1] == 4 * 256 + 3 * 4
