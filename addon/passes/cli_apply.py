@@ -1,10 +1,18 @@
 """``apply INPUT [INPUT ...] -o OUTPUT``: apply the effect chain to existing
 renders without rendering.
 
-Inputs: multilayer EXRs (the Depth pass and the ``rtfx_luminance`` AOV are read
-when the chain needs them), single-layer EXRs or any image Blender reads (colour
-only: effects that need other passes refuse them). Several inputs are one image
-sequence, processed in the order given, so afterimages carry across them.
+Inputs: OpenEXR files as renderers and compositors write them (a root RGBA
+beauty plus layers, Blender multilayer, single-layer RGBA + Z, multi-part and
+multi-view; ``--layer``, ``--part`` and ``--view`` choose, see
+:mod:`addon.passes.exr_layers`), or any image Blender reads (colour only:
+effects that need other passes refuse them). The display window is the frame.
+Several inputs are one image sequence, processed in the order given, so
+afterimages carry across them.
+
+Every input is checked before anything is written: a missing, truncated or
+unsound file, or one that lacks a pass the chain needs, ends the run with exit
+status 2 and a message naming the file. A file whose data turns out damaged
+while it is read fails alone (exit status 1); the other inputs are still written.
 
 Output: with one input, ``-o`` is the output file (its extension picks the
 format: .exr, .png, .tif, .jpg) or an existing folder; with several, a folder,
@@ -20,7 +28,7 @@ import sys
 
 from ..cli import UsageError
 from . import chain_args
-from .write import FORMATS
+from .write import ALPHA_MODES, DEFAULT_ALPHA, FORMATS
 
 
 def add_arguments(parser):
@@ -29,6 +37,16 @@ def add_arguments(parser):
                         help="output file, or folder for several inputs")
     parser.add_argument("--format", default="", choices=[""] + [e[1:] for e in FORMATS],
                         help="output file type when -o is a folder")
+    parser.add_argument("--layer", default="", metavar="NAME",
+                        help="EXR layer holding the beauty (a Blender view layer, a layer "
+                             "prefix or a part name); default: the first beauty")
+    parser.add_argument("--part", default="", metavar="INDEX|NAME",
+                        help="multi-part EXR: the part to read")
+    parser.add_argument("--view", default="", metavar="NAME",
+                        help="multi-view EXR: the view to read; default: left, else the "
+                             "default view")
+    parser.add_argument("--alpha", default=DEFAULT_ALPHA, choices=list(ALPHA_MODES),
+                        help="output alpha: " + "; ".join(f"{k}: {v}" for k, v in ALPHA_MODES.items()))
     chain_args.add_arguments(parser)
 
 
@@ -59,29 +77,62 @@ def output_paths(inputs, output, fmt=""):
     return paths
 
 
-def _check_inputs(inputs, needed):
-    from .enable import PASSES
-    from .read import available, is_exr, load_pixels, read_exr_header
+def _coverage(chain):
+    """Whether image alpha is coverage (not luminance-in-alpha glare weight)."""
+    from ..core import pipeline
 
-    for path in inputs:
+    return not any(n == "glare" and s.get("weight_source") == "alpha"
+                   for n, s in pipeline.active(chain))
+
+
+def _check_inputs(args, needed):
+    """Check every input before anything is written; UsageError names the file."""
+    from .enable import PASSES
+    from .exr_check import ExrError, check, is_exr
+    from .exr_layers import select
+    from .read import load_pixels
+
+    checked, errors = {}, []
+    for path in args.inputs:
         if not os.path.isfile(path):
-            raise UsageError(f"INPUT {path!r}: no such file")
+            errors.append(f"INPUT {path!r}: no such file")
+            continue
         try:
             if is_exr(path):
-                read_exr_header(path)
-                have = available(path)
-            else:
-                load_pixels(path)
-                have = {"image"}
-        except ValueError as exc:
-            raise UsageError(f"INPUT {exc}") from None
+                exr = check(path)
+                select(exr, needed, layer=args.layer, part=args.part, view=args.view)
+                checked[path] = exr
+                continue
+            load_pixels(path)
+        except (ExrError, ValueError) as exc:
+            errors.append(f"INPUT {exc}")
+            continue
         for name in needed:
-            if name not in have:
+            if name != "image":
                 why = "; ".join(needed[name])
-                raise UsageError(
-                    f"INPUT {path!r}: has no {PASSES[name].socket} pass, which the chain "
-                    f"needs ({why}); use a multilayer EXR with that pass"
+                errors.append(
+                    f"INPUT {path!r}: a plain image holds colour only, and the chain needs "
+                    f"the {PASSES[name].socket} pass ({why}); use an OpenEXR file with it"
                 )
+                break
+    if errors:
+        more = f"\n{len(errors)} of {len(args.inputs)} inputs refused; nothing written" \
+            if len(args.inputs) > 1 else ""
+        raise UsageError("\n".join(errors) + more)
+    if any((args.layer, args.part, args.view)) and not checked:
+        raise UsageError("--layer, --part and --view choose inside OpenEXR files; no INPUT is one")
+    return checked
+
+
+def _read(source, exr, needed, args, coverage):
+    from .read import read_exr, read_picture
+
+    if exr is None:
+        return read_picture(source, coverage=coverage), []
+    passes, selection = read_exr(source, list(needed), layer=args.layer, part=args.part,
+                                 view=args.view, exr=exr)
+    notes = [f"{name} from {s.label}" for name, s in selection.sources.items()]
+    return passes, selection.notes + notes
 
 
 def run(args):
@@ -89,32 +140,42 @@ def run(args):
 
     from ..core import pipeline
     from .job import new_afterimage
-    from .read import read_inputs
-    from .write import output_scene, remove_scene, write_image
+    from .write import finish_alpha, output_scene, remove_scene, write_image
 
+    if args.effects is None and not args.preset and not args.overrides:
+        raise UsageError("no effect to apply: give --effects LIST, --preset FILE or --set "
+                         "EFFECT.SETTING=VALUE (--effects \"\" converts without effects)")
     try:
         chain = chain_args.build_chain(args)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     needed = pipeline.needed_passes(chain)
     paths = output_paths(args.inputs, args.output, args.format)
-    _check_inputs(args.inputs, needed)
+    checked = _check_inputs(args, needed)
+    if not pipeline.active(chain) and args.effects != "":
+        print("rtfx: note: the chain has no active effect (all disabled or at zero "
+              "strength): the inputs are converted unchanged", file=sys.stderr)
+    coverage = _coverage(chain)
     afterimage = new_afterimage(chain)
     failed = []
     for source, target in zip(args.inputs, paths, strict=True):
-        scene = output_scene(target)
+        scene = None
         try:
-            passes = read_inputs(source, list(needed))
+            scene = output_scene(target)
+            passes, notes = _read(source, checked.get(source), needed, args, coverage)
+            for note in notes:
+                print(f"{source}: {note}", flush=True)
             started = time.perf_counter()
-            image = pipeline.run(chain, passes, afterimage=afterimage)
+            image = finish_alpha(pipeline.run(chain, passes, afterimage=afterimage), args.alpha)
             post = time.perf_counter() - started
             write_image(image, target, scene)
             print(f"{source}: post {post:.3f} s -> {target}", flush=True)
-        except (ValueError, RuntimeError, OSError) as exc:
+        except Exception as exc:  # one failed input must not stop the others
             failed.append((source, exc))
             print(f"{source}: FAILED: {exc}", file=sys.stderr)
         finally:
-            remove_scene(scene)
+            if scene is not None:
+                remove_scene(scene)
     if failed:
         print(f"rtfx: {len(failed)} of {len(paths)} inputs failed", file=sys.stderr)
         return 1

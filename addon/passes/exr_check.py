@@ -78,8 +78,9 @@ class Part:
     offsets: file positions of its chunks, in the order the table lists them.
     """
 
-    def __init__(self, index, attrs):
+    def __init__(self, index, attrs, raw=()):
         self.index, self.attrs = index, attrs
+        self.raw = list(raw)  # [(name, type name, bytes)] as in the file
         self.channels = attrs["channels"]
         self.data_window = attrs["dataWindow"]
         self.display_window = attrs["displayWindow"]
@@ -242,8 +243,8 @@ def _parse_headers(head, size):
     pos, parts = 8, []
     try:
         while True:
-            attrs, pos = _read_attributes(head, pos)
-            parts.append(_make_part(len(parts), attrs, flags))
+            attrs, raw, pos = _read_attributes(head, pos)
+            parts.append(_make_part(len(parts), attrs, flags, raw))
             if not multipart:
                 break
             if pos >= len(head):
@@ -281,7 +282,7 @@ _TYPES = {
 }
 
 
-def _make_part(index, attrs, flags):
+def _make_part(index, attrs, flags, raw):
     for required in ("channels", "compression", "dataWindow", "displayWindow"):
         if required not in attrs:
             raise ExrError(f"header of part {index} has no {required!r} attribute")
@@ -305,7 +306,7 @@ def _make_part(index, attrs, flags):
         name = _LATER_COMPRESSIONS.get(code)
         raise ExrError(f"unknown compression {code}" + (f" ({name})" if name else "")
                        + f" (known: {', '.join(n for n, _ in COMPRESSIONS.values())})")
-    part = Part(index, attrs)
+    part = Part(index, attrs, raw)
     for label, window in (("data", part.data_window), ("display", part.display_window)):
         x0, y0, x1, y1 = window
         w, h = x1 - x0 + 1, y1 - y0 + 1
@@ -405,11 +406,11 @@ def _tile_bytes(part, lx, ly):
 # --- attributes -------------------------------------------------------------------
 
 def _read_attributes(data, pos):
-    attrs = {}
+    attrs, raw = {}, []
     while True:
         end = data.index(b"\0", pos)
         if end == pos:
-            return attrs, end + 1
+            return attrs, raw, end + 1
         name = data[pos:end].decode("utf-8", "replace")
         type_end = data.index(b"\0", end + 1)
         kind = data[end + 1:type_end].decode("utf-8", "replace")
@@ -418,6 +419,7 @@ def _read_attributes(data, pos):
         if size < 0 or start + size > len(data):
             raise ExrError(f"truncated OpenEXR header (attribute {name!r})")
         attrs[name] = _value(kind, data[start:start + size], name)
+        raw.append((name, kind, bytes(data[start:start + size])))
         pos = start + size
 
 

@@ -1,71 +1,48 @@
-"""Read render passes from files into numpy: multilayer EXRs (split through a
-compositor Image node, because bpy reads a multilayer EXR's pixels as empty),
-single-layer EXRs and plain images.
+"""Read render passes from files into numpy: OpenEXR files of every kind other
+tools write (root RGBA plus layers, Blender multilayer, single-layer RGBA + Z,
+multi-part, multi-view; see :mod:`.exr_layers` for which channels are which
+pass) and plain images.
+
+Every OpenEXR file is checked first (:mod:`.exr_check`: headers, windows and the
+chunk table against the file's size), so no decoder ever reads past its end.
+Pixels are decoded with numpy where the codec allows (:mod:`.exr_read`: NONE,
+RLE, ZIPS, ZIP, PXR24) and through Blender otherwise (:mod:`.exr_blender`: PIZ,
+B44, DWA).
+
+The display window is the frame: passes come back at the display window's size
+with the data window's pixels in place (outside it: colour and alpha 0, depth
+:data:`FAR`, Blender's value where nothing was hit).
 
 Arrays come back in Blender's pixel order (row 0 is the bottom row, as the numpy
-core expects), float32, linear scene-referred: float files are
-linear already; 8-bit files tagged sRGB are decoded with the sRGB curve.
+core expects), float32, linear scene-referred: float files are linear already;
+8-bit files tagged sRGB are decoded with the sRGB curve.
 """
 
 import os
-import tempfile
 
 import numpy as np
 
-from .. import compat
+from . import exr_blender, exr_layers, exr_read
 from .enable import PASSES
-from .exr_check import check, is_exr
+from .exr_check import ExrError, check, is_exr
 
+#: Depth where a file has no pixels (outside its data window): Blender's Z where
+#: nothing was hit.
+FAR = 1e10
 
-class ExrHeader:
-    """What RTFX needs from an OpenEXR header: size, and the channels by layer.
-
-    layers: ``{"ViewLayer.Combined": ["R", "G", "B", "A"], ...}``; channels
-    without a dot (single-layer files) are under ``""``.
-    """
-
-    def __init__(self, width, height, channels):
-        self.width, self.height, self.channels = width, height, channels
-        self.layers = {}
-        for name in channels:
-            prefix, _, comp = name.rpartition(".")
-            self.layers.setdefault(prefix, []).append(comp)
-
-    @property
-    def multilayer(self):
-        return any(self.layers) and "" not in self.layers
-
-    def passes(self):
-        """``{view_layer: {pass_name, ...}}`` of a multilayer file (Blender names
-        layers ``ViewLayer.Pass``; multiview files ``ViewLayer.Pass.View``)."""
-        out = {}
-        for prefix in self.layers:
-            if not prefix:
-                continue
-            layer, _, pass_name = prefix.partition(".")
-            out.setdefault(layer, set()).add(pass_name.split(".")[0] if pass_name else layer)
-        return out
-
-
-def read_exr_header(path):
-    """The structure of the OpenEXR file ``path``, checked against its size (see
-    :mod:`.exr_check`), as an :class:`ExrHeader`; ValueError if it is not sound.
-
-    Multi-part files (Blender 5 writes one part per pass) have their channels
-    collected over all parts."""
-    exr = check(path)
-    part = exr.parts[0]
-    channels = [c.name for p in exr.parts for c in p.channels]
-    return ExrHeader(part.width, part.height, channels)
+__all__ = ["FAR", "ExrError", "check", "is_exr", "load_pixels", "read_exr", "read_inputs",
+           "read_picture", "split_exr"]
 
 
 def _srgb_to_linear(x):
     return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
-def load_pixels(path):
+def load_pixels(path, *, premultiply=False):
     """An image file as ``(H, W, C)`` float32, row 0 at the bottom, linear.
 
+    premultiply: colour times alpha for files Blender reads as straight alpha
+    (PNG), so that every image reaches the effects premultiplied, as EXRs are.
     Raises ValueError when Blender cannot read it as an image."""
     import bpy
 
@@ -85,97 +62,117 @@ def load_pixels(path):
             pixels = np.concatenate(
                 [_srgb_to_linear(pixels[..., :3]), pixels[..., 3:]], axis=-1
             ) if channels >= 3 else _srgb_to_linear(pixels)
+        if premultiply and channels == 4 and image.alpha_mode == "STRAIGHT":
+            pixels = np.concatenate([pixels[..., :3] * pixels[..., 3:], pixels[..., 3:]], axis=-1)
         return np.ascontiguousarray(pixels, dtype=np.float32)
     finally:
         bpy.data.images.remove(image)
 
 
-def _pick_layer(header):
-    """The view layer of a multilayer file that holds a Combined pass (the first one)."""
-    layers = header.passes()
-    for layer, names in layers.items():
-        if "Combined" in names and layer != "Composite":
-            return layer, names
-    for layer, names in layers.items():
-        if "Combined" in names:
-            return layer, names
-    raise ValueError("no view layer with a Combined pass")
+def _decode(exr, part, names):
+    if exr_read.can_decode(part):
+        return exr_read.read_channels(exr, part, names)
+    return exr_blender.read_channels(exr, part, names)
 
 
-def available(path):
-    """The chain passes the file ``path`` holds, as a set of names (``image``,
-    ``depth``, ``glare_weight``, ``normal``)."""
-    if not is_exr(path):
-        return {"image"}
-    header = read_exr_header(path)
-    if not header.multilayer:
-        return {"image"}
-    _, names = _pick_layer(header)
-    return {chain for chain, p in PASSES.items() if p.socket in names}
+def _place(exr, part, frame, arrays, fill):
+    """``arrays`` (data window of ``part``, row 0 at the top) placed into the display
+    window ``frame`` of the file, flipped to Blender's row order."""
+    fx0, fy0, fx1, fy1 = frame
+    x0, y0, x1, y1 = part.data_window
+    out = []
+    for arr in arrays:
+        full = np.full((fy1 - fy0 + 1, fx1 - fx0 + 1), fill, np.float32)
+        ax0, ay0 = max(x0, fx0), max(y0, fy0)
+        ax1, ay1 = min(x1, fx1), min(y1, fy1)
+        if ax0 <= ax1 and ay0 <= ay1:
+            full[ay0 - fy0:ay1 - fy0 + 1, ax0 - fx0:ax1 - fx0 + 1] = \
+                arr[ay0 - y0:ay1 - y0 + 1, ax0 - x0:ax1 - x0 + 1]
+        out.append(full[::-1])
+    return out
 
 
-def split_exr(path, wanted, *, header=None):
-    """Read the chain passes ``wanted`` from the multilayer EXR ``path``.
+def read_exr(path, needed, *, layer="", part="", view="", exr=None):
+    """The chain passes ``needed`` from the OpenEXR file ``path``.
 
-    Blender cannot hand out a multilayer file's pixels, so each pass goes through
-    a temporary scene whose compositor tree is just an Image node wired to the
-    output: such a tree composites without rendering anything. Each pass is written
-    as a single-layer float EXR in a temporary folder and loaded. The temporary
-    scene, tree, images and files are removed afterwards.
-    Returns ``{pass: array}``: ``(H, W, 4)`` for the image, ``(H, W)`` for scalars.
+    Returns ``(passes, selection)``: ``passes`` is ``{name: array}`` (``(H, W, 4)``
+    for the image, ``(H, W)`` for scalars, ``(H, W, 3)`` for normals, at the display
+    window's size); ``selection`` (:class:`.exr_layers.Selection`) says where each
+    came from and which reading rules applied (``notes``).
+    ExrError (a ValueError) when the file is unsound or lacks a pass (the message
+    lists what it has); :class:`.exr_read.ExrDataError` when its data is damaged.
     """
-    import bpy
-
-    header = header or read_exr_header(path)
-    layer, names = _pick_layer(header)
-    for name in wanted:
-        if PASSES[name].socket not in names:
-            raise ValueError(f"{path}: no {PASSES[name].socket} pass in view layer {layer!r}")
-    scene = bpy.data.scenes.new(".rtfx-split")
-    image = bpy.data.images.load(os.path.abspath(path), check_existing=False)
-    tree = None
-    try:
-        tree = compat.compositor_tree(scene)
-        node = tree.nodes.new("CompositorNodeImage")
-        node.image = image
-        if len(header.passes()) > 1:
-            node.layer = layer
-        scene.render.resolution_x, scene.render.resolution_y = header.width, header.height
-        scene.render.resolution_percentage = 100
-        scene.render.use_compositing = True
-        scene.render.use_sequencer = False
-        compat.set_exr(scene.render.image_settings, multilayer=False, codec="NONE", depth="32")
-        target = compat.output_socket(tree)
-        out = {}
-        with tempfile.TemporaryDirectory(prefix="rtfx-split-") as folder:
-            for name in wanted:
-                for link in list(tree.links):
-                    tree.links.remove(link)
-                tree.links.new(compat.find_socket(node.outputs, PASSES[name].socket), target)
-                scene.render.filepath = os.path.join(folder, f"{name}.exr")
-                bpy.ops.render.render(write_still=True, scene=scene.name)
-                pixels = load_pixels(scene.render.filepath)
-                out[name] = _shape_pass(name, pixels)
-        return out
-    finally:
-        is_group = tree is not None and compat.IS_5X
-        bpy.data.scenes.remove(scene)
-        if is_group and tree.users == 0:
-            bpy.data.node_groups.remove(tree)
-        bpy.data.images.remove(image)
+    exr = exr or check(path)
+    selection = exr_layers.select(exr, needed, layer=layer, part=part, view=view)
+    by_part = {}
+    for source in selection.sources.values():
+        by_part.setdefault(source.part, set()).update(source.channels)
+    decoded = {}
+    for index, names in sorted(by_part.items()):
+        got = _decode(exr, exr.parts[index], sorted(names))
+        decoded.update({(index, n): v for n, v in got.items()})
+    frame = exr.parts[selection.sources["image"].part if "image" in selection.sources
+                      else 0].display_window
+    passes = {}
+    for name, source in selection.sources.items():
+        p = exr.parts[source.part]
+        arrays = [decoded[(source.part, n)] for n in source.channels]
+        if name == "image":
+            passes[name] = _image(exr, p, frame, source, arrays)
+        elif name == "depth":
+            (passes[name],) = _place(exr, p, frame, arrays, FAR)
+        elif PASSES[name].channels == 1:
+            (passes[name],) = _place(exr, p, frame, arrays, 0.0)
+        else:
+            passes[name] = np.stack(_place(exr, p, frame, arrays, 0.0), axis=-1)
+    return passes, selection
 
 
-def _shape_pass(name, pixels):
-    channels = PASSES[name].channels
-    if channels == 1:
-        return np.ascontiguousarray(pixels[..., 0])
-    return np.ascontiguousarray(pixels[..., :channels])
+def _image(exr, part, frame, source, arrays):
+    placed = _place(exr, part, frame, arrays, 0.0)
+    # Inside the data window a file without alpha is opaque; outside it nothing is there.
+    inside = _place(exr, part, frame, [np.ones((part.height, part.width), np.float32)], 0.0)[0]
+    if source.rule == "rgba":
+        rgb, alpha = placed[:3], placed[3]
+    elif source.rule == "rgb":
+        rgb, alpha = placed, inside
+    else:
+        alpha = placed[1] if len(placed) > 1 else inside
+        value = placed[0]
+        if source.rule == "grey":
+            rgb = [value, value, value]
+        else:  # single:<channel>
+            zero = np.zeros_like(value)
+            rgb = [value if c == source.rule[-1] else zero for c in "RGB"]
+    return np.ascontiguousarray(np.stack([*rgb, alpha], axis=-1), dtype=np.float32)
 
 
-def read_inputs(path, needed):
-    """The chain passes ``needed`` (names) read from ``path``: a multilayer EXR
-    (with Depth and the ``rtfx_luminance`` AOV as the chain needs), a single-layer
-    EXR or any image Blender reads (colour only).
+def split_exr(path, wanted, *, header=None, layer=""):
+    """The chain passes ``wanted`` from the EXR ``path`` a render wrote (Blender
+    multilayer), as :func:`read_exr` reads them; ``{pass: array}``."""
+    return read_exr(path, wanted, layer=layer, exr=header)[0]
+
+
+def read_picture(path, *, coverage=True):
+    """A plain image file (PNG, TIFF, JPEG, ...: anything but OpenEXR) as the chain's
+    ``{"image": (H, W, 4)}``, via :func:`load_pixels`; grey images become RGB and
+    images without alpha get alpha 1.
+
+    coverage: alpha is coverage, so straight-alpha files are premultiplied (False
+    when alpha carries something else, such as luminance-in-alpha encoding)."""
+    pixels = load_pixels(path, premultiply=coverage)
+    if pixels.shape[2] < 3:
+        grey = np.repeat(pixels[..., :1], 3, axis=2)
+        alpha = pixels[..., 1:2] if pixels.shape[2] == 2 else np.ones_like(pixels[..., :1])
+        pixels = np.concatenate([grey, alpha], axis=2)
+    elif pixels.shape[2] == 3:
+        pixels = np.concatenate([pixels, np.ones_like(pixels[..., :1])], axis=2)
+    return {"image": np.ascontiguousarray(pixels[..., :4])}
+
+
+def read_inputs(path, needed, *, layer="", part="", view="", coverage=True):
+    """The chain passes ``needed`` (names) read from ``path``: an OpenEXR file
+    (:func:`read_exr`) or any image Blender reads (colour only).
 
     Raises ValueError, before reading any pixels, when the file is missing, is not
     an image, or lacks a needed pass (naming the pass)."""
@@ -183,23 +180,11 @@ def read_inputs(path, needed):
         raise ValueError(f"{path}: no such file")
     needed = list(needed)
     if is_exr(path):
-        header = read_exr_header(path)
-        if header.multilayer:
-            have = available(path)
-            for name in needed:
-                if name not in have:
-                    raise ValueError(
-                        f"{path}: has no {PASSES[name].socket} pass, which the chain needs "
-                        f"for {name!r} (has: {', '.join(sorted(have))})"
-                    )
-            return split_exr(path, needed, header=header)
+        return read_exr(path, needed, layer=layer, part=part, view=view)[0]
     missing = [n for n in needed if n != "image"]
     if missing:
         raise ValueError(
-            f"{path}: a single-layer image holds colour only; the chain also needs "
-            f"{', '.join(missing)} (use a multilayer EXR with those passes)"
+            f"{path}: a plain image holds colour only; the chain also needs "
+            f"{', '.join(missing)} (use an OpenEXR file with those passes)"
         )
-    pixels = load_pixels(path)
-    if pixels.shape[2] < 3:
-        pixels = np.repeat(pixels[..., :1], 3, axis=2)
-    return {"image": np.ascontiguousarray(pixels[..., :4])}
+    return read_picture(path, coverage=coverage)

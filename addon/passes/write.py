@@ -21,6 +21,37 @@ FORMATS = {
 }
 
 
+#: ``--alpha``: what a finished frame's alpha becomes. Colour is premultiplied
+#: throughout (OpenEXR's and Blender's convention), so light with alpha 0 (flames,
+#: glows, emission over transparency, glare spread over the background) adds to
+#: whatever the frame is composited over.
+ALPHA_MODES = {
+    "premultiplied": "alpha raised to cover the light: max(A, min(1, max(R, G, B))), so "
+                     "what the effects added over transparent pixels stays visible in "
+                     "straight-alpha files (PNG) and over any background (the default)",
+    "keep": "alpha as read; light over alpha 0 stays additive in premultiplied files "
+            "(EXR) but is hidden in straight-alpha files (PNG)",
+    "opaque": "alpha 1: the frame as it looks over black",
+}
+DEFAULT_ALPHA = "premultiplied"
+
+
+def finish_alpha(image, mode=DEFAULT_ALPHA):
+    """``image`` (``(H, W, 4)`` premultiplied, float32) with its alpha set by
+    ``mode`` (see :data:`ALPHA_MODES`); a new array. RGB is never changed."""
+    if mode not in ALPHA_MODES:
+        raise ValueError(f"alpha: {mode!r} is not one of {', '.join(ALPHA_MODES)}")
+    out = np.array(image, dtype=np.float32, copy=True)
+    if out.ndim != 3 or out.shape[2] != 4 or mode == "keep":
+        return out
+    if mode == "opaque":
+        out[..., 3] = 1.0
+    else:
+        light = np.clip(np.max(out[..., :3], axis=-1), 0.0, 1.0)
+        out[..., 3] = np.maximum(np.nan_to_num(out[..., 3]), light)
+    return out
+
+
 def write_image(pixels, path, scene):
     """Save ``pixels`` (``(H, W, 3|4)`` linear float, row 0 at the bottom) to ``path``
     with ``scene``'s output settings. Non-float formats get the scene's view
