@@ -13,11 +13,18 @@ wanted pass is then composited alone into an uncompressed EXR, read back with
 numpy.
 
 Only files that :func:`addon.passes.exr_check.check` passed come here, so
-Blender never sees a chunk that lies outside the file.
+Blender never sees a chunk that lies outside the file. Damaged data inside a
+chunk is another matter: Blender's OpenEXR reader logs the error on stderr
+(``EXR_ERR_CORRUPT_CHUNK ...``) and hands back an image anyway, partly black.
+Its log is the only report there is, so it is captured while the file is read
+(and passed on): any decode error there fails the file.
 """
 
+import contextlib
 import os
+import re
 import struct
+import sys
 import tempfile
 
 import numpy as np
@@ -104,6 +111,34 @@ def single_part_copy(exr, part, path):
     return names
 
 
+#: What Blender's OpenEXR reader logs when a chunk fails to decode.
+_DECODE_ERROR = re.compile(r"EXR_ERR_\w+|Unable to decompress|decode error|"
+                           r"image\.openexr\s*\|\s*ERROR", re.IGNORECASE)
+
+
+@contextlib.contextmanager
+def decode_errors():
+    """Capture what Blender writes to the process's stderr (file descriptor 2)
+    inside the block; yields a list that holds, afterwards, the lines that report
+    a decode error. The captured text is written on to stderr as it was."""
+    found = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield found
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            log.seek(0)
+            text = log.read().decode("utf-8", "replace")
+            if text:
+                sys.stderr.write(text)
+                sys.stderr.flush()
+            found += [line.strip() for line in text.splitlines() if _DECODE_ERROR.search(line)]
+
+
 def read_channels(exr, part, names):
     """Channels ``names`` of ``part`` as ``{name: (H, W) float32}``, row 0 at the
     top, like :func:`addon.passes.exr_read.read_channels`. ExrDataError when
@@ -114,15 +149,20 @@ def read_channels(exr, part, names):
     with tempfile.TemporaryDirectory(prefix="rtfx-exr-") as folder:
         copy = os.path.join(folder, "part.exr")
         sockets = single_part_copy(exr, part, copy)
-        try:
-            image = bpy.data.images.load(copy, check_existing=False)
-        except RuntimeError as exc:
-            raise exr_read.ExrDataError(f"{what} ({exc})") from None
-        try:  # a file Blender cannot decode shows no cNNNN outputs
-            wanted = sorted({sockets[n][0] for n in names})
-            got = composite_sockets(image, wanted, part.width, part.height, folder, error=what)
-        finally:
-            bpy.data.images.remove(image)
+        wanted = sorted({sockets[n][0] for n in names})
+        with decode_errors() as errors:  # Blender decodes at load and at compositing
+            try:
+                image = bpy.data.images.load(copy, check_existing=False)
+            except RuntimeError as exc:
+                raise exr_read.ExrDataError(f"{what} ({exc})") from None
+            try:  # a file Blender cannot decode shows no cNNNN outputs
+                got = composite_sockets(image, wanted, part.width, part.height, folder,
+                                        error=what)
+            finally:
+                bpy.data.images.remove(image)
+    if errors:
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise exr_read.ExrDataError(f"{what}: {errors[0]}{more}")
     return {n: got[sockets[n][0]][..., sockets[n][1]] for n in names}
 
 

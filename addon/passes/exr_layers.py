@@ -5,9 +5,9 @@ Renderers name things differently. What is recognised:
 - **beauty** (the ``image`` pass): R, G, B (and A when present) of one layer:
   the root channels (Arnold, Karma, V-Ray, Nuke: a root RGBA beauty plus extra
   layers), Blender's ``<view layer>.Combined``, or a layer or part named ``rgba``
-  / ``beauty``. A lone luminance channel ``Y`` reads as grey; a lone R, G or B
-  as that channel with the others zero (what OpenEXR's RGBA interface does);
-  luminance/chroma files (``Y`` with ``RY``/``BY``) are refused.
+  / ``beauty``. A file with one colour channel (``Y``, or a lone R, G or B, or
+  any other lone channel) reads as grey, R = G = B = that channel, as Blender
+  shows it; luminance/chroma files (``Y`` with ``RY``/``BY``) are refused.
 - **depth**: ``<view layer>.Depth.Z`` (Blender), root ``Z`` (Blender's
   single-layer EXR, most renderers), ``depth.Z``, ``Depth.V`` and any layer
   called depth, and a ``Z`` in a part named after depth (multi-part files).
@@ -33,8 +33,8 @@ _VALUE_CHANNELS = ("Z", "V", "X", "R", "Y", "A")
 @dataclass
 class Source:
     """Where one pass comes from: ``channels`` of part ``part``; ``rule`` says how
-    they make the pass (``rgba``, ``rgb``, ``grey``, ``single:G`` for a lone
-    channel, ``value``, ``xyz``)."""
+    they make the pass (``rgba``, ``rgb``, ``grey`` for a lone channel,
+    ``value``, ``xyz``)."""
 
     part: int
     channels: list
@@ -106,10 +106,11 @@ def select(exr, needed, *, layer="", part="", view=""):
     if view and view not in views:
         raise ExrError(f"{path}: --view {view!r}: the file has "
                        + (f"views {', '.join(views)}" if views else "no views"))
-    chosen_view = view or ("left" if "left" in views else (views[0] if views else ""))
+    index = _part_index(exr, part) if part != "" else None
+    default = exr.parts[index].view if index is not None else ""
+    chosen_view = view or default or ("left" if "left" in views else (views[0] if views else ""))
     groups = [g for g in layers(exr) if not g.view or not chosen_view or g.view == chosen_view]
-    if part != "":
-        index = _part_index(exr, part)
+    if index is not None:
         groups = [g for g in groups if g.part == index]
     selection = Selection(view=chosen_view)
     if chosen_view and len(views) > 1:
@@ -205,19 +206,11 @@ def _image_source(exr, beauty, groups, layer, selection):
         if "Y" in g.channels and ("RY" in g.channels or "BY" in g.channels):
             raise ExrError(f"{path}: luminance/chroma channels (Y, RY, BY) are not read; "
                            "convert the file to RGB first")
-        if "Y" in g.channels:
-            selection.notes.append(f"single channel {g.channels['Y']!r} read as grey (R = G = B)")
-            return Source(g.part, [g.channels["Y"]] + _alpha(g), "grey", g.describe())
-        if len(g.channels) - ("A" in g.channels) == 1:
-            comp = next(c for c in g.channels if c != "A")
-            name = g.channels[comp]
-            if comp in "RGB":
-                others = ", ".join(f"{c} = 0" for c in "RGB" if c != comp)
-                selection.notes.append(f"single channel {name!r} read as the "
-                                       f"{ {'R': 'red', 'G': 'green', 'B': 'blue'}[comp]} "
-                                       f"channel ({others}), as OpenEXR's RGBA reading does")
-                return Source(g.part, [name] + _alpha(g), f"single:{comp}", g.describe())
-            selection.notes.append(f"single channel {name!r} read as grey (R = G = B)")
+        lone = [c for c in g.channels if c != "A"]
+        if "Y" in lone or len(lone) == 1:
+            name = g.channels["Y" if "Y" in lone else lone[0]]
+            selection.notes.append(f"single channel {name!r} read as grey (R = G = B = "
+                                   f"{name}), as Blender shows it")
             return Source(g.part, [name] + _alpha(g), "grey", g.describe())
     raise ExrError(f"{path}: no colour channels (R, G, B or Y)"
                    + (f" in layer {layer!r}" if layer else "") + f"; the file has: {_found(groups)}")

@@ -136,14 +136,9 @@ def _image(exr, part, frame, source, arrays):
         rgb, alpha = placed[:3], placed[3]
     elif source.rule == "rgb":
         rgb, alpha = placed, inside
-    else:
+    else:  # grey: one channel
         alpha = placed[1] if len(placed) > 1 else inside
-        value = placed[0]
-        if source.rule == "grey":
-            rgb = [value, value, value]
-        else:  # single:<channel>
-            zero = np.zeros_like(value)
-            rgb = [value if c == source.rule[-1] else zero for c in "RGB"]
+        rgb = [placed[0]] * 3
     return np.ascontiguousarray(np.stack([*rgb, alpha], axis=-1), dtype=np.float32)
 
 
