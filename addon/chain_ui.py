@@ -117,6 +117,9 @@ def _replace_chain(operator, context, read):
     except (ValueError, OSError) as exc:
         operator.report({"ERROR"}, str(exc))
         return {"CANCELLED"}
+    except Exception as exc:  # an operator reports, never raises
+        operator.report({"ERROR"}, f"cannot read the preset ({type(exc).__name__}: {exc})")
+        return {"CANCELLED"}
     operator.report({"INFO"}, f"RTFX chain: {len(new)} effects")
     return {"FINISHED"}
 

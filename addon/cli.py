@@ -44,6 +44,24 @@ def _argv_after_blender_separator(argv):
     return sys.argv[1:]
 
 
+#: Options whose value may start with "-" (negative frames: ``--frames -5--1``),
+#: which argparse would otherwise take for an option of its own.
+DASH_VALUES = ("--frames", "--frame")
+
+
+def _join_dash_values(argv):
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in DASH_VALUES and i + 1 < len(argv) and argv[i + 1].startswith("-") \
+                and argv[i + 1][1:2].isdigit():
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def _command_of(argv):
     """The subcommand named in ``argv`` (its first word not starting with "-")."""
     return next((a for a in argv if not a.startswith("-")), None)
@@ -69,7 +87,7 @@ def build_parser(only=None):
 
 def main(argv=None):
     """Run the CLI with ``argv`` (default: the command line) and return its exit status."""
-    argv = _argv_after_blender_separator(argv)
+    argv = _join_dash_values(_argv_after_blender_separator(argv))
     try:
         command = _command_of(argv)
         args = build_parser(command or "").parse_args(argv)

@@ -11,6 +11,7 @@ Each effect module of the core declares one :class:`Effect` named ``EFFECT``;
 """
 
 import math
+import re
 from dataclasses import dataclass, field
 
 KINDS = ("float", "int", "bool", "enum")
@@ -19,6 +20,11 @@ KINDS = ("float", "int", "bool", "enum")
 #: written by the ``RTFX Glare Weight`` shader group (the talk's alpha as extra luminance).
 GLARE_WEIGHT_AOV = "rtfx_luminance"
 
+
+#: Command-line numbers: ASCII decimals only (Python's float() also takes "1_0",
+#: non-ASCII digits, "inf" and "nan", none of which a setting should be given as).
+_DECIMAL = re.compile(r"\s*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*",
+                      re.ASCII)
 
 @dataclass(frozen=True)
 class Param:
@@ -95,11 +101,10 @@ class Param:
             raise ValueError(f"{where}: expected true or false, got {text!r}")
         if self.kind == "enum":
             return self.check(text.strip(), effect=effect)
-        try:
-            number = float(text)
-        except ValueError:
-            raise ValueError(f"{where}: expected a number, got {text!r}") from None
-        return self.check(number, effect=effect)
+        if not _DECIMAL.fullmatch(text):
+            raise ValueError(f"{where}: expected a number (plain decimal, such as 0.6 or "
+                             f"1e-3), got {text!r}")
+        return self.check(float(text), effect=effect)
 
     def describe(self):
         """Tooltip text: the doc line with unit and range."""

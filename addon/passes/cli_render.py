@@ -30,8 +30,9 @@ def add_arguments(parser):
     parser.add_argument("scene", nargs="?", default="-", metavar="SCENE.blend",
                         help="the .blend to render; - (default) for the file open in Blender")
     which = parser.add_mutually_exclusive_group()
-    which.add_argument("--frames", default="", help="frames to render: 1-240, 1-10,20, ...")
-    which.add_argument("--frame", type=int, default=None, help="one frame")
+    which.add_argument("--frames", default=None,
+                       help="frames to render: 1-240, 1-10,20, -5--1 ...")
+    which.add_argument("--frame", type=frames.integer, default=None, help="one frame")
     parser.add_argument("--chunk", default="", metavar="I/N", help="render piece I of N")
     parser.add_argument("-o", "--output", default="", metavar="DIR", help="output folder")
     parser.add_argument("--scene", default="", metavar="NAME", dest="scene_name",
@@ -39,13 +40,14 @@ def add_arguments(parser):
                         "file's active scene)")
     chain_args.add_arguments(parser)
     parser.add_argument("--engine", default="", help="render engine (e.g. CYCLES)")
-    parser.add_argument("--samples", type=int, default=None, help="render samples")
+    parser.add_argument("--samples", type=frames.integer, default=None, help="render samples")
     size = parser.add_mutually_exclusive_group()
     size.add_argument("--resolution", default="", metavar="WxH", help="e.g. 1920x1080")
-    size.add_argument("--percent", type=int, default=None, help="resolution percentage")
+    size.add_argument("--percent", type=frames.integer, default=None,
+                      help="resolution percentage")
     parser.add_argument("--skip-existing", action="store_true",
                         help="do not render frames whose output file exists")
-    parser.add_argument("--afterimage-preroll", type=int, default=0, metavar="N",
+    parser.add_argument("--afterimage-preroll", type=frames.integer, default=0, metavar="N",
                         help="render the N frames before the first one (not before the "
                         "scene's start) only to build up afterimages; for farm chunks")
     parser.add_argument("--keep-passes", action="store_true",
@@ -53,7 +55,7 @@ def add_arguments(parser):
 
 
 def _resolution(text):
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    m = re.fullmatch(r"\s*([0-9]+)\s*[xX]\s*([0-9]+)\s*", text, re.ASCII)
     if not m or not (4 <= int(m.group(1)) <= 65536 and 4 <= int(m.group(2)) <= 65536):
         raise UsageError(f"--resolution: expected WxH with sides 4 to 65536, got {text!r}")
     return int(m.group(1)), int(m.group(2))
@@ -62,7 +64,8 @@ def _resolution(text):
 def check_arguments(args):
     """Checks that need no scene; returns (frame list or None, chunk or None, size)."""
     try:
-        frame_list = frames.parse_frames(args.frames) if args.frames else None
+        # "" is a mistake (an unset shell variable), not "every frame": refuse it
+        frame_list = frames.parse_frames(args.frames) if args.frames is not None else None
         if args.frame is not None:
             frame_list = frames.parse_frames(str(args.frame))
         chunk = frames.parse_chunk(args.chunk) if args.chunk else None

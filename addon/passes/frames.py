@@ -17,7 +17,8 @@ Pure Python (no bpy), so farm tools and tests can use it anywhere.
 import os
 import re
 
-_ITEM = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?$")
+# ASCII digits only: int() would also take "1_0" and other scripts' digits.
+_ITEM = re.compile(r"\s*(-?[0-9]+)\s*(?:-\s*(-?[0-9]+)\s*)?", re.ASCII)
 MAX_FRAMES = 1_048_574  # Blender's frame limit (MAXFRAME)
 
 
@@ -31,7 +32,7 @@ def parse_frames(text):
         raise ValueError("frames: expected a frame or range such as 12, 1-240 or 1-10,20")
     frames = set()
     for item in text.split(","):
-        m = _ITEM.match(item)
+        m = _ITEM.fullmatch(item)
         if not m:
             raise ValueError(f"frames: cannot read {item.strip()!r} (use N or A-B, e.g. 1-240)")
         start = int(m.group(1))
@@ -45,9 +46,26 @@ def parse_frames(text):
     return sorted(frames)
 
 
+def parse_frame(text):
+    """One frame ``"N"`` (``"-5"`` too) as an int; ValueError otherwise."""
+    m = re.fullmatch(r"\s*(-?[0-9]+)\s*", text or "", re.ASCII)
+    if not m:
+        raise ValueError(f"frame: expected a whole number such as 12, got {text!r}")
+    return parse_frames(m.group(1))[0]
+
+
+def integer(text):
+    """A plain ASCII whole number ``"12"`` (``"-3"``) as an int, for command-line
+    options; ValueError for ``"1_0"``, ``"1.0"``, other scripts' digits."""
+    m = re.fullmatch(r"\s*([+-]?[0-9]+)\s*", text or "", re.ASCII)
+    if not m or len(m.group(1)) > 18:
+        raise ValueError(f"expected a whole number such as 12, got {text!r}")
+    return int(m.group(1))
+
+
 def parse_chunk(text):
     """``"I/N"`` -> ``(I, N)`` with ``1 <= I <= N``; ValueError otherwise."""
-    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text or "")
+    m = re.fullmatch(r"\s*([0-9]+)\s*/\s*([0-9]+)\s*", text or "", re.ASCII)
     if not m:
         raise ValueError(f"chunk: expected I/N such as 2/8, got {text!r}")
     index, count = int(m.group(1)), int(m.group(2))

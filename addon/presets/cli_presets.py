@@ -10,7 +10,8 @@ Actions::
     presets apply-to SCENE.blend FILE -o OUT.blend
                                            the preset as the scene's chain, saved as a
                                            new .blend (the input only with --overwrite)
-    presets assets -o FOLDER               the RTFX node groups as an asset library
+    presets assets -o FOLDER [--overwrite] the RTFX node groups as an asset library
+                                           (an existing one only with --overwrite)
 
 FILE may also be the name of a shipped preset (``night_rain_city``). ``list``,
 ``check`` and ``show`` are plain Python and work without Blender; a preset is only
@@ -58,6 +59,8 @@ def add_arguments(parser):
     p = sub.add_parser("assets", help="export the RTFX node groups as an asset library")
     p.add_argument("-o", "--output", required=True, metavar="FOLDER",
                    help="asset library folder (made if missing)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the RTFX library already in FOLDER")
 
 
 def _common(p):
@@ -306,6 +309,10 @@ def _apply_to(args):
 def _assets(args):
     from . import assets
 
+    existing = os.path.join(args.output, assets.LIBRARY_FILE)
+    if os.path.lexists(existing) and not args.overwrite:
+        raise UsageError(f"-o {args.output!r}: already holds an RTFX asset library "
+                         f"({assets.LIBRARY_FILE}); add --overwrite to replace it")
     try:
         result = assets.export_library(args.output)
     except ValueError as exc:

@@ -1,13 +1,17 @@
 """Reading and writing preset files, and the presets shipped with RTFX.
 
 Reading never runs anything: the file is size-limited UTF-8 JSON, parsed with the
-standard ``json`` module (no NaN/Infinity, no duplicate keys), then checked by
-:func:`addon.presets.schema.validate`. Writing is atomic (a temporary file beside
+standard ``json`` module (no NaN/Infinity, no duplicate keys, no integers longer
+than :data:`MAX_DIGITS` digits, which no float holds), then checked by
+:func:`addon.presets.schema.validate`. Only regular files are read: a FIFO, a
+device or a folder is refused without being opened for reading (a FIFO would
+block until something writes to it). Writing is atomic (a temporary file beside
 the target, then a rename), so a failed save never leaves half a preset.
 """
 
 import json
 import os
+import stat
 
 from ..atomic import write_text
 from . import schema
@@ -17,6 +21,9 @@ MAX_BYTES = 256 * 1024
 
 LIBRARY = os.path.join(os.path.dirname(__file__), "library")
 SUFFIX = ".json"
+#: Longest integer read: 10**308 is about the largest float, so more digits can only
+#: overflow.
+MAX_DIGITS = 309
 
 
 def _no_duplicates(pairs):
@@ -32,12 +39,20 @@ def _no_constant(name):
     raise ValueError(f"{name} is not allowed (numbers must be finite)")
 
 
+def _int(text):
+    if len(text.lstrip("-")) > MAX_DIGITS:
+        raise ValueError(f"a number of {len(text.lstrip('-'))} digits is too large "
+                         f"(at most {MAX_DIGITS})")
+    return int(text)
+
+
 def parse(text):
     """Parse preset JSON text and validate it; ValueError on any problem."""
     if len(text.encode("utf-8")) > MAX_BYTES:
         raise ValueError(f"larger than {MAX_BYTES} bytes")
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant,
+                          parse_int=_int)
     except json.JSONDecodeError as exc:
         raise ValueError(f"not valid JSON: {exc}") from None
     except RecursionError:
@@ -62,8 +77,7 @@ def load_preset(path):
     malformed or invalid file.
     """
     try:
-        with open(path, "rb") as f:
-            raw = f.read(MAX_BYTES + 1)
+        raw = _read_regular(path, MAX_BYTES + 1)
     except OSError as exc:
         raise ValueError(f"{path}: cannot read the preset ({exc.strerror or exc})") from None
     if len(raw) > MAX_BYTES:
@@ -75,6 +89,23 @@ def load_preset(path):
         raise ValueError(f"{path}: not UTF-8 text, not a preset") from None
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def _read_regular(path, limit):
+    """Up to ``limit`` bytes of the regular file ``path``. Opened without blocking and
+    checked with fstat before reading, so a FIFO or device is refused, not waited on."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+            raise ValueError(f"{path}: {kind}, not a preset")
+        with os.fdopen(fd, "rb") as f:
+            fd = None
+            return f.read(limit)
+    finally:
+        if fd is not None:
+            os.close(fd)
 
 
 def save_preset(path, preset):

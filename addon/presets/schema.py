@@ -64,6 +64,9 @@ def _text(value, where, limit, *, required):
         raise ValueError(f"{where}: longer than {limit} characters")
     if any(ord(c) < 32 and c not in "\n\t" for c in value):
         raise ValueError(f"{where}: contains control characters")
+    bad = next((c for c in value if 0xD800 <= ord(c) <= 0xDFFF), None)
+    if bad is not None:  # from a lone \uD800-style escape: not a character, cannot be printed
+        raise ValueError(f"{where}: contains a lone surrogate ({bad!r}), not text")
     if required and not value.strip():
         raise ValueError(f"{where}: must not be empty")
     return value
@@ -82,6 +85,8 @@ def _setting(param, value, where):
         raise ValueError(f"{where}: expected text, one of {list(param.choices)}, got {value!r}")
     try:
         return param.check(value)
+    except OverflowError:
+        raise ValueError(f"{where}: {value!r:.40} is too large") from None
     except ValueError as exc:
         # Param names itself first ("strength: ..."); the path replaces that.
         raise ValueError(f"{where}: {str(exc).removeprefix(param.name + ': ')}") from None

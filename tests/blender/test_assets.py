@@ -195,3 +195,22 @@ def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, m
     assert (tmp_path / "cli" / assets.CATALOG_FILE).is_file()
     status = cli.main(["presets", "assets", "-o", str(blocker)])
     assert status == 2 and "not a folder" in capsys.readouterr().err
+
+
+def test_the_command_line_keeps_an_existing_library_unless_asked(bpy, empty_scene, tmp_path,
+                                                                 capsys, monkeypatch):
+    from addon import cli
+    from addon.presets import assets
+
+    monkeypatch.setattr(assets.api, "group_names", lambda: SMALL)
+    target = tmp_path / "lib"
+    assert cli.main(["presets", "assets", "-o", str(target)]) == 0, capsys.readouterr().err
+    blend = target / assets.LIBRARY_FILE
+    before = blend.read_bytes()
+    blend.write_bytes(before + b"user edits")  # stands for a library the user changed
+    assert cli.main(["presets", "assets", "-o", str(target)]) == 2
+    assert "already holds an RTFX asset library" in capsys.readouterr().err
+    assert blend.read_bytes() == before + b"user edits"
+    assert cli.main(["presets", "assets", "-o", str(target), "--overwrite"]) == 0
+    assert blend.read_bytes() != before + b"user edits"
+    assert [p.name for p in target.iterdir() if p.name.startswith(".rtfx-tmp-")] == []

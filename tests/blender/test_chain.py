@@ -252,3 +252,29 @@ def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene, monkeypatch
     finally:
         chain_ui.unregister()
         chain.unregister()
+
+
+def test_import_preset_reports_hostile_files(registered, bpy, tmp_path):
+    """Numbers no float holds, lone surrogates and FIFOs are reported by the operator
+    (bpy turns an ERROR report into RuntimeError), never raised from it, and the
+    scene's chain stays as it was."""
+    import os
+
+    from addon import chain
+
+    chain.chain_to_scene(registered, [("blur", {"radius": 0.05})])
+    before = chain.chain_from_scene(registered, include_disabled=True)
+    huge = tmp_path / "huge.json"
+    huge.write_text('{"rtfx_preset": 1, "name": "h", "chain": [{"effect": "blur", '
+                    '"settings": {"radius": 1' + "0" * 399 + '}}]}')
+    lone = tmp_path / "lone.json"
+    lone.write_text('{"rtfx_preset": 1, "name": "\\ud800", "chain": []}')
+    cases = [(huge, "400 digits is too large"), (lone, "lone surrogate")]
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "pipe.json"
+        os.mkfifo(fifo)
+        cases.append((fifo, "not a regular file"))
+    for path, says in cases:
+        with pytest.raises(RuntimeError, match=says):
+            bpy.ops.rtfx.chain_import_preset(filepath=str(path))
+        assert chain.chain_from_scene(registered, include_disabled=True) == before

@@ -313,3 +313,59 @@ def test_list_check_and_show_run_without_blender(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.splitlines()[-1] == "CODES [0, 0, 0, 2] []"
+
+
+# --- hostile files: each a clear error and exit 2, never a traceback or a hang ----------
+
+HUGE = "1" + "0" * 399  # a 400-digit integer: no float holds it
+
+
+@pytest.mark.parametrize("text, says", [
+    ('{"rtfx_preset": 1, "name": "x", "chain": [{"effect": "glare", "settings": '
+     '{"strength": HUGE}}]}', "a number of 400 digits is too large"),
+    ('{"rtfx_preset": HUGE, "name": "x", "chain": []}', "400 digits"),
+    ('{"rtfx_preset": 1, "name": "x", "chain": [{"effect": "glare", "settings": '
+     '{"passes": -HUGE}}]}', "400 digits"),
+    ('{"rtfx_preset": 1, "name": "bad \\ud800 name", "chain": []}',
+     r"name: contains a lone surrogate \('\\ud800'\)"),
+    ('{"rtfx_preset": 1, "name": "x", "description": "\\udfff", "chain": []}',
+     "description: contains a lone surrogate"),
+    ('{"rtfx_preset": 1, "name": "x", "chain": [{"effect": "gl\\ud800are"}]}',
+     r"unknown effect 'gl\\ud800are'"),
+])
+@pytest.mark.parametrize("action", ["check", "show", "list"])
+def test_hostile_values_are_clear_errors(tmp_path, capsys, text, says, action):
+    import re
+
+    path = tmp_path / "hostile.json"
+    path.write_text(text.replace("HUGE", HUGE), encoding="utf-8")
+    args = [action, tmp_path] if action == "list" else [action, path]
+    status, out, err = rtfx(capsys, *args)
+    if action == "list":  # list goes on, marking the bad file
+        assert status == 0 and re.search(f"hostile: INVALID: .*{says}", out), out
+        return
+    assert status == 2 and re.search(says, err), err
+    assert str(path) in err
+
+
+def test_schema_numbers_too_large_for_a_float(tmp_path):
+    # The same through validate() on Python data (the UI's import, scripts).
+    data = look(chain=[{"effect": "glare", "settings": {"strength": 10**400}}])
+    with pytest.raises(ValueError, match=r"chain\[0\]\.settings\.strength: 1000.* is too large"):
+        presets.validate(data)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="no FIFOs here")
+def test_check_on_a_fifo_refuses_without_waiting(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from addon import cli; "
+            "sys.exit(cli.main(['presets', 'check', sys.argv[2]]))")
+    proc = subprocess.run([sys.executable, "-c", code, str(REPO), str(fifo)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert f"{fifo}: not a regular file, not a preset" in proc.stderr
+    status, _, err = rtfx(capsys, "show", tmp_path)
+    assert status == 2 and "a folder, not a preset" in err

@@ -58,3 +58,44 @@ def test_missing(tmp_path):
     (tmp_path / "f_0004.png").mkdir()  # a folder is not a finished frame
     path_of = lambda f: str(tmp_path / f"f_{f:04d}.png")  # noqa: E731
     assert fr.missing([1, 2, 3, 4], path_of) == [1, 3, 4]
+
+
+@pytest.mark.parametrize("text", ["1_0", "\u0661\u0662", "\uff11-\uff13", "1-1_0", "+3"])
+def test_frames_are_plain_ascii_decimals(text):
+    with pytest.raises(ValueError, match="frames: cannot read"):
+        fr.parse_frames(text)
+
+
+@pytest.mark.parametrize("text, value", [("12", 12), (" -3 ", -3), ("+4", 4)])
+def test_integer_options(text, value):
+    assert fr.integer(text) == value
+
+
+@pytest.mark.parametrize("text", ["1_0", "\u0661", "1.0", "", "1e3", "9" * 40])
+def test_integer_options_refuse(text):
+    with pytest.raises(ValueError, match="whole number"):
+        fr.integer(text)
+
+
+def test_render_arguments_negative_frames_and_empty_frames():
+    """The README's ``--frames -5--1`` reaches the frame parser (argparse alone takes
+    it for an option); ``--frames ""`` is refused, not read as every frame."""
+    from addon import cli
+    from addon.passes import cli_render
+
+    parser = cli._Parser(prog="render")
+    cli_render.add_arguments(parser)
+
+    def parse(*argv):
+        return cli_render.check_arguments(parser.parse_args(cli._join_dash_values(list(argv))))
+
+    assert parse("s.blend", "--frames", "-5--1")[0] == [-5, -4, -3, -2, -1]
+    assert parse("s.blend", "--frame", "-2")[0] == [-2]
+    assert parse("s.blend")[0] is None  # no --frames: the scene's range
+    for bad, says in ((["--frames", ""], "frames: expected a frame"),
+                      (["--frames", "1_0"], "cannot read '1_0'"),
+                      (["--frame", "1_0"], "invalid integer value"),
+                      (["--samples", "\u0661"], "invalid integer value"),
+                      (["--resolution", "\u0661\u0660x10"], "--resolution")):
+        with pytest.raises(cli.UsageError, match=says):
+            parse("s.blend", *bad)

@@ -210,8 +210,8 @@ def test_load_errors_start_with_the_path(tmp_path):
     bad.write_text(json.dumps(item(count=5)), encoding="utf-8")
     with pytest.raises(ValueError, match=r"bad\.json: chain\[0\]\.settings\.count: must be one of"):
         presets.load_preset(str(bad))
-    with pytest.raises(ValueError, match=r"cannot read the preset"):
-        presets.load_preset(str(tmp_path))  # a folder
+    with pytest.raises(ValueError, match=r"a folder, not a preset"):
+        presets.load_preset(str(tmp_path))
 
 
 def test_to_chain_of_an_invalid_preset_raises():
