@@ -441,11 +441,18 @@ def _glow_buffer(buf, height, s):
             # Each level continues from the previous one: its tail is the
             # convolution of all earlier passes, rounder than one short series.
             lev = _chw(area_downsample(_hwc(lev), h_r, w_r))
-        for k in series:
-            lev = glow_pass(lev, (k + 0.5) * u)
+        lev = np.concatenate([_glow_passes(lev[c : c + 1], series, u) for c in range(len(lev))])
         up = lev if lev.shape == buf.shape else _chw(bilinear_upsample(_hwc(lev), h0, w0))
         glow += np.float32(GLOW_WEIGHTS[level]) * up
     return glow
+
+
+def _glow_passes(plane, series, u):
+    # One channel plane at a time: a plane of the default glare buffer (270 x 480
+    # at 1080p) fits in a core's L2 cache, the three channels together do not.
+    for k in series:
+        plane = glow_pass(plane, (k + 0.5) * u)
+    return plane
 
 
 def _star_buffer(buf, s):
@@ -459,7 +466,9 @@ def _star_buffer(buf, s):
     step = src.shape[1] / STREAK_STEPS
     star = np.zeros_like(src)
     for direction in dirs:
-        star += streak(src, direction=direction, attenuation=att, step=step)
+        for c, a in enumerate(att):  # one plane at a time, as for the glow
+            star[c : c + 1] += streak(src[c : c + 1], direction=direction, attenuation=(a,),
+                                      step=step)
     star *= np.float32(1.0 / len(dirs))
     if src is not buf:
         star = _chw(bilinear_upsample(_hwc(star), h0, w0))
@@ -618,7 +627,9 @@ def _bright_buffer(arr, weight, s, h0, w0):
                 f"got {weight.shape}"
             )
     luma = LUMA if arr.shape[2] == 3 else np.append(LUMA, np.float32(0.0))
-    rows = np.empty((height, w0, 3), np.float32)
+    # Every channel is weighted and summed (alpha too, then dropped): a contiguous
+    # einsum is much faster than one over the strided RGB of an RGBA band.
+    rows = np.empty((height, w0, arr.shape[2]), np.float32)
     for r0 in range(0, height, BAND):
         band = arr[r0 : r0 + BAND]
         lum = band @ luma
@@ -628,41 +639,55 @@ def _bright_buffer(arr, weight, s, h0, w0):
             # Whole factor f: weight and sum each run of f pixels in one einsum.
             f = width // w0
             n = band.shape[0]
-            rgb = band[..., :3].reshape(n, w0, f, 3)
-            np.einsum("rwpc,rwp->rwc", rgb, gain.reshape(n, w0, f), out=rows[r0 : r0 + n])
+            pixels = band.reshape(n, w0, f, arr.shape[2])
+            np.einsum("rwpc,rwp->rwc", pixels, gain.reshape(n, w0, f), out=rows[r0 : r0 + n])
             rows[r0 : r0 + n] *= np.float32(1.0 / f)
         else:
-            b = band[..., :3] * np.repeat(gain[..., None], 3, axis=2)
+            b = band * gain[..., None]
             rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
-    small = _shrink(rows, h0, 0)
+    small = _shrink(rows[..., :3], h0, 0)
     np.clip(small, 0.0, CEILING, out=small)
     return _chw(small)
 
 
+#: Output rows per step of the full-resolution upsample: a band and its temporary
+#: stay in a 1 MiB L2 cache at 3840 wide RGBA.
+UP_BAND = 16
+
+
 def _upsample(small, height, width, base=None, scale=1.0, out=None):
     """``base + scale * up(small)``: bilinear upsample of a channel-first
-    ``(3, h, w)`` buffer to ``(H, W, 3)``, written band by band into ``out`` (a
-    new array when None). This and the bright pass are the only full-resolution
-    work of the glare."""
-    a = _hwc(small) * np.float32(scale)
-    a = bilinear_upsample(a, a.shape[0], width)
+    ``(3, h, w)`` buffer to ``(H, W, C)``, written band by band into ``out`` (a
+    new ``(H, W, 3)`` array when None; C = 3 or 4, then alpha is ``base``'s own).
+    This and the bright pass are the only full-resolution work of the glare.
+
+    The buffer is first widened to full width at its own height, with as many
+    channels as ``out`` (a zero alpha), so every full-resolution operation runs on
+    whole contiguous rows, never on the strided RGB of an RGBA frame; per band of
+    rows, ``out = (a[i0] + base) + frac * (a[i0 + 1] - a[i0])`` with gathered
+    rows, in that order for every channel."""
+    if out is None:
+        out = np.empty((height, width, 3), np.float32)
+    channels = out.shape[2]
+    small = _hwc(small) * np.float32(scale)
+    if channels > 3:
+        small = np.concatenate([small, np.zeros(small.shape[:2] + (channels - 3,), np.float32)], 2)
+    a = bilinear_upsample(small, small.shape[0], width)
     h = a.shape[0]
+    diff = np.zeros_like(a)
+    np.subtract(a[1:], a[:-1], out=diff[:-1])
     pos = np.clip((np.arange(height) + 0.5) * (h / height) - 0.5, 0.0, h - 1)
     i0 = np.floor(pos).astype(np.intp)
     frac = (pos - i0).astype(np.float32)[:, None, None]
-    diff = np.zeros_like(a)
-    diff[:-1] = a[1:] - a[:-1]
-    if out is None:
-        out = np.empty((height, width, 3), np.float32)
-    for r0 in range(0, height, BAND):
-        idx = i0[r0 : r0 + BAND]
-        band = out[r0 : r0 + BAND]
+    for r0 in range(0, height, UP_BAND):
+        idx = i0[r0 : r0 + UP_BAND]
+        band = out[r0 : r0 + UP_BAND]
         if base is None:
             band[...] = a[idx]
         else:
-            np.add(a[idx], base[r0 : r0 + BAND], out=band)
+            np.add(a[idx], base[r0 : r0 + UP_BAND], out=band)
         step = diff[idx]
-        step *= frac[r0 : r0 + BAND]
+        step *= frac[r0 : r0 + UP_BAND]
         band += step
     return out
 
@@ -704,13 +729,10 @@ def _glare_buffer(arr, weight, s, state):
 
 
 def _composite(arr, buf, s):
+    # Alpha gains a zero glare, so it passes through unchanged.
     height, width = arr.shape[:2]
-    if arr.shape[2] == 3:
-        return _upsample(buf, height, width, base=arr, scale=s["strength"])
     out = np.empty_like(arr)
-    _upsample(buf, height, width, base=arr[..., :3], scale=s["strength"], out=out[..., :3])
-    out[..., 3] = arr[..., 3]
-    return out
+    return _upsample(buf, height, width, base=arr, scale=s["strength"], out=out)
 
 
 def apply(image, passes=None, *, state=None, **settings):
