@@ -264,40 +264,18 @@ def shifted(arr, offset, axis):
     return b
 
 
-# ------------------------------------------------------------ planar working copies
+# ------------------------------------------------------------ working copies
 
 
-def _planes(image):
-    """The image as a sanitised ``(C, H, W)`` float32 copy: every later operation
-    then runs on contiguous planes (an ``(H, W, 4)`` image's R, G, B are strided
-    and an order of magnitude slower to process). NaN and -Inf become 0, the
-    rest is clamped to +-65504, as :func:`~addon.core.image.sanitize` does."""
-    arr = check_image(image, channels=(3, 4))
-    planes = np.ascontiguousarray(np.moveaxis(arr, -1, 0), dtype=np.float32)
-    if planes is arr or np.shares_memory(planes, arr):
-        planes = planes.copy()
-    if planes.size and not (planes.min() >= -CEILING and planes.max() <= CEILING):
+def _sanitised(image):
+    """``image`` as a sanitised ``(H, W, C)`` float32 copy: NaN and -Inf become 0,
+    the rest is clamped to +-65504, as :func:`~addon.core.image.sanitize` does."""
+    arr = np.array(check_image(image, channels=(3, 4)), dtype=np.float32, copy=True)
+    if arr.size and not (arr.min() >= -CEILING and arr.max() <= CEILING):
         # Only frames with bad pixels pay for the repair (NaN fails both tests).
-        np.nan_to_num(planes, copy=False, nan=0.0, posinf=CEILING, neginf=0.0)
-        np.clip(planes, -CEILING, CEILING, out=planes)
-    return planes
-
-
-def _interleave(planes):
-    return np.ascontiguousarray(np.moveaxis(planes, 0, -1))
-
-
-def _finish(planes, look, strength):
-    """``mix(image.rgb, look, strength)`` with the image's alpha kept; returns the
-    ``(H, W, C)`` result."""
-    rgb = planes[:3]
-    if strength == 1.0:
-        rgb[...] = look
-    else:
-        look -= rgb
-        look *= np.float32(strength)
-        rgb += look
-    return _interleave(planes)
+        np.nan_to_num(arr, copy=False, nan=0.0, posinf=CEILING, neginf=0.0)
+        np.clip(arr, -CEILING, CEILING, out=arr)
+    return arr
 
 
 def _pair(c, k, axis, op):
@@ -306,15 +284,18 @@ def _pair(c, k, axis, op):
     at the borders."""
     n = c.shape[axis]
     out = np.empty(c.shape, np.float32)
-    src, dst = np.moveaxis(c, axis, 0), np.moveaxis(out, axis, 0)
+
+    def at(index):  # slices along ``axis`` keep the memory order (no moved axes)
+        return (slice(None),) * axis + (index,)
+
     if 2 * k < n:
-        op(src[2 * k :], src[: n - 2 * k], out=dst[k : n - k])
+        op(c[at(slice(2 * k, None))], c[at(slice(None, n - 2 * k))], out=out[at(slice(k, n - k))])
         border = np.r_[0:k, n - k : n]
     else:
         border = np.arange(n)
     hi = np.minimum(border + k, n - 1)
     lo = np.maximum(border - k, 0)
-    dst[border] = op(src[hi], src[lo])
+    out[at(border)] = op(np.take(c, hi, axis=axis), np.take(c, lo, axis=axis))
     return out
 
 
@@ -340,19 +321,24 @@ def _pair_difference(c, offset, axis):
     return _pair_blend(c, offset, axis, np.subtract)
 
 
-def _edge_value(planes, thickness):
-    """e of the module docstring from ``(3+, H, W)`` planes."""
-    height, width = planes.shape[1:]
+def _edge_value(image, thickness):
+    """e of the module docstring from a sanitised ``(H, W, 3+)`` image. The pair
+    differences run on the clamped image as one array (whole rows of memory,
+    never an inner axis of 3 or 4); e adds the squares in the order R (h, v),
+    G (h, v), B (h, v)."""
+    height, width = image.shape[:2]
     half = thickness * width / 2.0
-    e = np.zeros((height, width), np.float32)
     if half == 0:
-        return e
-    for ch in range(3):
-        c = _clip01(planes[ch])
-        for axis in (1, 0):
-            d = _pair_difference(c, half, axis)
-            d *= d
-            e += d
+        return np.zeros((height, width), np.float32)
+    c = _clip01(image)  # every channel: whole rows; the alpha's are not used
+    dh = _pair_difference(c, half, 1)
+    dh *= dh
+    dv = _pair_difference(c, half, 0)
+    dv *= dv
+    e = dh[..., 0] + dv[..., 0]
+    for ch in (1, 2):
+        e += dh[..., ch]
+        e += dv[..., ch]
     return e
 
 
@@ -363,9 +349,9 @@ def _power(c, exponent):
     return np.power(c, np.float32(exponent), out=c)
 
 
-def _ink(planes, thickness, threshold):
+def _ink(image, thickness, threshold):
     """``1 - m``: 0 where a full line is drawn, 1 away from edges."""
-    e = _edge_value(planes, thickness)
+    e = _edge_value(image, thickness)
     e -= np.float32(threshold)
     m = _clip01(e)
     return np.subtract(np.float32(1.0), m, out=m)
@@ -380,14 +366,14 @@ def edge_strength(rgb, *, thickness):
     the frame width, [0, 0.02].
     """
     thickness = THICKNESS.check(thickness, effect="edges")
-    return _edge_value(_planes(rgb), thickness)
+    return _edge_value(_sanitised(rgb), thickness)
 
 
 def edge_mask(rgb, *, thickness, threshold):
     """``m = clamp01(e - threshold)``: 1 where a full line is drawn."""
     thickness = THICKNESS.check(thickness, effect="edges")
     threshold = THRESHOLD.check(threshold, effect="edges")
-    ink = _ink(_planes(rgb), thickness, threshold)
+    ink = _ink(_sanitised(rgb), thickness, threshold)
     return np.subtract(np.float32(1.0), ink, out=ink)
 
 
@@ -401,62 +387,121 @@ def pale(rgb, *, paleness):
     return c.reshape(np.shape(rgb))
 
 
+#: Output rows per band: the filters run band by band, so that a band and its
+#: temporaries stay in cache and the image is read and written once. Bands are
+#: independent (each carries its own halo of rows), so any number of them can run
+#: at a time.
+BAND_ROWS = 64
+
+
+def _banded(image, halo, look, strength):
+    """``mix(image.rgb, look(band), strength)`` computed band by band: each band of
+    :data:`BAND_ROWS` output rows is taken with ``halo`` rows above and below
+    (border rows repeated, as the vertical samples' Extend does) and sanitised
+    (:func:`_sanitised`); ``look`` maps it to an ``(rows, W, 3)`` look, of which
+    the inner rows are mixed into the output. The sums per pixel are those of the
+    whole-frame computation, so the result is the same for any band size,
+    provided ``halo`` covers the look's vertical reach."""
+    arr = check_image(image, channels=(3, 4))
+    height = arr.shape[0]
+    out = np.empty(arr.shape, np.float32)
+    if arr.size == 0:
+        return out
+    rows = max(BAND_ROWS, 2 * halo)
+    for r0 in range(0, height, rows):
+        r1 = min(height, r0 + rows)
+        index = np.clip(np.arange(r0 - halo, r1 + halo), 0, height - 1)
+        band = _sanitised(np.take(arr, index, axis=0))
+        inner = slice(halo, halo + r1 - r0)
+        result = look(band)[inner]
+        rgb = band[inner, :, :3]
+        for ch in range(3):  # channel by channel: see _times
+            if strength == 1.0:
+                out[r0:r1, :, ch] = result[..., ch]
+            else:
+                look_ch = result[..., ch]
+                look_ch -= rgb[..., ch]
+                look_ch *= np.float32(strength)
+                np.add(rgb[..., ch], look_ch, out=out[r0:r1, :, ch])
+        if arr.shape[2] == 4:
+            out[r0:r1, :, 3] = band[inner, :, 3]
+    return out
+
+
+def _times(image, plane):
+    """``image.rgb * plane`` as an ``(H, W, 3)`` array, one channel at a time (a
+    broadcast over an inner axis of 3 or 4 runs numpy's slowest loops)."""
+    out = np.empty(image.shape[:2] + (3,), np.float32)
+    for ch in range(3):
+        np.multiply(image[..., ch], plane, out=out[..., ch])
+    return out
+
+
+def _reach(thickness, width):
+    """Rows a vertical sample pair at ``+-thickness * width / 2`` reaches."""
+    return int(np.floor(thickness * width / 2.0)) + 1
+
+
 def apply_edges(image, passes=None, **settings):
     """Colour-difference edges drawn as dark lines (module docstring, step 1)."""
     s = EDGES.settings(settings)
-    planes = _planes(image)
-    if planes.size == 0:
-        return _interleave(planes)
-    look = planes[:3] * _ink(planes, s["thickness"], s["threshold"])
-    return _finish(planes, look, s["strength"])
+    width = np.shape(image)[1] if np.ndim(image) == 3 else 0
+
+    def look(band):
+        return _times(band, _ink(band, s["thickness"], s["threshold"]))
+
+    return _banded(image, _reach(s["thickness"], width), look, s["strength"])
 
 
 def apply_illustration(image, passes=None, **settings):
     """Pale colours with colour-difference edges (module docstring, step 2)."""
     s = ILLUSTRATION.settings(settings)
-    planes = _planes(image)
-    if planes.size == 0:
-        return _interleave(planes)
-    look = pale(planes[:3], paleness=s["paleness"])
-    look *= _ink(planes, s["thickness"], s["threshold"])
-    return _finish(planes, look, s["strength"])
+    width = np.shape(image)[1] if np.ndim(image) == 3 else 0
+
+    def look(band):
+        return _times(pale(band, paleness=s["paleness"]), _ink(band, s["thickness"], s["threshold"]))
+
+    return _banded(image, _reach(s["thickness"], width), look, s["strength"])
 
 
 def apply_camera(image, passes=None, **settings):
     """Jitter-softened, contrast-boosted over-exposed look (module docstring, step 3)."""
     s = CAMERA.settings(settings)
-    planes = _planes(image)
-    if planes.size == 0:
-        return _interleave(planes)
-    rgb = planes[:3]
-    j = s["jitter"] * planes.shape[2]
-    soft = _pair_blend(rgb, j, 2, np.add)
-    soft += rgb
-    soft *= np.float32(1.0 / 3.0)
-    c = _clip01(soft)
-    boost = _power(c.copy(), 1.0 + s["contrast"])
-    boost *= np.float32(2.0)
-    lum = c[0] * LUMA[0] + c[1] * LUMA[1] + c[2] * LUMA[2]
-    c -= boost
-    c *= lum
-    c += boost
-    return _finish(planes, c, s["strength"])
+
+    def look(band):
+        # Every channel (alpha too, unused) on whole rows: see _times.
+        j = s["jitter"] * band.shape[1]
+        soft = _pair_blend(band, j, 1, np.add)
+        soft += band
+        soft *= np.float32(1.0 / 3.0)
+        c = _clip01(soft)
+        boost = _power(c.copy(), 1.0 + s["contrast"])
+        boost *= np.float32(2.0)
+        lum = c[..., 0] * LUMA[0] + c[..., 1] * LUMA[1] + c[..., 2] * LUMA[2]
+        c -= boost
+        for ch in range(3):
+            c[..., ch] *= lum
+        c += boost
+        return c
+
+    return _banded(image, 0, look, s["strength"])
 
 
 def apply_projector(image, passes=None, **settings):
     """R, G and B shifted horizontally by their offsets (module docstring, step 4)."""
     s = PROJECTOR.settings(settings)
-    planes = _planes(image)
-    if planes.size == 0:
-        return _interleave(planes)
-    width = planes.shape[2]
-    look = np.stack(
-        [
-            shifted(planes[ch], -s[name] * width, 1)
-            for ch, name in enumerate(("red_offset", "green_offset", "blue_offset"))
-        ]
-    )
-    return _finish(planes, look, s["strength"])
+
+    def look(band):
+        width = band.shape[1]
+        return np.stack(
+            [
+                shifted(band[..., ch], -s[name] * width, 1)
+                for ch, name in enumerate(("red_offset", "green_offset", "blue_offset"))
+            ],
+            axis=-1,
+        )
+
+    return _banded(image, 0, look, s["strength"])
 
 
 def luminance_sobel(image):
@@ -464,8 +509,8 @@ def luminance_sobel(image):
     (border pixels repeated): the grey-scale edge detector that misses edges
     between different colours of equal luminance. Normalised so that a 0 -> 1 step
     gives 1 (the kernel sum of 4 is divided out)."""
-    planes = _planes(image)
-    lum = planes[0] * LUMA[0] + planes[1] * LUMA[1] + planes[2] * LUMA[2]
+    arr = _sanitised(image)
+    lum = arr[..., 0] * LUMA[0] + arr[..., 1] * LUMA[1] + arr[..., 2] * LUMA[2]
     if lum.size == 0:
         return lum
     p = np.pad(lum, 1, mode="edge")
