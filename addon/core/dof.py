@@ -443,20 +443,37 @@ def _downsample(arr, height, width):
     return area_downsample(arr, height, width)
 
 
+def _pixels(arr):
+    """``arr`` (C-contiguous, ``(H, W)`` or ``(H, W, C)``) viewed as ``(H, W)`` whole
+    pixels: interleaving columns then moves 4 C bytes at a time instead of running
+    numpy's loops over an inner axis of C."""
+    if arr.ndim == 2:
+        return arr
+    return arr.view(np.dtype((np.void, arr.itemsize * arr.shape[2])))[..., 0]
+
+
 def _double_axis(arr, axis):
     # Bilinear x2 with GPU pixel centres: output 2i samples a[i] - (a[i] - a[i-1]) / 4,
-    # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp).
+    # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp). The even and odd
+    # outputs are computed on whole rows, then interleaved.
     n = arr.shape[axis]
-    pair = np.empty(arr.shape[:axis] + (n, 2) + arr.shape[axis + 1 :], np.float32)
-    a, p = np.moveaxis(arr, axis, 0), np.moveaxis(pair, (axis, axis + 1), (0, 1))
-    even, odd = p[:, 0], p[:, 1]
-    step = a[1:] - a[:-1]
+
+    def part(lo, hi):
+        return (slice(None),) * axis + (slice(lo, hi),)
+
+    arr = np.ascontiguousarray(arr)
+    step = arr[part(1, None)] - arr[part(None, -1)]
     step *= np.float32(0.25)
-    np.subtract(a[1:], step, out=even[1:])
-    np.add(a[:-1], step, out=odd[:-1])
-    even[:1] = a[:1]
-    odd[-1:] = a[-1:]
-    return pair.reshape(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :])
+    even, odd = np.empty_like(arr), np.empty_like(arr)
+    np.subtract(arr[part(1, None)], step, out=even[part(1, None)])
+    np.add(arr[part(None, -1)], step, out=odd[part(None, -1)])
+    even[part(0, 1)] = arr[part(0, 1)]
+    odd[part(n - 1, n)] = arr[part(n - 1, n)]
+    out = np.empty(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :], np.float32)
+    pixels, every = _pixels(out), (slice(None),) * axis
+    pixels[every + (slice(0, None, 2),)] = _pixels(even)
+    pixels[every + (slice(1, None, 2),)] = _pixels(odd)
+    return out
 
 
 def _upsample(arr, height, width):
@@ -610,10 +627,53 @@ def blend_levels(sharp, radius, pyramid=None):
         lo, hi = level_radius(j), level_radius(j + 1)
         t = np.clip((radii[octave] - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
         blend = _mix_into(blend, levels[j], t)
-    up = _upsample(blend, *sizes[0])
+    return _sharp_mix(blend, sharp, radius)
+
+
+#: Output rows per band of the full-resolution tail (two per row of octave 1).
+TAIL_BAND = 32
+
+
+def _sharp_t(radius):
     t = radius * np.float32((1.0 - SHARP_FLOOR) / level_radius(1))
-    np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
-    return _mix_into(up, sharp, t)
+    return np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
+
+
+def _sharp_mix(blend, sharp, radius):
+    """The full-resolution tail: ``blend`` (octave 1) doubled to the frame's size and
+    mixed with the sharp frame by ``t = (1 - SHARP_FLOOR) * min(radius / R_1, 1)``.
+    Where the frame halves exactly the doubling along rows is fused with the mix,
+    band by band into the output (the same sums as :func:`_double_axis` and
+    :func:`_mix_into`, so the same result), one channel at a time for the weight."""
+    height, width = sharp.shape[:2]
+    h, w = blend.shape[:2]
+    if (2 * h, 2 * w) != (height, width) or h < 2:
+        return _mix_into(_upsample(blend, height, width), sharp, _sharp_t(radius))
+    a = _double_axis(blend, 1)
+    step = a[1:] - a[:-1]
+    step *= np.float32(0.25)
+    out = np.empty(sharp.shape, np.float32)
+    for i0 in range(0, h, TAIL_BAND // 2):
+        i1 = min(h, i0 + TAIL_BAND // 2)
+        band = out[2 * i0 : 2 * i1]
+        even, odd = band[0::2], band[1::2]
+        # Output row 2i samples a[i] - step[i-1], row 2i+1 a[i] + step[i] (edges clamp).
+        lo = max(i0, 1)
+        np.subtract(a[lo:i1], step[lo - 1 : i1 - 1], out=even[lo - i0 :])
+        if i0 == 0:
+            even[0] = a[0]
+        hi = min(i1, h - 1)
+        np.add(a[i0:hi], step[i0:hi], out=odd[: hi - i0])
+        if i1 == h:
+            odd[-1] = a[h - 1]
+        rows = slice(2 * i0, 2 * i1)
+        base = sharp[rows]
+        band -= base
+        t = _sharp_t(radius[rows])
+        for c in range(band.shape[2]):
+            band[..., c] *= t
+        band += base
+    return out
 
 
 def hat_weight(radius, j, n):

@@ -155,17 +155,51 @@ def _pad(arr, before, after, axis, edge):
     return np.pad(arr, widths, mode="edge" if edge == "clamp" else "wrap")
 
 
-def _kawase_axis(arr, k, axis, edge):
-    # The 1-D factor of the 4-tap pass: bilinear taps at +-(k + 0.5) average texel
-    # pairs, so the taps are -k-1, -k, k, k+1 with weight 1/4 each.
+#: Bytes of one band of rows of :func:`kawase_pass` (a band and its temporaries stay
+#: in a 1 MiB L2 cache).
+KAWASE_BAND_BYTES = 256 * 1024
+
+
+def _kawase_taps(p, k, axis, out=None):
+    # The 1-D factor of the 4-tap pass on ``p``, already extended by m = k + 1
+    # texels at both ends: bilinear taps at +-(k + 0.5) average texel pairs, so
+    # output j (texel j + m of p) sums the taps -m, -k, k, m with weight 1/4 each.
+    m = k + 1
+    count = p.shape[axis] - 2 * m
+
+    def tap(start):
+        return p[(slice(None),) * axis + (slice(start, start + count),)]
+
+    out = np.add(tap(0), tap(1), out=out)
+    out += tap(m + k)
+    out += tap(2 * m)
+    out *= np.float32(0.25)
+    return out
+
+
+def _kawase_axis(arr, k, axis, edge, out=None):
     n = arr.shape[axis]
-    p = _pad(arr, k + 1, k + 1, axis, edge)
+    m = k + 1
+    if n <= 2 * m:  # a short axis: extend the whole of it
+        return _kawase_taps(_pad(arr, m, m, axis, edge), k, axis, out=out)
 
-    def tap(offset):
-        start = k + 1 + offset
-        return p[(slice(None),) * axis + (slice(start, start + n),)]
+    def part(lo, hi):
+        return arr[(slice(None),) * axis + (slice(lo, hi),)]
 
-    return (tap(-k - 1) + tap(-k) + tap(k) + tap(k + 1)) * np.float32(0.25)
+    # The inner texels read the array itself (no extended copy); only the m
+    # texels at each end take their taps from a short extended piece.
+    if out is None:
+        out = np.empty(arr.shape, np.float32)
+    inner = (slice(None),) * axis
+    _kawase_taps(arr, k, axis, out=out[inner + (slice(m, n - m),)])
+    clamp = edge == "clamp"
+    head = np.concatenate([np.repeat(part(0, 1), m, axis) if clamp else part(n - m, n),
+                           part(0, 2 * m)], axis=axis)
+    tail = np.concatenate([part(n - 2 * m, n),
+                           np.repeat(part(n - 1, n), m, axis) if clamp else part(0, m)], axis=axis)
+    _kawase_taps(head, k, axis, out=out[inner + (slice(0, m),)])
+    _kawase_taps(tail, k, axis, out=out[inner + (slice(n - m, n),)])
+    return out
 
 
 def kawase_pass(image, k, *, edge="clamp"):
@@ -185,7 +219,21 @@ def kawase_pass(image, k, *, edge="clamp"):
     if arr.size == 0:
         return arr.copy()
     k = int(k)
-    return _kawase_axis(_kawase_axis(arr, k, 0, edge), k, 1, edge)
+    if arr.ndim < 2 or arr.shape[1] < 2:
+        return _kawase_axis(_kawase_axis(arr, k, 0, edge), k, 1, edge)
+    # Band by band of rows (with the m = k + 1 rows each side that the vertical taps
+    # read), so that both axes of a band run in cache: the same sums per texel as
+    # whole-image passes.
+    n, m = arr.shape[0], k + 1
+    rows = max(2 * m, KAWASE_BAND_BYTES // (arr[0].size * 4))
+    out = np.empty(arr.shape, np.float32)
+    for r0 in range(0, n, rows):
+        r1 = min(n, r0 + rows)
+        index = np.arange(r0 - m, r1 + m)
+        index = np.clip(index, 0, n - 1) if edge == "clamp" else index % n
+        vertical = _kawase_taps(np.take(arr, index, axis=0), k, 0)
+        _kawase_axis(vertical, k, 1, edge, out=out[r0:r1])
+    return out
 
 
 def kawase_blur(image, passes=(0, 1, 2, 2, 3), *, edge="clamp"):
