@@ -50,9 +50,14 @@ EDGES = ("wrap", "clamp")
 FLUSH_BELOW = 1e-20
 FLUSH_EVERY = 8
 
-#: Bytes of one band of rows in a step (:meth:`Water.step`): a band of h, of the
-#: neighbour sum and of h_prev together stay well inside a 1-2 MiB L2 cache.
-BAND_BYTES = 128 * 1024
+#: Bytes of one band of rows in a step (:meth:`Water.step`). A step costs about
+#: 27 us of call overhead per band besides its memory traffic; 2 MiB bands (the
+#: band of h, of the neighbour sum and of h_prev still fit the L3 cache together)
+#: measured faster than L2-sized ones at 1024^2 and 2048^2.
+BAND_BYTES = 2 * 1024 * 1024
+
+#: Bytes of height per band of :func:`normals` (a band's temporaries stay in cache).
+NORMAL_BAND_BYTES = 256 * 1024
 
 
 def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
@@ -456,18 +461,29 @@ def normals(h, *, strength=1.0, edge="wrap"):
     if not (arr.min() >= -CEILING and arr.max() <= CEILING):  # NaN fails both
         arr = sanitize(arr)
     half = np.float32(-0.5 * strength)
-    gx = _central(arr, 1, edge)
-    gx *= half
-    gy = _central(arr, 0, edge)
-    gy *= half
-    inv = gx * gx
-    inv += gy * gy
-    inv += np.float32(1.0)
-    np.sqrt(inv, out=inv)
-    np.divide(np.float32(1.0), inv, out=inv)
-    np.multiply(gx, inv, out=out[..., 0])
-    np.multiply(gy, inv, out=out[..., 1])
-    out[..., 2] = inv
+    height = arr.shape[0]
+    # Band by band of rows, so that the band's temporaries stay in cache: the
+    # vertical differences read the rows either side of it (wrapped or repeated).
+    rows = max(1, NORMAL_BAND_BYTES // (4 * arr.shape[1]))
+    for r0 in range(0, height, rows):
+        r1 = min(height, r0 + rows)
+        i = np.arange(r0, r1)
+        hi = (i + 1) % height if edge == "wrap" else np.minimum(i + 1, height - 1)
+        lo = (i - 1) % height if edge == "wrap" else np.maximum(i - 1, 0)
+        gx = _central(arr[r0:r1], 1, edge)
+        gx *= half
+        gy = np.take(arr, hi, axis=0)
+        gy -= np.take(arr, lo, axis=0)
+        gy *= half
+        inv = gx * gx
+        inv += gy * gy
+        inv += np.float32(1.0)
+        np.sqrt(inv, out=inv)
+        np.divide(np.float32(1.0), inv, out=inv)
+        band = out[r0:r1]
+        np.multiply(gx, inv, out=band[..., 0])
+        np.multiply(gy, inv, out=band[..., 1])
+        band[..., 2] = inv
     return out
 
 
