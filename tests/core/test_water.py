@@ -204,11 +204,11 @@ def test_clamp_edge_reflects_and_keeps_the_mean_height():
     assert float(w.h.sum()) == pytest.approx(start, rel=FLOAT32_DRIFT)
 
 
-def test_fast_path_matches_the_roll_reference_bit_for_bit():
-    assert water.BAND_BYTES // (4 * 1024) < 100  # the wide grids below use several bands
+def test_fast_path_matches_the_roll_reference_bit_for_bit(monkeypatch):
+    # Bands of 64 KiB: the wide grids below span several bands, the last one partial.
+    monkeypatch.setattr(water, "BAND_BYTES", 64 * 1024)
     rng = np.random.default_rng(3)
     for edge in ("wrap", "clamp"):
-        # (100, 1024) and (97, 3000) span several cache bands, the last one partial.
         for shape in [(3, 3), (5, 7), (33, 17), (4, 64), (100, 1024), (97, 3000)]:
             w = Water(*shape, k=0.3, half_life=9.0, edge=edge)
             w.h = rng.standard_normal(shape)
@@ -347,6 +347,24 @@ def test_normals_of_a_slope_and_their_orientation():
     flat = water.normals(np.zeros((4, 4)))
     assert np.array_equal(flat[..., 2], np.ones((4, 4), np.float32))
     assert np.allclose(water.encode_normals(flat), [0.5, 0.5, 1.0])
+
+
+def test_normals_are_the_same_for_any_band_size(monkeypatch):
+    # The banded normals against one band holding the whole grid (the plain
+    # whole-array central differences), bit for bit, wrapped and clamped, with
+    # a last band that is partial and bands of a single row.
+    rng = np.random.default_rng(5)
+    h = rng.standard_normal((37, 23)).astype(np.float32)
+    for edge in ("wrap", "clamp"):
+        monkeypatch.setattr(water, "NORMAL_BAND_BYTES", 1 << 30)
+        whole = water.normals(h, strength=3.0, edge=edge)
+        for band_bytes in (4 * 23 * 5, 1):
+            monkeypatch.setattr(water, "NORMAL_BAND_BYTES", band_bytes)
+            assert np.array_equal(water.normals(h, strength=3.0, edge=edge), whole), edge
+        gx = (np.roll(h, -1, 1) - np.roll(h, 1, 1)) * np.float32(-1.5)
+        if edge == "wrap":
+            assert np.allclose(whole[..., 0], gx / np.sqrt(1 + gx**2 + (
+                (np.roll(h, -1, 0) - np.roll(h, 1, 0)) * 1.5) ** 2), atol=1e-6)
 
 
 def test_normal_mips_are_renormalised_unit_vectors():
