@@ -8,7 +8,7 @@ import pytest
 
 from addon.bench import dof as bench
 from addon.core import dof
-from addon.core.image import area_downsample
+from addon.core.image import area_downsample, bilinear_upsample
 
 CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", image_width=1920,
               image_height=1080, f_stop=2.0, focus_distance_m=5.0)
@@ -365,3 +365,24 @@ def test_benchmark_rows_quick():
     fast = next(r for r in rows if r["path"] == "fast")
     assert fast["size"] == "240x135" and fast["error"]["psnr_db"] > 20.0
     assert {"effect", "path", "seconds", "size", "error", "note"} <= set(fast)
+
+
+def test_full_resolution_tail_is_the_same_for_any_band(monkeypatch):
+    # The fused doubling + sharp mix against the plain bilinear doubling and mix, bit
+    # for bit, for bands of 2 rows and one band of the whole frame.
+    rng = np.random.default_rng(13)
+    sharp = rng.uniform(0.0, 4.0, (22, 30, 4)).astype(np.float32)
+    blend = rng.uniform(0.0, 4.0, (11, 15, 4)).astype(np.float32)
+    radius = rng.uniform(0.0, 6.0, (22, 30)).astype(np.float32)
+    t = np.clip(radius * np.float32((1.0 - dof.SHARP_FLOOR) / dof.level_radius(1)),
+                0.0, 1.0 - dof.SHARP_FLOOR)
+    up = dof._upsample(blend, 22, 30)
+    expected = sharp + (up - sharp) * t[..., None]
+    for band in (2, 1 << 20):
+        monkeypatch.setattr(dof, "TAIL_BAND", band)
+        got = dof._sharp_mix(blend, sharp, radius)
+        assert np.allclose(got, expected, rtol=1e-6, atol=1e-6), band
+        if band == 2:
+            first = got
+    assert np.array_equal(first, got)
+    assert np.allclose(up, bilinear_upsample(blend, 22, 30), atol=1e-6)

@@ -217,3 +217,25 @@ def test_hard_inputs_after_sanitize_stay_finite(shape, fill):
     for out in results:
         assert np.isfinite(out).all()
     assert im.kawase_blur(img).shape == shape
+
+
+@pytest.mark.parametrize("edge", ["clamp", "wrap"])
+def test_kawase_pass_is_the_same_for_any_band_of_rows(monkeypatch, edge):
+    # Whole-image passes (one band) against bands of a few rows, bit for bit; and
+    # the pass against its definition with np.roll / edge indices.
+    rng = np.random.default_rng(11)
+    image = rng.standard_normal((23, 31, 4)).astype(np.float32)
+    for k in (0, 1, 3):
+        monkeypatch.setattr(im, "KAWASE_BAND_BYTES", 1 << 30)
+        whole = im.kawase_pass(image, k, edge=edge)
+        monkeypatch.setattr(im, "KAWASE_BAND_BYTES", 1)
+        assert np.array_equal(im.kawase_pass(image, k, edge=edge), whole), k
+        taps = (-k - 1, -k, k, k + 1)
+        rows, cols = np.arange(23), np.arange(31)
+
+        def index(i, n, d):
+            return (i + d) % n if edge == "wrap" else np.clip(i + d, 0, n - 1)
+
+        v = sum(image[index(rows, 23, d)] for d in taps) * np.float32(0.25)
+        expected = sum(v[:, index(cols, 31, d)] for d in taps) * np.float32(0.25)
+        assert np.allclose(whole, expected, atol=1e-6), k
