@@ -20,6 +20,7 @@ from ..atomic import atomic_path, write_text
 # group -> modules of this package, in print order. "core" needs only numpy.
 GROUPS = {
     "core": ("glare", "dof", "water", "filters", "gloss"),
+    "roofline": ("roofline",),
     "nodes": ("nodes",),
     "thin-lens": ("thin_lens",),
     "render": ("render",),

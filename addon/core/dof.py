@@ -126,6 +126,7 @@ from .image import (
     sanitize,
 )
 from .params import Effect, Param
+from .threads import run_bands
 
 #: Weight the sharp frame always keeps (talk: a 100% weight on a blur image aliases).
 SHARP_FLOOR = 1.0 / 32.0
@@ -653,8 +654,9 @@ def _sharp_mix(blend, sharp, radius):
     step = a[1:] - a[:-1]
     step *= np.float32(0.25)
     out = np.empty(sharp.shape, np.float32)
-    for i0 in range(0, h, TAIL_BAND // 2):
-        i1 = min(h, i0 + TAIL_BAND // 2)
+
+    def work(i0):
+        i1 = min(h, i0 + max(1, TAIL_BAND // 2))
         band = out[2 * i0 : 2 * i1]
         even, odd = band[0::2], band[1::2]
         # Output row 2i samples a[i] - step[i-1], row 2i+1 a[i] + step[i] (edges clamp).
@@ -673,6 +675,8 @@ def _sharp_mix(blend, sharp, radius):
         for c in range(band.shape[2]):
             band[..., c] *= t
         band += base
+
+    run_bands(work, range(0, h, max(1, TAIL_BAND // 2)))
     return out
 
 

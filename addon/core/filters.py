@@ -90,6 +90,7 @@ import numpy as np
 
 from .image import CEILING, LUMA, check_image
 from .params import Effect, Param
+from .threads import run_bands
 
 STRENGTH = Param(
     "strength",
@@ -400,15 +401,17 @@ def _banded(image, halo, look, strength):
     (border rows repeated, as the vertical samples' Extend does) and sanitised
     (:func:`_sanitised`); ``look`` maps it to an ``(rows, W, 3)`` look, of which
     the inner rows are mixed into the output. The sums per pixel are those of the
-    whole-frame computation, so the result is the same for any band size,
-    provided ``halo`` covers the look's vertical reach."""
+    whole-frame computation, so the result is the same for any band size and
+    any number of threads (:mod:`addon.core.threads`), provided ``halo`` covers
+    the look's vertical reach."""
     arr = check_image(image, channels=(3, 4))
     height = arr.shape[0]
     out = np.empty(arr.shape, np.float32)
     if arr.size == 0:
         return out
     rows = max(BAND_ROWS, 2 * halo)
-    for r0 in range(0, height, rows):
+
+    def work(r0):
         r1 = min(height, r0 + rows)
         index = np.clip(np.arange(r0 - halo, r1 + halo), 0, height - 1)
         band = _sanitised(np.take(arr, index, axis=0))
@@ -425,6 +428,8 @@ def _banded(image, halo, look, strength):
                 np.add(rgb[..., ch], look_ch, out=out[r0:r1, :, ch])
         if arr.shape[2] == 4:
             out[r0:r1, :, 3] = band[inner, :, 3]
+
+    run_bands(work, range(0, height, rows))
     return out
 
 

@@ -121,6 +121,7 @@ from .image import (
     sanitize,
 )
 from .params import Effect, Param
+from .threads import run_bands
 
 #: Pass series of the 4-tap glow: the first ``glow_passes`` entries are used
 #: (the talk's classic 0, 1, 2, 2, 3 for 5 passes).
@@ -630,7 +631,8 @@ def _bright_buffer(arr, weight, s, h0, w0):
     # Every channel is weighted and summed (alpha too, then dropped): a contiguous
     # einsum is much faster than one over the strided RGB of an RGBA band.
     rows = np.empty((height, w0, arr.shape[2]), np.float32)
-    for r0 in range(0, height, BAND):
+
+    def work(r0):
         band = arr[r0 : r0 + BAND]
         lum = band @ luma
         a = _excess(lum) if weight is None else weight[r0 : r0 + BAND]
@@ -645,6 +647,8 @@ def _bright_buffer(arr, weight, s, h0, w0):
         else:
             b = band * gain[..., None]
             rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
+
+    run_bands(work, range(0, height, BAND))
     small = _shrink(rows[..., :3], h0, 0)
     np.clip(small, 0.0, CEILING, out=small)
     return _chw(small)
@@ -679,7 +683,8 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     pos = np.clip((np.arange(height) + 0.5) * (h / height) - 0.5, 0.0, h - 1)
     i0 = np.floor(pos).astype(np.intp)
     frac = (pos - i0).astype(np.float32)[:, None, None]
-    for r0 in range(0, height, UP_BAND):
+
+    def work(r0):
         idx = i0[r0 : r0 + UP_BAND]
         band = out[r0 : r0 + UP_BAND]
         if base is None:
@@ -689,6 +694,8 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         step = diff[idx]
         step *= frac[r0 : r0 + UP_BAND]
         band += step
+
+    run_bands(work, range(0, height, UP_BAND))
     return out
 
 

@@ -8,6 +8,8 @@ modifies its input.
 
 import numpy as np
 
+from .threads import run_bands
+
 #: Largest magnitude kept by :func:`sanitize`: the largest finite half float, which is
 #: what an OpenEXR half channel can hold. One +Inf pixel becomes this instead of
 #: spreading Inf (and then NaN) through a whole blur.
@@ -227,12 +229,15 @@ def kawase_pass(image, k, *, edge="clamp"):
     n, m = arr.shape[0], k + 1
     rows = max(2 * m, KAWASE_BAND_BYTES // (arr[0].size * 4))
     out = np.empty(arr.shape, np.float32)
-    for r0 in range(0, n, rows):
+
+    def work(r0):
         r1 = min(n, r0 + rows)
         index = np.arange(r0 - m, r1 + m)
         index = np.clip(index, 0, n - 1) if edge == "clamp" else index % n
         vertical = _kawase_taps(np.take(arr, index, axis=0), k, 0)
         _kawase_axis(vertical, k, 1, edge, out=out[r0:r1])
+
+    run_bands(work, range(0, n, rows))
     return out
 
 

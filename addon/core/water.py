@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from .image import CEILING, area_downsample, check_image, sanitize
+from .threads import run_bands
 
 EDGES = ("wrap", "clamp")
 
@@ -465,7 +466,8 @@ def normals(h, *, strength=1.0, edge="wrap"):
     # Band by band of rows, so that the band's temporaries stay in cache: the
     # vertical differences read the rows either side of it (wrapped or repeated).
     rows = max(1, NORMAL_BAND_BYTES // (4 * arr.shape[1]))
-    for r0 in range(0, height, rows):
+
+    def work(r0):
         r1 = min(height, r0 + rows)
         i = np.arange(r0, r1)
         hi = (i + 1) % height if edge == "wrap" else np.minimum(i + 1, height - 1)
@@ -484,6 +486,8 @@ def normals(h, *, strength=1.0, edge="wrap"):
         np.multiply(gx, inv, out=band[..., 0])
         np.multiply(gy, inv, out=band[..., 1])
         band[..., 2] = inv
+
+    run_bands(work, range(0, height, rows))
     return out
 
 

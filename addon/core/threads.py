@@ -1,0 +1,61 @@
+"""A thread pool for the fast paths' bands of rows.
+
+The fast paths work band by band of rows (so that a band stays in cache), and the
+bands of one step write disjoint rows from inputs that no band changes, with the
+same sums per pixel whichever band computes them: they can run on several threads
+(numpy releases the GIL in its loops) and the result is the same, bit for bit, for
+any number of threads.
+
+``RTFX_THREADS`` (environment) sets the number of threads: a whole number >= 1;
+unset or empty, every core (``os.cpu_count()``). 1 runs the bands in order on the
+calling thread.
+"""
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+ENV = "RTFX_THREADS"
+
+_lock = threading.Lock()
+_pool = None
+_pool_size = 0
+
+
+def thread_count():
+    """The number of threads :func:`run_bands` uses (from ``RTFX_THREADS``)."""
+    text = os.environ.get(ENV, "").strip()
+    if not text:
+        return max(1, os.cpu_count() or 1)
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise ValueError(f"{ENV}: must be a whole number >= 1, got {text!r}")
+    return count
+
+
+def _executor(count):
+    global _pool, _pool_size
+    with _lock:
+        if _pool is None or _pool_size != count:
+            if _pool is not None:
+                _pool.shutdown(wait=False)
+            _pool = ThreadPoolExecutor(max_workers=count, thread_name_prefix="rtfx")
+            _pool_size = count
+        return _pool
+
+
+def run_bands(work, starts):
+    """Call ``work(start)`` for every start row in ``starts``, on the pool when there
+    are several threads and several bands (a band's exception is raised here).
+    ``work`` must write only its own band's rows."""
+    starts = list(starts)
+    count = thread_count()
+    if count == 1 or len(starts) < 2 or threading.current_thread().name.startswith("rtfx"):
+        for start in starts:
+            work(start)
+        return
+    for _ in _executor(count).map(work, starts):
+        pass

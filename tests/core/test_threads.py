@@ -1,0 +1,59 @@
+"""The band thread pool: the same result for any number of threads, and a clear
+error for a bad RTFX_THREADS."""
+
+import numpy as np
+import pytest
+
+from addon.bench.dof import SETTINGS, scene
+from addon.core import dof, filters, glare, image, threads, water
+
+
+def _results():
+    rgb, depth = scene(90, 160)
+    rgba = np.concatenate([rgb, np.full(rgb.shape[:2] + (1,), 0.5, np.float32)], 2)
+    return {
+        "glare": glare.apply(rgba, {}),
+        "dof": dof.apply(rgba, {"depth": depth}, **SETTINGS),
+        "edges": filters.apply_edges(rgba, {}, thickness=0.02),
+        "kawase": image.kawase_pass(rgba, 2, edge="wrap"),
+        "normals": water.normals(rgb[..., 0] * 3.0, strength=2.0),
+    }
+
+
+def test_any_thread_count_gives_the_same_result_bit_for_bit(monkeypatch):
+    # Small bands so that every fast path has many bands to share out.
+    monkeypatch.setattr(filters, "BAND_ROWS", 4)
+    monkeypatch.setattr(image, "KAWASE_BAND_BYTES", 1)
+    monkeypatch.setattr(glare, "BAND", 3)
+    monkeypatch.setattr(glare, "UP_BAND", 5)
+    monkeypatch.setattr(dof, "TAIL_BAND", 2)
+    monkeypatch.setattr(water, "NORMAL_BAND_BYTES", 1)
+    monkeypatch.setenv(threads.ENV, "1")
+    one = _results()
+    for count in ("2", "5"):
+        monkeypatch.setenv(threads.ENV, count)
+        assert threads.thread_count() == int(count)
+        for name, got in _results().items():
+            assert np.array_equal(got, one[name]), (name, count)
+
+
+def test_thread_count_from_the_environment(monkeypatch):
+    monkeypatch.delenv(threads.ENV, raising=False)
+    assert threads.thread_count() >= 1
+    monkeypatch.setenv(threads.ENV, " 3 ")
+    assert threads.thread_count() == 3
+    for bad in ("0", "-2", "two", "1.5"):
+        monkeypatch.setenv(threads.ENV, bad)
+        with pytest.raises(ValueError, match="RTFX_THREADS"):
+            threads.thread_count()
+
+
+def test_a_failing_band_raises_in_the_caller(monkeypatch):
+    monkeypatch.setenv(threads.ENV, "2")
+
+    def work(start):
+        if start == 3:
+            raise ArithmeticError("band 3")
+
+    with pytest.raises(ArithmeticError, match="band 3"):
+        threads.run_bands(work, range(6))
