@@ -21,6 +21,7 @@ from ..atomic import atomic_path, write_text
 GROUPS = {
     "core": ("glare", "dof", "water", "filters", "gloss"),
     "roofline": ("roofline",),
+    "sweeps": ("sweeps",),
     "nodes": ("nodes",),
     "thin-lens": ("thin_lens",),
     "render": ("render",),
@@ -97,28 +98,68 @@ def machine():
     return ", ".join(bits)
 
 
+def header():
+    """The report's first line: date (UTC), commit and machine."""
+    when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    return (f"Measured {when} at commit {commit()} on {machine()}, a machine shared with "
+            "other work: every figure is a median of fresh runs in one process, and ratios "
+            "(copies, speed-ups, costs beyond a pass-through) are of runs interleaved with "
+            "their baseline, which a busy spell slows alike.")
+
+
+def commit():
+    """The source tree's git commit (short), with ``+changes`` when it has local edits;
+    ``unknown`` outside a git checkout."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    try:
+        rev = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=10, check=True).stdout
+        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return rev.strip() + (" +changes" if dirty.strip() else "")
+
+
 def write_report(rows, folder, *, title="RTFX speed and error"):
-    """Write report.json, report.md and speed_vs_error.png into ``folder``."""
+    """Write report.json, report.md and speed_vs_error.png into ``folder``; with
+    sweep rows (:mod:`addon.bench.sweeps`) also ``sweep_<effect>.png`` and
+    ``budget.md``."""
+    from . import sweeps
+
     os.makedirs(folder, exist_ok=True)
-    info = machine()
+    info = header()
     write_text(os.path.join(folder, "report.json"),
-                  json.dumps({"machine": info, "rows": rows}, indent=1, default=float))
-    md = f"# {title}\n\nMeasured on {info}.\n\n{table(rows)}\n"
+                  json.dumps({"machine": machine(), "header": info, "rows": rows}, indent=1,
+                             default=float))
+    md = f"# {title}\n\n{info}\n\n{table(rows)}\n"
     plot = plot_speed_error(rows, os.path.join(folder, "speed_vs_error.png"))
     if plot:
         md += f"\n![speed against error]({os.path.basename(plot)})\n"
+    if any("panel" in r for r in rows):
+        for path in sweeps.plot(rows, folder):
+            md += f"\n![{os.path.basename(path)}]({os.path.basename(path)})\n"
+        budget = (f"# Which setting for which budget\n\n{info}\n\n"
+                  "For each plot panel and time budget per 1920x1080 frame, the most accurate "
+                  "setting measured within it (from the sweeps; PSNR against the panel's "
+                  "reference, see the report).\n\n" + sweeps.budget_table(rows) + "\n")
+        write_text(os.path.join(folder, "budget.md"), budget)
+        md += "\nWhich setting for which budget: [budget.md](budget.md).\n"
     write_text(os.path.join(folder, "report.md"), md)
     return folder
 
 
 def plot_speed_error(rows, path):
-    """Scatter of time against PSNR (dB) for the rows measured against an exact
-    reference: fast paths, references and Blender's nodes of each effect. Node
-    group rows are left out: their PSNR is against the numpy core they rebuild
-    (the table has it). Returns the path, or "" when nothing has a PSNR or
-    matplotlib is missing."""
+    """Time against PSNR (dB), one panel per effect, for the rows measured against an
+    exact reference (each panel has one reference: never two on one axis): fast
+    paths, references and Blender's nodes of each effect. Node group rows are left
+    out: their PSNR is against the numpy core they rebuild (the table has it), and so
+    are sweep rows (their own plots). Returns the path, or "" when nothing has a
+    PSNR or matplotlib is missing."""
     points = [r for r in rows if "psnr_db" in r["error"] and r["seconds"] > 0
-              and r["path"] != "node group"]
+              and r["path"] != "node group" and "panel" not in r]
     if not points:
         return ""
     try:
@@ -128,20 +169,22 @@ def plot_speed_error(rows, path):
         import matplotlib.pyplot as plt
     except ImportError:
         return ""
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    for i, effect in enumerate(sorted({r["effect"] for r in points})):
+    effects = sorted({r["effect"] for r in points})
+    fig, axes = plt.subplots(1, len(effects), figsize=(4.6 * len(effects), 4.2), dpi=100,
+                             squeeze=False)
+    for i, (ax, effect) in enumerate(zip(axes[0], effects, strict=True)):
         mine = [r for r in points if r["effect"] == effect]
         xs = [r["seconds"] for r in mine]
         ys = [min(r["error"]["psnr_db"], 99.0) for r in mine]
-        ax.scatter(xs, ys, label=effect, color=f"C{i}")
+        ax.scatter(xs, ys, color=f"C{i}")
         for r, x, y in zip(mine, xs, ys, strict=True):
             ax.annotate(r["path"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xscale("log")
-    ax.set_xlabel("seconds per frame (log)")
-    ax.set_ylabel("PSNR against the exact reference (dB)")
-    ax.set_title("RTFX: speed against error")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("seconds per frame (log)")
+        ax.set_ylabel("PSNR (dB) against " + ("a Cycles thin lens" if "Cycles" in effect
+                                               else "the exact reference"))
+        ax.set_title(effect, fontsize=10)
+        ax.grid(True, alpha=0.3)
     fig.tight_layout()
     try:
         with atomic_path(path) as tmp:
@@ -153,7 +196,7 @@ def plot_speed_error(rows, path):
 
 def run(args):
     rows = run_modules(_modules(args.groups), quick=args.quick)
-    print(f"\nMeasured on {machine()}.\n")
+    print(f"\n{header()}\n")
     print(table(rows))
     if args.output:
         print("report written to", write_report(rows, args.output))
