@@ -244,6 +244,33 @@ class RTFX_PT_chain(bpy.types.Panel):
         group = chain.settings_group(item)
         for p in effect.params:
             box.prop(group, p.name)
+        for line in _notes(item, scene):
+            box.label(text=line, icon="INFO")
+
+
+def _notes(item, scene):
+    """What the effect's core module says about these settings at the scene's render
+    size (``notes(settings, width=, height=)``, e.g. the depth-to-blur table's error);
+    a problem with the settings is shown instead."""
+    module = next((m for m in params.modules()
+                   if any(e.name == item.effect for e in params.declared(m))), None)
+    notes = getattr(module, "notes", None)
+    if notes is None:
+        return []
+    render = scene.render
+    scale = render.resolution_percentage / 100.0
+    width = max(1, round(render.resolution_x * scale))
+    height = max(1, round(render.resolution_y * scale))
+    from .camera import chain_with_camera, lens_extra
+
+    try:
+        # With Use Scene Camera the render takes the lens from the camera: so do these.
+        (_, settings, _), = chain_with_camera([(item.effect, chain.item_settings(item))],
+                                              scene)
+        fit = lens_extra(scene).get("sensor_fit", "AUTO")
+        return notes(settings, width=width, height=height, sensor_fit=fit)
+    except ValueError as exc:
+        return [str(exc)]
 
 
 _CLASSES = (

@@ -94,7 +94,10 @@ green ``(0, 1, 0)`` behind it.
 Depth-to-blur tables (the talk's 256-entry lookup)
 --------------------------------------------------
 :func:`blur_table` builds the talk's 256-entry table over ``[near, far]`` in either
-parameterisation, and :func:`table_error` measures it against :func:`coc_px`. ``"z"``:
+parameterisation, and :func:`table_error` measures it against :func:`coc_px`. The
+``blur_lookup`` setting makes the effect use it (``table_z``, ``table_w``) over
+``[table_near, table_far]`` instead of the exact formula; :func:`notes` states its
+error for the artist. ``"z"``:
 entries spaced evenly in the z-buffer value (affine in ``1/z``), holding the exact CoC;
 looked up with linear interpolation it is exact except in the entry that holds the focus
 kink. ``"w"``: entries spaced evenly in view depth ``w``, holding a blur that is linear in
@@ -154,6 +157,15 @@ PARAMS = (
     Param("near_blur", "float", 0.0, 0.0, 1.0, "",
           "Spread foreground blur over the sharp background behind it (beyond the talk)"),
     Param("debug_view", "bool", False, doc="Tint near blur purple and far blur green"),
+    Param("blur_lookup", "enum", "exact", choices=("exact", "table_z", "table_w"),
+          doc="How depth becomes blur: the exact thin-lens formula, or the talk's "
+          "256-entry table even in the z-buffer value (table_z: exact but in the entry "
+          "holding the focus) or in view depth (table_w: the talk's mistake, the far "
+          "background blurred too much)"),
+    Param("table_near", "float", 0.1, 0.001, 1e6, "m",
+          "Nearest depth the table covers (the talk: the near clip); nearer clamps"),
+    Param("table_far", "float", 1000.0, 0.002, 1e10, "m",
+          "Farthest depth the table covers (the far clip); farther clamps"),
     Param("use_camera", "bool", True,
           doc="In Blender, take focal length, sensor, f-stop and focus distance from the "
           "scene camera at each frame (off: use the values here)",
@@ -805,16 +817,75 @@ def _depth_pass(passes, shape):
     return depth
 
 
+TABLE_ENTRIES = 256
+
+
+def _table_kind(settings):
+    """``None`` for the exact formula, else the table's parameterisation ("z", "w")."""
+    lookup = settings.get("blur_lookup", "exact")
+    return None if lookup == "exact" else lookup[len("table_"):]
+
+
+def check_table_range(settings):
+    """The table's ``(near, far)`` in metres, or a ValueError naming both settings."""
+    near, far = settings["table_near"], settings["table_far"]
+    if not far > near:
+        raise ValueError(f"dof.table_far ({far}) must be greater than dof.table_near ({near})")
+    return near, far
+
+
+def _table_coc(depth, settings, camera):
+    """Signed CoC diameter in pixels looked up in the talk's 256-entry table (linear
+    interpolation between entries, depths outside the table's range clamped), signed
+    by the side of the focus plane as the exact CoC."""
+    near, far = check_table_range(settings)
+    kind = _table_kind(settings)
+    table = blur_table(kind, near_m=near, far_m=far, entries=TABLE_ENTRIES, **camera)
+    c = table_lookup(table, kind, depth, near_m=near, far_m=far)
+    sign = np.sign(signed_coc_px(depth, **camera))
+    return c * sign.astype(np.float32)
+
+
 def signed_radius(depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None):
     """Signed blur radius in pixels, clamped to Max Blur (``max_blur * W``): from the
-    artist ``curve`` when given, else from the thin-lens CoC (half its diameter)."""
+    artist ``curve`` when given, else from the thin-lens CoC (half its diameter), exact
+    or through the talk's table (``blur_lookup``)."""
     h, w = depth.shape
     limit = np.float32(settings["max_blur"] * w)
     if curve is not None:
         return curve_amount(depth, curve) * limit
-    c = signed_coc_px(depth, **_camera(settings, h, w, sensor_fit, ortho))
+    camera = _camera(settings, h, w, sensor_fit, ortho)
+    if _table_kind(settings) and not ortho:
+        c = _table_coc(depth, settings, camera)
+    else:
+        c = signed_coc_px(depth, **camera)
     c *= np.float32(0.5)
     return np.clip(c, -limit, limit, out=c)
+
+
+def _px(x):
+    return f"{x:.0f}" if x >= 100 else f"{x:.2g}"
+
+
+def notes(settings, *, width, height, sensor_fit="AUTO"):
+    """Lines for the artist about ``settings`` at a ``width x height`` render: with a
+    table lookup, its error against the exact formula (:func:`table_error`) as blur
+    radius in pixels, overall and for the far background."""
+    s = EFFECT.settings(settings)
+    kind = _table_kind(s)
+    if kind is None:
+        return []
+    near, far = check_table_range(s)
+    camera = _camera(s, height, width, sensor_fit, False)
+    e = table_error(kind, near_m=near, far_m=far, entries=TABLE_ENTRIES, **camera)
+    limit = s["max_blur"] * width
+    lines = [f"{TABLE_ENTRIES}-entry {kind} table: blur radius off by up to "
+             f"{_px(e['max_px'] / 2)} px (far background {_px(e['far_max_px'] / 2)} px) "
+             f"at {width}x{height}, before the Max Blur limit of {_px(limit)} px"]
+    if kind == "w":
+        lines.append("the talk's mistake: a blur linear in view depth over-blurs "
+                     "distance w by w / focus distance")
+    return lines
 
 
 def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
@@ -836,6 +907,8 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
         raise ValueError(f"sensor_fit: must be one of {SENSOR_FITS}, got {sensor_fit!r}")
     if curve is not None:
         check_curve(curve)
+    if _table_kind(s):
+        check_table_range(s)
     if arr.size == 0:
         return arr.copy()
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)

@@ -112,6 +112,61 @@ def test_w_linear_table_overblurs_the_far_background_and_z_linear_does_not():
     assert at_50 / dof.coc_px(np.float32(50.0), **CAMERA) == pytest.approx(10.0, rel=0.01)
 
 
+LENS = dict(focal_length=50.0, sensor_width=36.0, f_stop=2.0, focus_distance=5.0,
+            max_blur=0.25, table_near=0.5, table_far=1000.0)
+#: The z table against the exact CoC, as blur radius at 1920 wide: linear
+#: interpolation between entries even in 1/z is exact except at the focus kink.
+Z_TABLE_PX = 0.05
+
+
+def test_blur_lookup_option_uses_the_talks_tables():
+    depth = np.geomspace(0.6, 900.0, 64, dtype=np.float32)[None, :].repeat(2, 0)
+    exact = dof.signed_radius(depth, dof.EFFECT.settings(LENS), sensor_fit="AUTO")
+    assert exact.shape == depth.shape
+    # The radius maps are computed at the depth pass's own size; compare at 1920 wide.
+    wide = np.repeat(depth, 30, axis=1)
+    ex = dof.signed_radius(wide, dof.EFFECT.settings(LENS))
+    z = dof.signed_radius(wide, dof.EFFECT.settings(dict(LENS, blur_lookup="table_z")))
+    w = dof.signed_radius(wide, dof.EFFECT.settings(dict(LENS, blur_lookup="table_w")))
+    near = wide < 5.0
+    assert np.abs(z - ex).max() < Z_TABLE_PX
+    assert (np.sign(w[near]) <= 0).all() and (np.sign(w[~near]) >= 0).all()
+    far = wide > 50.0
+    # Linear in w: the far background's blur w / zf times too large (until Max Blur).
+    ratio = w[far] / ex[far]
+    assert ratio.min() > 9.0
+    frame = np.ones((2, 64 * 30, 3), np.float32)
+    for lookup in ("table_z", "table_w"):
+        out = dof.apply(frame, {"depth": wide}, **dict(LENS, blur_lookup=lookup))
+        np.testing.assert_allclose(out, frame, rtol=1e-5)  # a flat frame stays flat
+
+
+def test_table_range_and_choices_are_checked():
+    depth = np.full((4, 4), 10.0, np.float32)
+    image = np.ones((4, 4, 3), np.float32)
+    with pytest.raises(ValueError, match="table_far.*table_near"):
+        dof.apply(image, {"depth": depth}, **dict(LENS, blur_lookup="table_w",
+                                                   table_near=10.0, table_far=5.0))
+    # The exact formula ignores the table's range, so a bad range there is no error.
+    dof.apply(image, {"depth": depth}, **dict(LENS, table_near=10.0, table_far=5.0))
+    with pytest.raises(ValueError, match="table_z"):
+        dof.EFFECT.settings({"blur_lookup": "table"})
+    assert dof.EFFECT.param("blur_lookup").parse("table_w", effect="dof") == "table_w"
+
+
+def test_notes_state_the_tables_error():
+    assert dof.notes(LENS, width=1920, height=1080) == []
+    z = dof.notes(dict(LENS, blur_lookup="table_z"), width=1920, height=1080)
+    w = dof.notes(dict(LENS, blur_lookup="table_w"), width=1920, height=1080)
+    assert len(z) == 1 and "256-entry z table" in z[0]
+    assert len(w) == 2 and "mistake" in w[1]
+    far_w = float(w[0].split("far background ")[1].split(" px")[0])
+    err = dof.table_error("w", near_m=0.5, far_m=1000.0, focal_length_mm=50.0,
+                          sensor_width_mm=36.0, image_width=1920, image_height=1080,
+                          f_stop=2.0, focus_distance_m=5.0)
+    assert far_w == pytest.approx(err["far_max_px"] / 2, rel=0.01)
+
+
 def test_z_table_depths_are_even_in_the_z_buffer():
     z = dof.table_depths("z", near_m=1.0, far_m=100.0, entries=5)
     d = 100.0 * (1 - 1.0 / z) / 99.0
@@ -286,7 +341,7 @@ def test_effect_declares_the_node_group_inputs():
     assert dof.EFFECT.name == "dof" and dof.EFFECT.passes == ("depth",)
     assert [p.label for p in dof.EFFECT.params] == [
         "Focal Length", "Sensor Width", "F-Stop", "Focus Distance", "Max Blur", "Near Blur",
-        "Debug View", "Use Scene Camera"]
+        "Debug View", "Blur Lookup", "Table Near", "Table Far", "Use Scene Camera"]
     image, depth = bench.scene(27, 48)
     out = dof.apply(image, {"depth": depth}, **dict(bench.SETTINGS, max_blur=0.0))
     np.testing.assert_array_equal(out, image)
@@ -386,3 +441,17 @@ def test_full_resolution_tail_is_the_same_for_any_band(monkeypatch):
             first = got
     assert np.array_equal(first, got)
     assert np.allclose(up, bilinear_upsample(blend, 22, 30), atol=1e-6)
+
+
+def test_blur_lookup_is_a_set_option_and_a_preset_setting(tmp_path):
+    from addon import presets
+    from addon.core import pipeline
+
+    chain = pipeline.parse_set(["dof.blur_lookup=table_w", "dof.table_far=300"],
+                               [("dof", {})])
+    assert pipeline.normalise(chain)[0][1]["blur_lookup"] == "table_w"
+    with pytest.raises(ValueError, match="blur_lookup"):
+        pipeline.parse_set(["dof.blur_lookup=w"], [("dof", {})])
+    path = presets.export_chain(str(tmp_path / "look.json"), chain, name="look")
+    back = presets.import_chain(path)
+    assert back[0][1]["blur_lookup"] == "table_w" and back[0][1]["table_far"] == 300.0
