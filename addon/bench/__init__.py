@@ -19,7 +19,7 @@ from ..atomic import atomic_path, write_text
 
 # group -> modules of this package, in print order. "core" needs only numpy.
 GROUPS = {
-    "core": ("glare", "dof", "water", "filters", "gloss"),
+    "core": ("glare", "dof", "water", "filters", "gloss", "haze"),
     "roofline": ("roofline",),
     "sweeps": ("sweeps",),
     "nodes": ("nodes",),

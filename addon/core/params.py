@@ -175,9 +175,9 @@ class Effect:
 def modules():
     """The core modules that declare effects (``EFFECT`` or ``EFFECTS``), in
     pipeline order."""
-    from . import dof, filters, glare
+    from . import dof, filters, glare, haze
 
-    return (dof, glare, filters)
+    return (dof, haze, glare, filters)
 
 
 def declared(module):

@@ -3,7 +3,7 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, filters, glare, gloss, hdr_alpha, shader, water
+from . import dof, filters, glare, gloss, haze, hdr_alpha, shader, water
 
 
 def _no_variant(**settings):
@@ -23,6 +23,7 @@ SPECS = {
     shader.FRESNEL: lambda **variant: shader.fresnel_spec(),
     water.NAME: water.spec,
     gloss.NAME: gloss.spec,
+    haze.NAME: lambda **variant: haze.spec(),
 }
 
 #: Groups for materials (shader trees) rather than the compositor.
