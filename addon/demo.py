@@ -45,6 +45,7 @@ SHOWCASE = [
     ("illustration", [("illustration", {})]),
     ("camera", [("camera", {})]),
     ("projector", [("projector", {})]),
+    ("heat_haze", [("heat_haze", {"offset": 0.004, "scale": 0.04, "time": 12.0})]),
 ]
 
 
