@@ -105,17 +105,23 @@ def area_downsample(image, height, width):
     return _area_axis(_area_axis(arr, height, 0), width, 1)
 
 
+def bilinear_taps(n_in, n_out):
+    """The two input indices and the weight of the second, ``(i0, i1, frac)``, of each
+    of ``n_out`` bilinear samples of an axis of ``n_in`` texels. Pixel centres line up
+    as on a GPU: output centre i maps to input position (i + 0.5) * n_in / n_out - 0.5,
+    clamped to the edge texels."""
+    pos = (np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - 0.5
+    pos = np.clip(pos, 0.0, n_in - 1)
+    i0 = np.floor(pos).astype(np.intp)
+    return i0, np.minimum(i0 + 1, n_in - 1), pos - i0
+
+
 def _bilinear_axis(arr, n_out, axis):
     n_in = arr.shape[axis]
     if n_out == n_in:
         return arr
-    # Pixel centres line up as on a GPU: output centre i maps to input position
-    # (i + 0.5) * n_in / n_out - 0.5, clamped to the edge texels.
-    pos = (np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - 0.5
-    pos = np.clip(pos, 0.0, n_in - 1)
-    i0 = np.floor(pos).astype(np.intp)
-    i1 = np.minimum(i0 + 1, n_in - 1)
-    frac = (pos - i0).astype(np.float32)
+    i0, i1, frac = bilinear_taps(n_in, n_out)
+    frac = frac.astype(np.float32)
     shape = [1] * arr.ndim
     shape[axis] = n_out
     frac = frac.reshape(shape)

@@ -23,7 +23,7 @@ import sys
 
 from ..cli import UsageError
 from ..session import registered
-from . import chain_args, frames
+from . import chain_args, frames, reduced
 
 
 def add_arguments(parser):
@@ -52,6 +52,7 @@ def add_arguments(parser):
                         "scene's start) only to build up afterimages; for farm chunks")
     parser.add_argument("--keep-passes", action="store_true",
                         help="also keep each frame's passes as OUTPUT_DIR/passes/NAME.exr")
+    reduced.add_arguments(parser)
 
 
 def _resolution(text):
@@ -124,6 +125,10 @@ def _run(args):
 
     frame_list, chunk, size = check_arguments(args)
     try:
+        small = reduced.spec_from_args(args)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
         scene = open_scene(args.scene, args.scene_name)
         base = job.scene_chain(scene)
         chain = chain_args.build_chain(args, base)
@@ -132,6 +137,11 @@ def _run(args):
     if scene.camera is None:
         raise UsageError(f"SCENE {args.scene!r}: the scene {scene.name!r} has no camera")
     apply_overrides(scene, args, size)
+    if small is not None:
+        try:
+            reduced.collection_objects(scene, small.collection)
+        except ValueError as exc:
+            raise UsageError(f"--{exc}") from None
     if scene.render.is_movie_format:
         raise UsageError(f"SCENE {args.scene!r}: the output is a movie; RTFX writes image "
                          "files, choose an image format in the scene's output settings")
@@ -158,7 +168,8 @@ def _run(args):
     view_layer = None if scene == bpy.context.scene else scene.view_layers[0]
     for result in job.frames(scene, chain, frame_list, path_of, preroll=preroll,
                              view_layer=view_layer,
-                             keep_passes=args.keep_passes, skip_existing=args.skip_existing):
+                             keep_passes=args.keep_passes, skip_existing=args.skip_existing,
+                             reduced=small):
         print(result.line(), flush=True)
         if result.error:
             failed.append(result)

@@ -8,6 +8,7 @@ modal operator can run one frame per event and stop between frames. A frame that
 fails is reported in its result (``error``) and the job goes on with the next.
 """
 
+import functools
 import os
 import shutil
 import tempfile
@@ -105,7 +106,7 @@ def passes_path(path):
 
 
 def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=False,
-           skip_existing=False, preroll=()):
+           skip_existing=False, preroll=(), reduced=None):
     """Render, post-process and write each frame of ``frame_list`` in order.
 
     path_of(frame) -> output path. With ``skip_existing`` a frame whose output
@@ -113,7 +114,9 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     complete). Afterimages need every earlier frame, so when the chain keeps one,
     the frames of ``preroll`` (rendered before the list: a farm chunk's lead-in)
     and existing frames that precede a missing one are rendered for the afterimage
-    only, never written. Restores the scene's current frame at the end."""
+    only, never written. ``reduced`` (a :class:`addon.passes.reduced.Spec`) renders
+    its collection into a small buffer blended over each frame before the chain.
+    Restores the scene's current frame at the end."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -138,17 +141,23 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
                 yield FrameResult(frame, path, skipped=True)
                 continue
             yield _one(scene, chain, frame, path, names, view_layer, afterimage, extra,
-                       keep_passes and write, write)
+                       keep_passes and write, write, reduced)
     finally:
         scene.frame_set(start_frame)
 
 
 def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_passes,
-         write=True):
+         write=True, reduced=None):
     result = FrameResult(frame, path, history=not write)
     try:
         with tempfile.TemporaryDirectory(prefix="rtfx-frame-") as folder:
-            passes, exr, result.render_seconds = render_frame(
+            if reduced is None:
+                render = render_frame
+            else:
+                from .reduced import render_frame_reduced
+
+                render = functools.partial(render_frame_reduced, spec=reduced)
+            passes, exr, result.render_seconds = render(
                 scene, frame, names, folder, view_layer=view_layer
             )
             started = time.perf_counter()
