@@ -9,7 +9,8 @@ import contextlib
 import importlib
 
 # Submodules with register()/unregister(), in registration order.
-_MODULES = ("preferences", "chain", "chain_ui", "water", "operators", "presets.assets", "nodes.ops", "nodes.panel", "gloss")
+_MODULES = ("preferences", "chain", "chain_ui", "reduced_ui", "water", "operators", "presets.assets", "nodes.ops",
+            "nodes.panel", "gloss")
 
 
 def _modules():

@@ -15,11 +15,12 @@ import os
 import bpy
 
 from .core import pipeline
-from .passes import job
+from .passes import job, reduced
 
 
 def _plan(scene, animation):
-    """``(chain, frames)`` for ``scene``, or a ValueError saying what is wrong."""
+    """``(chain, frames, reduced spec or None)`` for ``scene``, or a ValueError saying
+    what is wrong."""
     chain = job.scene_chain(scene)
     pipeline.normalise(chain)
     if scene.camera is None:
@@ -35,7 +36,10 @@ def _plan(scene, animation):
         path = scene.render.frame_path(frame=frame)
         if blend and os.path.realpath(path) == blend:
             raise ValueError(f"output {path!r} would overwrite the .blend; change the output path")
-    return chain, frames
+    small = reduced.scene_spec(scene)
+    if small is not None:
+        reduced.collection_objects(scene, small.collection)
+    return chain, frames, small
 
 
 class RTFX_OT_render_passes(bpy.types.Operator):
@@ -56,7 +60,7 @@ class RTFX_OT_render_passes(bpy.types.Operator):
 
     def _start(self, context):
         try:
-            chain, frames = _plan(context.scene, self.animation)
+            chain, frames, small = _plan(context.scene, self.animation)
         except (ValueError, AttributeError, KeyError) as exc:
             self.report({"ERROR"}, f"RTFX: {exc}")
             return False
@@ -66,7 +70,7 @@ class RTFX_OT_render_passes(bpy.types.Operator):
         self._done = 0
         self._steps = job.frames(
             scene, chain, frames, lambda f: scene.render.frame_path(frame=f),
-            view_layer=context.view_layer, keep_passes=self.keep_passes,
+            view_layer=context.view_layer, keep_passes=self.keep_passes, reduced=small,
         )
         return True
 

@@ -3,6 +3,7 @@ particle sprites drifting between pillars, for the reduced-resolution translucen
 buffer (run with the pip bpy module)::
 
     .venv/blender-4.5/bin/python example_blends/make_smoke_yard.py [--output-dir DIR]
+        [--compare PNG [--scale 0.25] [--resolution 640x360] [--samples 16]]
 
 The collection ``Smoke`` holds what the talk would draw into its small buffer: a
 volume cube whose density is a noise cloud (Principled Volume) and 48 camera-facing
@@ -12,6 +13,9 @@ silhouettes where a shrunk depth buffer aliases. Cycles on the CPU, 320x180, 16
 samples, transparent bounces enough for every sprite layer.
 
 Rendered with ``render smoke_yard.blend --reduced Smoke --reduced-scale 0.25``.
+``--compare PNG`` renders the saved scene the way the render path does and writes
+three frames side by side: the smoke layer at full size, at ``--scale`` grown with
+the depth-aware upsample, and at ``--scale`` grown bilinearly.
 Saved with the oldest Blender RTFX supports so that every version opens it.
 """
 
@@ -184,13 +188,60 @@ def build():
     return scene
 
 
+def compare(blend, png, *, scale, resolution, samples):
+    """Render ``blend`` with the collection at full size and at ``scale`` (depth-aware
+    and bilinear upsample) and write the three frames side by side to ``png``."""
+    import tempfile
+
+    import numpy as np
+
+    from addon.core import reduced
+    from addon.demo import side_by_side
+    from addon.passes.reduced import _changed, collection_objects, render_layer
+    from addon.passes.render import render_frame
+    from addon.passes.write import set_format, write_image
+
+    bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.cycles.samples = samples
+    objects = collection_objects(scene, COLLECTION)
+    with tempfile.TemporaryDirectory(prefix="rtfx-smoke-") as folder:
+        with _changed([(o, "visible_camera", False) for o in objects]):
+            main, _, _ = render_frame(scene, 1, ["image", "depth"], folder)
+        full, _ = render_layer(scene, 1, objects, 1.0, folder)
+        small, _ = render_layer(scene, 1, objects, scale, folder)
+    frames = [reduced.over(full, main["image"])]
+    for method in ("depth", "bilinear"):
+        frames.append(reduced.composite(main["image"], small, upsample_method=method,
+                                        depth=main["depth"]))
+    strip = side_by_side(side_by_side(frames[0], frames[1]), frames[2])
+    set_format(scene.render.image_settings, str(png))
+    return write_image(np.ascontiguousarray(strip), str(png), scene)
+
+
+def _size(text):
+    w, _, h = text.partition("x")
+    return int(w), int(h)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output-dir", default=str(HERE))
+    parser.add_argument("--compare", default="", metavar="PNG",
+                        help="render the saved scene at full and reduced size into PNG")
+    parser.add_argument("--scale", type=float, default=0.25)
+    parser.add_argument("--resolution", type=_size, default=(640, 360), metavar="WxH")
+    parser.add_argument("--samples", type=int, default=SAMPLES)
     args = parser.parse_args(argv)
+    blend = Path(args.output_dir) / f"{SCENE_NAME}.blend"
+    if args.compare:
+        print("wrote", compare(blend, Path(args.compare).resolve(), scale=args.scale,
+                               resolution=args.resolution, samples=args.samples))
+        return 0
     build()
-    path = save(Path(args.output_dir) / f"{SCENE_NAME}.blend")
-    print("wrote", path)
+    print("wrote", save(blend))
     return 0
 
 

@@ -26,6 +26,7 @@ GROUPS = {
     "thin-lens": ("thin_lens",),
     "render": ("render",),
     "water-blender": ("water_blender",),
+    "reduced": ("reduced",),
 }
 COLUMNS = ("effect", "path", "size", "seconds", "error", "note")
 

@@ -137,11 +137,12 @@ def _run(args):
     if scene.camera is None:
         raise UsageError(f"SCENE {args.scene!r}: the scene {scene.name!r} has no camera")
     apply_overrides(scene, args, size)
-    if small is not None:
-        try:
+    try:
+        small = small or reduced.scene_spec(scene)
+        if small is not None:
             reduced.collection_objects(scene, small.collection)
-        except ValueError as exc:
-            raise UsageError(f"--{exc}") from None
+    except ValueError as exc:
+        raise UsageError(f"--{exc}") from None
     if scene.render.is_movie_format:
         raise UsageError(f"SCENE {args.scene!r}: the output is a movie; RTFX writes image "
                          "files, choose an image format in the scene's output settings")

@@ -163,3 +163,17 @@ def spec_from_args(args):
         return Spec(args.reduced, given)
     except ValueError as exc:
         raise ValueError(f"--{exc}") from None
+
+
+def scene_spec(scene):
+    """The :class:`Spec` stored in the scene's RTFX settings (``scene.rtfx_reduced``,
+    set in the RTFX Effects panel), or None when it is off or RTFX is not registered.
+    ValueError when it is on without a collection."""
+    group = getattr(scene, "rtfx_reduced", None)
+    if group is None or not group.enabled:
+        return None
+    if group.collection is None:
+        raise ValueError("reduced: the scene's reduced buffer is on but names no collection")
+    from ..reduced_ui import settings
+
+    return Spec(group.collection.name, settings(group))

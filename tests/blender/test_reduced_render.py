@@ -161,3 +161,35 @@ def test_bad_reduced_arguments_exit_2(bpy, smoke_scene, tmp_path, args, named):
     assert proc.returncode == 2, proc.stderr[-1500:]
     assert named in proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_scene_setting_drives_the_render_path(bpy, smoke_scene, tmp_path):
+    """The panel's setting (``scene.rtfx_reduced``) reaches the operator's and the
+    command line's render path as the same spec, its ranges are the table's, and
+    unregistering removes it."""
+    from addon import session
+    from addon.core import reduced
+    from addon.passes.reduced import scene_spec
+
+    with session.registered():
+        group = smoke_scene.rtfx_reduced
+        assert scene_spec(smoke_scene) is None  # off by default
+        group.enabled = True
+        with pytest.raises(ValueError, match="names no collection"):
+            scene_spec(smoke_scene)
+        group.collection = bpy.data.collections["Smoke"]
+        group.scale, group.upsample, group.alpha_correction = 0.125, "bilinear", True
+        spec = scene_spec(smoke_scene)
+        assert spec.collection == "Smoke"
+        assert spec.settings == {**reduced.SETTINGS.defaults(), "scale": 0.125,
+                                 "upsample": "bilinear", "alpha_correction": True}
+        prop = type(group).bl_rna.properties["scale"]
+        assert (prop.hard_min, prop.hard_max) == pytest.approx((0.01, 1.0))
+        assert "RTFX_PT_reduced" in dir(bpy.types)
+        path = tmp_path / "set.blend"
+        bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    assert not hasattr(bpy.types.Scene, "rtfx_reduced")
+    # the command line picks the saved setting up when no --reduced is given
+    proc = rtfx("render", path, "--effects", "", "-o", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    assert "reduced/passes_" in proc.stdout + proc.stderr

@@ -1,0 +1,82 @@
+"""The scene's reduced-resolution translucent buffer setting and its panel (a
+sub-panel of RTFX Effects): which collection to render small and the settings of
+:data:`addon.core.reduced.SETTINGS`, stored as ``scene.rtfx_reduced``. The render
+operator and ``render`` (when no ``--reduced`` is given) read it with
+:func:`addon.passes.reduced.scene_spec`."""
+
+import bpy
+
+from .chain import _from_blender, _property
+from .core import reduced
+
+PROP = "rtfx_reduced"
+
+_classes = []
+
+
+def _group_class():
+    annotations = {
+        "enabled": bpy.props.BoolProperty(
+            name="Reduced Buffer", default=False,
+            description="Render the collection's translucent objects at a fraction of the "
+            "resolution and blend them over the frame (RTFX render path)"),
+        "collection": bpy.props.PointerProperty(
+            type=bpy.types.Collection, name="Collection",
+            description="The translucent objects (smoke, fire, particle sprites) to render small"),
+    }
+    annotations.update({p.name: _property(p) for p in reduced.SETTINGS.params})
+    return type("RTFX_PG_reduced", (bpy.types.PropertyGroup,),
+                {"__annotations__": annotations, "__doc__": reduced.SETTINGS.doc})
+
+
+def settings(group):
+    """The checked settings dict stored in ``group``."""
+    return {p.name: _from_blender(p, getattr(group, p.name)) for p in reduced.SETTINGS.params}
+
+
+class RTFX_PT_reduced(bpy.types.Panel):
+    """Render a collection of translucent objects into a small buffer"""
+
+    bl_label = "Reduced Translucent Buffer"
+    bl_idname = "RTFX_PT_reduced"
+    bl_parent_id = "RTFX_PT_chain"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "output"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and hasattr(context.scene, PROP)
+
+    def draw_header(self, context):
+        self.layout.prop(getattr(context.scene, PROP), "enabled", text="")
+
+    def draw(self, context):
+        group = getattr(context.scene, PROP)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.active = group.enabled
+        layout.prop(group, "collection")
+        for p in reduced.SETTINGS.params:
+            row = layout.row()
+            row.prop(group, p.name)
+            if p.name == "depth_tolerance":
+                row.active = group.upsample == "depth"
+
+
+def register():
+    _classes[:] = [_group_class(), RTFX_PT_reduced]
+    for cls in _classes:
+        bpy.utils.register_class(cls)
+    setattr(bpy.types.Scene, PROP, bpy.props.PointerProperty(type=_classes[0]))
+
+
+def unregister():
+    if hasattr(bpy.types.Scene, PROP):
+        delattr(bpy.types.Scene, PROP)
+    for cls in reversed(_classes):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)
+    _classes.clear()
