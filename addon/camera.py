@@ -66,3 +66,28 @@ def lens_extra(scene, camera_object=None):
         return {}
     cam = camera_object.data
     return {"sensor_fit": cam.sensor_fit, "ortho": cam.type == "ORTHO"}
+
+
+def view_settings(scene, camera_object=None):
+    """The scene camera's view for the water reflection: its world axes ``right``,
+    ``up``, ``back`` (local x, y, z; it looks along -back) and ``tan_x``, ``tan_y``,
+    the tangents of half its field of view across the frame's width and height
+    (sensor fit, lens shift ignored, square pixels). {} without a perspective camera."""
+    camera_object = camera_object or scene.camera
+    if camera_object is None or camera_object.type != "CAMERA" or camera_object.data.type != "PERSP":
+        return {}
+    cam = camera_object.data
+    r = scene.render
+    width, height = r.resolution_x * r.pixel_aspect_x, r.resolution_y * r.pixel_aspect_y
+    fit = cam.sensor_fit
+    if fit == "AUTO":
+        fit = "HORIZONTAL" if width >= height else "VERTICAL"
+        sensor = cam.sensor_width
+    else:
+        sensor = cam.sensor_height if fit == "VERTICAL" else cam.sensor_width
+    half = sensor / 2.0 / cam.lens
+    tan_x, tan_y = (half, half * height / width) if fit == "HORIZONTAL" else (
+        half * width / height, half)
+    m = camera_object.matrix_world.to_3x3().normalized()
+    return {"right": tuple(m.col[0]), "up": tuple(m.col[1]), "back": tuple(m.col[2]),
+            "tan_x": float(tan_x), "tan_y": float(tan_y)}

@@ -41,6 +41,7 @@ OPTIONS = {
     "glare_type": ("glare_type", "Type"),
     "quality": ("quality", "Quality"),
     "alpha_mode": ("mode", "Type"),
+    "map_uv_filter": ("filter_type", "Interpolation"),
 }
 
 #: Upper-case identifiers whose 5.x menu item is not simply their title case.
@@ -68,6 +69,8 @@ def set_option(node, key, value):
         return set_extension(node, **{key[len("extension_") :]: value})
     if key not in OPTIONS:
         raise ValueError(f"unknown node option {key!r} (known: {', '.join(OPTIONS)})")
+    if key == "map_uv_filter" and not IS_5X and value == "BILINEAR":
+        value = "ANISOTROPIC"  # 4.5's Map UV filters only as nearest or anisotropic (EWA)
     prop, socket = OPTIONS[key]
     if hasattr(node, prop) and not (IS_5X and socket in node.inputs):
         setattr(node, prop, value)

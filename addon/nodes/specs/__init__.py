@@ -3,7 +3,7 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, filters, glare, gloss, haze, hdr_alpha, shader, water
+from . import dof, filters, glare, gloss, haze, hdr_alpha, shader, water, water_reflection
 
 
 def _no_variant(**settings):
@@ -24,6 +24,7 @@ SPECS = {
     water.NAME: water.spec,
     gloss.NAME: gloss.spec,
     haze.NAME: lambda **variant: haze.spec(),
+    water_reflection.NAME: water_reflection.spec,
 }
 
 #: Groups for materials (shader trees) rather than the compositor.
