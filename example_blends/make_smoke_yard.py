@@ -4,6 +4,7 @@ buffer (run with the pip bpy module)::
 
     .venv/blender-4.5/bin/python example_blends/make_smoke_yard.py [--output-dir DIR]
         [--compare PNG [--scale 0.25] [--resolution 640x360] [--samples 16]]
+        [--water PNG]
 
 The collection ``Smoke`` holds what the talk would draw into its small buffer: a
 volume cube whose density is a noise cloud (Principled Volume) and 48 camera-facing
@@ -15,7 +16,10 @@ samples, transparent bounces enough for every sprite layer.
 Rendered with ``render smoke_yard.blend --reduced Smoke --reduced-scale 0.25``.
 ``--compare PNG`` renders the saved scene the way the render path does and writes
 three frames side by side: the smoke layer at full size, at ``--scale`` grown with
-the depth-aware upsample, and at ``--scale`` grown bilinearly.
+the depth-aware upsample, and at ``--scale`` grown bilinearly. ``--water PNG`` turns
+the ground into rippled water (the water-reflection benchmark's frame) and writes
+Cycles' ray-traced reflection beside RTFX's offset reflection from the mirror
+camera and from the frame flipped at the horizon.
 Saved with the oldest Blender RTFX supports so that every version opens it.
 """
 
@@ -221,6 +225,31 @@ def compare(blend, png, *, scale, resolution, samples):
     return write_image(np.ascontiguousarray(strip), str(png), scene)
 
 
+def water(png):
+    """Cycles' reflection | mirror camera + offset | flipped frame + offset, to ``png``."""
+    import numpy as np
+
+    from addon.bench import reflection
+    from addon.demo import side_by_side
+    from addon.passes.write import set_format, write_image
+
+    frames = {}
+    reflection.run(pictures=frames, repeats=1)
+    strip = side_by_side(side_by_side(_rgba(frames["reference"]), _rgba(frames["mirror camera"])),
+                         _rgba(frames["flipped frame"]))
+    scene = bpy.context.scene
+    set_format(scene.render.image_settings, str(png))
+    return write_image(np.ascontiguousarray(strip), str(png), scene)
+
+
+def _rgba(image):
+    import numpy as np
+
+    if image.shape[2] == 4:
+        return image
+    return np.concatenate([image, np.ones(image.shape[:2] + (1,), image.dtype)], axis=-1)
+
+
 def _size(text):
     w, _, h = text.partition("x")
     return int(w), int(h)
@@ -231,11 +260,16 @@ def main(argv=None):
     parser.add_argument("--output-dir", default=str(HERE))
     parser.add_argument("--compare", default="", metavar="PNG",
                         help="render the saved scene at full and reduced size into PNG")
+    parser.add_argument("--water", default="", metavar="PNG",
+                        help="render the water-reflection comparison into PNG")
     parser.add_argument("--scale", type=float, default=0.25)
     parser.add_argument("--resolution", type=_size, default=(640, 360), metavar="WxH")
     parser.add_argument("--samples", type=int, default=SAMPLES)
     args = parser.parse_args(argv)
     blend = Path(args.output_dir) / f"{SCENE_NAME}.blend"
+    if args.water:
+        print("wrote", water(Path(args.water).resolve()))
+        return 0
     if args.compare:
         print("wrote", compare(blend, Path(args.compare).resolve(), scale=args.scale,
                                resolution=args.resolution, samples=args.samples))

@@ -27,6 +27,7 @@ GROUPS = {
     "render": ("render",),
     "water-blender": ("water_blender",),
     "reduced": ("reduced",),
+    "water-reflection": ("reflection",),
 }
 COLUMNS = ("effect", "path", "size", "seconds", "error", "note")
 
