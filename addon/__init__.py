@@ -10,7 +10,7 @@ import importlib
 
 # Submodules with register()/unregister(), in registration order.
 _MODULES = ("preferences", "chain", "chain_ui", "reduced_ui", "water", "operators", "presets.assets", "nodes.ops",
-            "nodes.panel", "gloss")
+            "nodes.water_ops", "nodes.panel", "gloss")
 
 
 def _modules():

@@ -70,11 +70,13 @@ def _render_layers(tree):
 
 
 def _needs(name, settings):
-    """Passes the effect needs with these settings: {"depth"|"aov": group input}."""
+    """Passes the effect needs with these settings: {"depth"|"aov"|"normal": group input}."""
     if name == "RTFX Z Defocus":
         return {"depth": "Depth"}
     if name == "RTFX Glare" and settings.get("weight_source") in ("aov", True):
         return {"aov": "Glare Weight"}
+    if name == "RTFX Water Reflection":
+        return {"normal": "Normal"}
     return {}
 
 
@@ -86,6 +88,11 @@ def _pass_socket(scene, rl, kind):
             compat.enable_depth(view_layer, True)
             changed.append(["depth", view_layer.name])
         name = "Depth"
+    elif kind == "normal":
+        if not view_layer.use_pass_normal:
+            view_layer.use_pass_normal = True
+            changed.append(["normal", view_layer.name])
+        name = "Normal"
     else:
         if compat.find_aov(view_layer, GLARE_AOV) is None:
             compat.ensure_aov(view_layer, GLARE_AOV, "VALUE")
@@ -159,6 +166,8 @@ def remove_effect(scene, node):
         view_layer = scene.view_layers[layer]
         if kind == "depth":
             compat.enable_depth(view_layer, False)
+        elif kind == "normal":
+            view_layer.use_pass_normal = False
         else:
             compat.remove_aov(view_layer, GLARE_AOV)
     made = record.get("made_render_layers")

@@ -347,3 +347,4 @@ def is_multilayer(image_settings):
     if IS_5X:
         return image_settings.media_type == "MULTI_LAYER_IMAGE"
     return image_settings.file_format == "OPEN_EXR_MULTILAYER"
+

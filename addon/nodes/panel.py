@@ -32,6 +32,7 @@ class RTFX_PT_nodes(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(ops.RTFX_OT_sync_camera.bl_idname, text="Sync Camera")
         row.operator(ops.RTFX_OT_sync_camera.bl_idname, text="Keep in Sync").use_drivers = True
+        layout.operator("rtfx.water_reflection", icon="MOD_OCEAN")
         box = layout.box()
         box.label(text="Passes used by RTFX nodes")
         rows = api.effect_passes(context.scene)

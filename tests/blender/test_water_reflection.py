@@ -100,3 +100,40 @@ def test_view_settings_of_the_scene_camera(bpy, empty_scene):
     np.testing.assert_allclose(v["back"], m[:, 2], atol=1e-6)
     cam.data.type = "ORTHO"
     assert view_settings(sc) == {}
+
+
+def test_operator_wires_the_group_for_the_water(bpy, empty_scene):
+    """Add RTFX Water Reflection: the frame into Image and Reflection, the Normal pass,
+    a cryptomatte matte of the water, the camera and its horizon filled in."""
+    from addon import compat, session
+    from addon.camera import view_settings
+
+    sc = empty_scene
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    sc.collection.objects.link(cam)
+    sc.camera = cam
+    cam.location, cam.rotation_euler = (0, -8, 2), (1.45, 0, 0)
+    bpy.ops.mesh.primitive_plane_add(size=20)
+    water = bpy.context.active_object
+    bpy.context.view_layer.update()
+    with session.registered():
+        assert bpy.ops.rtfx.water_reflection(water=water.name) == {"FINISHED"}
+        tree = compat.compositor_tree(sc)
+        node = next(n for n in tree.nodes if getattr(n, "node_tree", None) is not None
+                    and n.node_tree.name == "RTFX Water Reflection")
+        frame = node.inputs["Image"].links[0].from_socket
+        assert node.inputs["Reflection"].links[0].from_socket == frame
+        assert node.inputs["Normal"].links[0].from_socket.name == "Normal"
+        mask = node.inputs["Mask"].links[0].from_node
+        assert mask.bl_idname == "CompositorNodeCryptomatteV2"
+        assert mask.matte_id == water.name
+        assert mask.inputs["Image"].links[0].from_socket == frame
+        assert bpy.context.view_layer.use_pass_normal
+        assert bpy.context.view_layer.use_pass_cryptomatte_object
+        view = view_settings(sc)
+        assert tuple(node.inputs["Camera Back"].default_value) == pytest.approx(view["back"])
+        want = reflection.horizon_row(up=view["up"], back=view["back"], tan_y=view["tan_y"])
+        assert node.inputs["Horizon"].default_value == pytest.approx(want, abs=1e-6)
+        assert 0.5 < want < 1.0  # the camera looks down: the horizon is above the centre
+        with pytest.raises(RuntimeError, match="no water mesh 'Nope'"):
+            bpy.ops.rtfx.water_reflection(water="Nope")
