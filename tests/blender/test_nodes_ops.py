@@ -120,8 +120,9 @@ def _draw(menu_draw, context):
 @pytest.mark.parametrize("tree_type, groups", [
     ("CompositorNodeTree", ("RTFX Glare", "RTFX Z Defocus", "RTFX Edges", "RTFX Illustration",
                             "RTFX Camera", "RTFX Projector", "RTFX HDR Alpha Encode",
-                            "RTFX HDR Alpha Decode")),
-    ("ShaderNodeTree", ("RTFX Glare Weight", "RTFX Fresnel", "RTFX Water")),
+                            "RTFX HDR Alpha Decode", "RTFX Water Reflection")),
+    ("ShaderNodeTree", ("RTFX Glare Weight", "RTFX Fresnel", "RTFX Water",
+                        "RTFX Gloss Environment")),
 ])
 def test_add_menu_has_an_rtfx_submenu_with_the_editors_groups(bpy, registered, tree_type,
                                                               groups):
