@@ -120,7 +120,7 @@ def _draw(menu_draw, context):
 @pytest.mark.parametrize("tree_type, groups", [
     ("CompositorNodeTree", ("RTFX Glare", "RTFX Z Defocus", "RTFX Edges", "RTFX Illustration",
                             "RTFX Camera", "RTFX Projector", "RTFX HDR Alpha Encode",
-                            "RTFX HDR Alpha Decode", "RTFX Water Reflection")),
+                            "RTFX HDR Alpha Decode", "RTFX Heat Haze", "RTFX Water Reflection")),
     ("ShaderNodeTree", ("RTFX Glare Weight", "RTFX Fresnel", "RTFX Water",
                         "RTFX Gloss Environment")),
 ])
