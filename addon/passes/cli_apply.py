@@ -90,7 +90,7 @@ def _check_inputs(args, needed):
     from .enable import PASSES
     from .exr_check import ExrError, check, is_exr
     from .exr_layers import select
-    from .read import load_pixels
+    from .read import DamagedImage, load_pixels
 
     checked, errors = {}, []
     for path in args.inputs:
@@ -104,6 +104,8 @@ def _check_inputs(args, needed):
                 checked[path] = exr
                 continue
             load_pixels(path)
+        except DamagedImage:
+            pass  # readable, damaged data: this input fails alone when it is read (exit 1)
         except (ExrError, ValueError) as exc:
             errors.append(f"INPUT {exc}")
             continue

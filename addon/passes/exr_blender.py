@@ -17,20 +17,17 @@ Blender never sees a chunk that lies outside the file. Damaged data inside a
 chunk is another matter: Blender's OpenEXR reader logs the error on stderr
 (``EXR_ERR_CORRUPT_CHUNK ...``) and hands back an image anyway, partly black.
 Its log is the only report there is, so it is captured while the file is read
-(and passed on): any decode error there fails the file.
+(:func:`addon.passes.blender_log.decode_errors`): any decode error fails the file.
 """
 
-import contextlib
 import os
-import re
 import struct
-import sys
 import tempfile
 
 import numpy as np
 
-from .. import compat
 from . import exr_check, exr_read
+from .blender_log import decode_errors
 
 LAYER = "rtfx"
 _DROP = {"channels", "name", "type", "chunkCount", "view", "multiView", "dataWindow",
@@ -111,34 +108,6 @@ def single_part_copy(exr, part, path):
     return names
 
 
-#: What Blender's OpenEXR reader logs when a chunk fails to decode.
-_DECODE_ERROR = re.compile(r"EXR_ERR_\w+|Unable to decompress|decode error|"
-                           r"image\.openexr\s*\|\s*ERROR", re.IGNORECASE)
-
-
-@contextlib.contextmanager
-def decode_errors():
-    """Capture what Blender writes to the process's stderr (file descriptor 2)
-    inside the block; yields a list that holds, afterwards, the lines that report
-    a decode error. The captured text is written on to stderr as it was."""
-    found = []
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as log:
-        os.dup2(log.fileno(), 2)
-        try:
-            yield found
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            log.seek(0)
-            text = log.read().decode("utf-8", "replace")
-            if text:
-                sys.stderr.write(text)
-                sys.stderr.flush()
-            found += [line.strip() for line in text.splitlines() if _DECODE_ERROR.search(line)]
-
-
 def read_channels(exr, part, names):
     """Channels ``names`` of ``part`` as ``{name: (H, W) float32}``, row 0 at the
     top, like :func:`addon.passes.exr_read.read_channels`. ExrDataError when
@@ -172,6 +141,8 @@ def composite_sockets(image, sockets, width, height, folder, *, layer="", error=
     ``folder`` and read back: ``{socket: (H, W, 4) float32}``, row 0 at the top.
     A temporary scene and tree are made and removed."""
     import bpy
+
+    from .. import compat
 
     scene = bpy.data.scenes.new(".rtfx-split")
     tree = None

@@ -25,7 +25,7 @@ from ..core.params import GLARE_WEIGHT_AOV
 from .exr_check import ExrError
 
 _BEAUTY_NAMES = ("rgba", "beauty", "rgb", "combined", "color", "colour")
-_DEPTH_NAMES = ("depth", "z", "zdepth", "z_depth")
+_DEPTH_NAMES = ("depth", "z")
 _NORMAL_NAMES = ("normal", "n", "normals")
 _VALUE_CHANNELS = ("Z", "V", "X", "R", "Y", "A")
 
@@ -189,9 +189,9 @@ def _beauty(exr, groups, layer):
 
 
 def _depth_like(name):
+    """``depth``, ``Depth``, ``Z``, ``zdepth``, ``VRayZDepth``, ``depth_left`` ..."""
     low = name.lower()
-    return any(low == d or low.startswith(d + "_") or low.endswith("_" + d) for d in _DEPTH_NAMES) \
-        or "depth" in low
+    return low in _DEPTH_NAMES or "depth" in low
 
 
 def _image_source(exr, beauty, groups, layer, selection):
@@ -253,7 +253,7 @@ def _depth(groups, context, layer):
             return True
         if g.name == "" and _depth_like(g.part_name) and _value_channel(g):
             return True
-        return g.last in _DEPTH_NAMES and _value_channel(g) is not None
+        return _depth_like(g.last) and _value_channel(g) is not None
 
     g = _pick(groups, context, layer, match)
     if g is None:

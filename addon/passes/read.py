@@ -23,14 +23,14 @@ import os
 import numpy as np
 
 from . import exr_blender, exr_layers, exr_read
-from .enable import PASSES
+from .blender_log import decode_errors
 from .exr_check import ExrError, check, is_exr
 
 #: Depth where a file has no pixels (outside its data window): Blender's Z where
 #: nothing was hit.
 FAR = 1e10
 
-__all__ = ["FAR", "ExrError", "check", "is_exr", "load_pixels", "read_exr", "read_inputs",
+__all__ = ["FAR", "DamagedImage", "ExrError", "check", "is_exr", "load_pixels", "read_exr", "read_inputs",
            "read_picture", "split_exr"]
 
 
@@ -38,35 +38,50 @@ def _srgb_to_linear(x):
     return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
+class DamagedImage(ValueError):
+    """Blender read the file but reported its data as damaged (see
+    :mod:`.blender_log`): the pixels it handed back are not the picture."""
+
+
 def load_pixels(path, *, premultiply=False):
     """An image file as ``(H, W, C)`` float32, row 0 at the bottom, linear.
 
     premultiply: colour times alpha for files Blender reads as straight alpha
     (PNG), so that every image reaches the effects premultiplied, as EXRs are.
-    Raises ValueError when Blender cannot read it as an image."""
+    Raises ValueError when Blender cannot read it as an image, and
+    :class:`DamagedImage` when it reads it but reports damaged data (a truncated
+    JPEG comes back partly grey otherwise)."""
     import bpy
 
-    try:
-        image = bpy.data.images.load(os.path.abspath(path), check_existing=False)
-    except RuntimeError as exc:
-        raise ValueError(f"{path}: not an image Blender can read ({exc})") from None
-    try:
-        width, height = image.size
-        channels = image.channels
-        if width == 0 or height == 0 or channels == 0:
-            raise ValueError(f"{path}: not an image Blender can read (no pixels)")
-        flat = np.empty(width * height * channels, np.float32)
-        image.pixels.foreach_get(flat)
-        pixels = flat.reshape(height, width, channels)
-        if not image.is_float and image.colorspace_settings.name == "sRGB":
-            pixels = np.concatenate(
-                [_srgb_to_linear(pixels[..., :3]), pixels[..., 3:]], axis=-1
-            ) if channels >= 3 else _srgb_to_linear(pixels)
-        if premultiply and channels == 4 and image.alpha_mode == "STRAIGHT":
-            pixels = np.concatenate([pixels[..., :3] * pixels[..., 3:], pixels[..., 3:]], axis=-1)
-        return np.ascontiguousarray(pixels, dtype=np.float32)
-    finally:
-        bpy.data.images.remove(image)
+    with decode_errors() as errors:
+        try:
+            image = bpy.data.images.load(os.path.abspath(path), check_existing=False)
+        except RuntimeError as exc:
+            raise ValueError(f"{path}: not an image Blender can read ({exc})") from None
+        try:
+            width, height = image.size
+            channels = image.channels
+            empty = width == 0 or height == 0 or channels == 0
+            if not empty:
+                flat = np.empty(width * height * channels, np.float32)
+                image.pixels.foreach_get(flat)
+            is_float, alpha_mode = image.is_float, image.alpha_mode
+            srgb = image.colorspace_settings.name == "sRGB"
+        finally:
+            bpy.data.images.remove(image)
+    if errors:  # readable as an image, but its data is damaged
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise DamagedImage(f"{path}: damaged image data: {errors[0]}{more}")
+    if empty:
+        raise ValueError(f"{path}: not an image Blender can read (no pixels)")
+    pixels = flat.reshape(height, width, channels)
+    if not is_float and srgb:
+        pixels = np.concatenate(
+            [_srgb_to_linear(pixels[..., :3]), pixels[..., 3:]], axis=-1
+        ) if channels >= 3 else _srgb_to_linear(pixels)
+    if premultiply and channels == 4 and alpha_mode == "STRAIGHT":
+        pixels = np.concatenate([pixels[..., :3] * pixels[..., 3:], pixels[..., 3:]], axis=-1)
+    return np.ascontiguousarray(pixels, dtype=np.float32)
 
 
 def _decode(exr, part, names):
@@ -121,7 +136,7 @@ def read_exr(path, needed, *, layer="", part="", view="", exr=None):
             passes[name] = _image(exr, p, frame, source, arrays)
         elif name == "depth":
             (passes[name],) = _place(exr, p, frame, arrays, FAR)
-        elif PASSES[name].channels == 1:
+        elif source.rule == "value":
             (passes[name],) = _place(exr, p, frame, arrays, 0.0)
         else:
             passes[name] = np.stack(_place(exr, p, frame, arrays, 0.0), axis=-1)

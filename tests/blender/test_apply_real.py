@@ -329,6 +329,28 @@ def _damaged_cases(tmp_path):
             # zlib checks every chunk (1); PIZ and DWA carry no checksum, so a flip
             # may decode to other pixels without any error (0)
             add(f"data-flip{i}", bad, {1} if key == "zip" else {0, 1})
+    # plain images: Blender's readers log damage and hand back part of a picture
+    from addon.passes.write import output_scene, remove_scene, write_image
+
+    picture = np.random.default_rng(2).random((60, 90, 4)).astype(np.float32)
+    picture[..., 3] = 1
+    for ext in ("png", "jpg", "tif"):
+        src = tmp_path / f"picture.{ext}"
+        scene = output_scene(str(src))
+        write_image(picture, str(src), scene)
+        remove_scene(scene)
+        data = src.read_bytes()
+        for cut in (len(data) // 2, len(data) - 40):
+            path = tmp_path / f"{ext}_cut{cut}.{ext}"
+            path.write_bytes(data[:cut])
+            cases.append((f"{ext} cut{cut}", [str(path)], {1, 2}))
+        bad = bytearray(data)
+        bad[len(data) // 2] ^= 0xFF
+        path = tmp_path / f"{ext}_flip.{ext}"
+        path.write_bytes(bytes(bad))
+        # PNG checks a CRC per chunk; JPEG and this uncompressed TIFF carry no checksum,
+        # so a flipped byte there may be other pixels without any error
+        cases.append((f"{ext} flip", [str(path)], {1, 2} if ext == "png" else {0, 1, 2}))
     # a batch with one damaged-data file: that file fails, the good one is written
     bad = bytearray(sources["zip"])
     off = check(str(good)).parts[0].offsets[0]
