@@ -6,20 +6,27 @@ settings plus the camera's ``sensor_fit`` and ``ortho`` and an optional artist `
 
 Circle of confusion
 -------------------
-Thin lens, focal length ``f`` (mm), f-number ``N``, aperture ``A = f / N`` (mm), focus
-distance ``zf`` and depth ``z`` (both converted to mm). The circle of confusion on the
-sensor, as a DIAMETER in mm, signed (near negative, far positive)::
+Thin lens as Blender's cameras render it, focal length ``f`` (mm), f-number ``N``,
+aperture ``A = f / N`` (mm), focus distance ``zf`` and depth ``z`` (both converted to
+mm). The circle of confusion on the sensor, as a DIAMETER in mm, signed (near negative,
+far positive)::
 
-    c(z) = A f (z - zf) / (z (zf - f)) = A f (1/zf - 1/z) / (1 - f/zf)
+    c(z) = A f (1/zf - 1/z)
+
+Cycles traces its thin lens this way: a ray from the lens point at ``A/2`` off axis
+passes through the pinhole ray's point on the plane of focus, so a point at depth ``z``
+spreads over ``A (1/zf - 1/z)`` in the pinhole's image-plane units, ``f`` times that on
+the sensor. The physical thin lens has an extra factor ``1 / (1 - f/zf)`` (1% at 5 m
+with 50 mm, 11% at 0.5 m); RTFX matches what the camera renders.
 
 It is affine in ``1/z``: ``c = a + b / z``. It is converted to pixels by the sensor fit:
 ``px_per_mm = S / sensor`` with ``S`` the image width (``HORIZONTAL``), the image height
 (``VERTICAL``; then ``sensor_width`` is the camera's sensor height) or the larger of the
 two (``AUTO``, Blender's rule). Clamps, so that every input gives a finite answer:
 depth below ``f`` (including ``z <= 0`` and ``-Inf``) counts as ``z = f`` (there
-``c = -A``, the whole aperture); NaN depth counts as background (``+Inf``); focus below
+``c = -A (1 - f/zf)``, nearly the whole aperture); NaN depth counts as background (``+Inf``); focus below
 ``1.001 f`` counts as ``1.001 f``; focus ``+Inf`` is allowed in the functions (``1/zf = 0``).
-Blender's 1e10 background gives the far asymptote ``A f / (zf - f)``. Orthographic
+Blender's 1e10 background gives the far asymptote ``A f / zf``. Orthographic
 cameras have no depth blur (``c = 0``).
 
 The blur RADIUS of a pixel, in pixels, is ``r = min(|c_px| / 2, max_blur * W)`` where
@@ -143,6 +150,9 @@ MIN_FOCUS_FACTOR = 1.001
 
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 
+#: Quality of the blur: the talk's fast blend, or :mod:`addon.core.dof_bokeh`.
+QUALITIES = ("fast", "bokeh")
+
 PARAMS = (
     Param("focal_length", "float", 50.0, 1.0, 5000.0, "mm",
           "Lens focal length (the camera's Focal Length)"),
@@ -166,6 +176,16 @@ PARAMS = (
           "Nearest depth the table covers (the talk: the near clip); nearer clamps"),
     Param("table_far", "float", 1000.0, 0.002, 1e10, "m",
           "Farthest depth the table covers (the far clip); farther clamps"),
+    Param("quality", "enum", "fast", choices=QUALITIES,
+          doc="fast: the talk's blend of blur levels; bokeh: layers blurred with the "
+          "aperture's shape and highlight sprites (hard-edged bokeh, a few times slower)"),
+    Param("aperture_blades", "int", 0, 0, 16, "",
+          doc="Aperture polygon sides (the camera's Blades): 0 is a circle, 3 or more "
+          "a polygon; shapes the bokeh quality and the reference"),
+    Param("aperture_rotation", "float", 0.0, -180.0, 180.0, "degrees",
+          "Rotation of the aperture polygon (the camera's Rotation)"),
+    Param("aperture_ratio", "float", 1.0, 0.01, 100.0, "",
+          "Anamorphic ratio (the camera's Ratio): the bokeh is 1 / ratio as wide as tall"),
     Param("use_camera", "bool", True,
           doc="In Blender, take focal length, sensor, f-stop and focus distance from the "
           "scene camera at each frame (off: use the values here)",
@@ -264,8 +284,7 @@ def coc_coefficients(*, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", ima
         return 0.0, 0.0, f
     aperture = f / n
     inv_zf = 1.0 / max(zf, MIN_FOCUS_FACTOR * f)
-    denom = 1.0 - f * inv_zf
-    scale = aperture * f / denom * ppm
+    scale = aperture * f * ppm
     return scale * inv_zf, -scale, f
 
 
@@ -277,7 +296,7 @@ def signed_coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO",
     depth: view depth in metres (Blender's Z pass), any shape. NaN counts as background
     (+Inf), depth below the focal length (z <= 0, -Inf included) as the focal length.
     The camera arguments are those of :func:`coc_coefficients` (lens in mm, focus in
-    metres, image size in pixels). Thin lens: ``c = A f (z - zf) / (z (zf - f))``,
+    metres, image size in pixels). Thin lens as Cycles renders it: ``c = A f (1/zf - 1/z)``,
     ``A = f / N``; orthographic cameras give 0.
     """
     a, b, f = coc_coefficients(
@@ -888,8 +907,16 @@ def notes(settings, *, width, height, sensor_fit="AUTO"):
     return lines
 
 
+def aperture(settings):
+    """``(blades, rotation_rad, ratio)`` of the settings' aperture shape."""
+    return (int(settings["aperture_blades"]), math.radians(settings["aperture_rotation"]),
+            float(settings["aperture_ratio"]))
+
+
 def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
-    """Depth of field, fast path: the talk's blend of Kawase blur levels.
+    """Depth of field: with ``quality`` "fast" (the default) the talk's blend of Kawase
+    blur levels; with "bokeh" :func:`addon.core.dof_bokeh.bokeh` (the aperture's shape,
+    highlight sprites).
 
     image: (H, W, C) linear float image, C = 1, 3 or 4 (NaN/Inf sanitised).
     passes: ``{"depth": (H, W) metres}`` (Blender's Z pass; 1e10 where nothing was hit).
@@ -911,6 +938,15 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
         check_table_range(s)
     if arr.size == 0:
         return arr.copy()
+    if s["quality"] == "bokeh":
+        from . import dof_bokeh
+
+        out = dof_bokeh.bokeh(arr, depth, s, sensor_fit=sensor_fit, ortho=bool(ortho),
+                              curve=curve, aperture=aperture(s))
+        if s["debug_view"]:
+            r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
+            debug_tint(out, r, s["max_blur"] * arr.shape[1])
+        return out
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
     radius = np.abs(r)
     n = levels_needed(float(radius.max()))
@@ -926,31 +962,48 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
 # Exact reference
 
 
-def _coverage_norm(radius):
-    """Total anti-aliased coverage of a disc of ``radius`` pixels on the pixel grid
-    (so that each pixel scatters exactly unit energy)."""
-    top = int(math.ceil(float(radius.max()) + 0.5)) if radius.size else 0
+def _coverage_norm(radius, aperture=(0, 0.0, 1.0)):
+    """Total anti-aliased coverage of an aperture of ``radius`` pixels on the pixel
+    grid (so that each pixel scatters exactly unit energy)."""
+    from .dof_bokeh import aperture_gauge
+
+    top = _reach(radius, aperture)
     grid = np.arange(-top, top + 1, dtype=np.float64)
-    dist = np.hypot(grid[:, None], grid[None, :]).ravel()
+    gauge = np.array([aperture_gauge(float(x), float(y), aperture)
+                      for y in grid for x in grid])
     r = np.linspace(0.0, top + 0.5, 64 * (top + 1) + 1)
-    norm = np.clip(r[:, None] + 0.5 - dist[None, :], 0.0, 1.0).sum(axis=1)
-    return np.interp(radius, r, norm).astype(np.float32)
+    norm = np.clip(0.5 + (r[:, None] - gauge[None, :, 0]) / gauge[None, :, 1], 0.0, 1.0)
+    return np.interp(radius, r, norm.sum(axis=1)).astype(np.float32)
 
 
-def reference_gather(image, depth, radius):
-    """Scatter of anti-aliased discs of ``radius`` (H, W) pixels, written as a gather
-    over disc offsets, with the occlusion rule of the module docstring. ``image``
-    (H, W, C) finite float32, ``depth`` (H, W) metres (finite or +Inf)."""
+def _reach(radius, aperture):
+    """Offsets (px) an aperture of the largest ``radius`` can reach."""
+    widest = max(1.0, 1.0 / aperture[2])
+    return int(math.ceil(float(radius.max()) * widest + 0.5)) if radius.size else 0
+
+
+def reference_gather(image, depth, radius, *, aperture=(0, 0.0, 1.0), near=None):
+    """Scatter of anti-aliased apertures of ``radius`` (H, W) pixels, written as a
+    gather over offsets, with the occlusion rule of the module docstring. ``image``
+    (H, W, C) finite float32, ``depth`` (H, W) metres (finite or +Inf). ``aperture``
+    ``(blades, rotation_rad, ratio)`` (see :mod:`addon.core.dof_bokeh`); ``near``: (H, W)
+    bool, the pixels in front of the focus plane, which spread with the shape turned
+    by 180 degrees. A pixel at offset ``d`` from the sample is covered
+    ``clamp(1/2 + (r - g(d)) / |grad g|, 0, 1)``, ``g`` the aperture's gauge (the
+    distance for a circle)."""
+    from .dof_bokeh import aperture_gauge
+
     h, w, c = image.shape
     if image.size == 0:
         return image.copy()
-    top = int(math.ceil(float(radius.max()) + 0.5))
-    inv_norm = np.float32(1.0) / _coverage_norm(radius)
+    top = _reach(radius, aperture)
+    inv_norm = np.float32(1.0) / _coverage_norm(radius, aperture)
     pad = ((top, top), (top, top))
     img_p = np.pad(image, pad + ((0, 0),))
     r_p = np.pad(radius, pad, constant_values=-1.0)  # outside the frame covers nothing
     z_p = np.pad(depth, pad)
     inv_p = np.pad(inv_norm, pad)
+    near_p = None if near is None or not near.any() else np.pad(near, pad)
     row_max = r_p.max(axis=1)
     acc = np.zeros_like(image)
     total = np.zeros((h, w), np.float32)
@@ -959,13 +1012,23 @@ def reference_gather(image, depth, radius):
             dist = math.hypot(dx, dy)
             if dist > top:
                 continue
+            # The receiver lies at -d from the sample it reads (+d from it when the
+            # sample is in the near field: the shape turned by 180 degrees).
+            g_far, s_far = aperture_gauge(-dx, -dy, aperture)
+            g_near, s_near = aperture_gauge(dx, dy, aperture)
+            reach = min(g_far, g_near)
             # Only rows whose samples reach this far can receive anything.
-            rows = np.flatnonzero(row_max[top + dy : top + dy + h] + 0.5 > dist)
+            rows = np.flatnonzero(row_max[top + dy : top + dy + h] + 1.0 > reach)
             if rows.size == 0:
                 continue
             p0, p1 = int(rows[0]), int(rows[-1]) + 1
             sl = (slice(top + dy + p0, top + dy + p1), slice(top + dx, top + dx + w))
-            wgt = np.clip(r_p[sl] + np.float32(0.5 - dist), 0.0, 1.0)
+            wgt = np.clip((r_p[sl] - np.float32(g_far)) * np.float32(1.0 / s_far) + 0.5,
+                          0.0, 1.0)
+            if near_p is not None:
+                turned = np.clip((r_p[sl] - np.float32(g_near)) * np.float32(1.0 / s_near)
+                                 + 0.5, 0.0, 1.0)
+                wgt = np.where(near_p[sl], turned, wgt)
             jump = r_p[sl] - radius[p0:p1]
             hidden = (z_p[sl] > depth[p0:p1]) & (jump > np.float32(dist - 0.5))
             wgt[hidden] = 0.0
@@ -977,8 +1040,8 @@ def reference_gather(image, depth, radius):
 
 def reference(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
     """Depth of field, exact reference: the same blur radius per pixel as :func:`apply`
-    (thin-lens CoC clamped to Max Blur) rendered as a scatter of disc kernels
-    (:func:`reference_gather`). Same arguments as :func:`apply`; near_blur and
+    (thin-lens CoC clamped to Max Blur) rendered as a scatter of the aperture's shape
+    (:func:`reference_gather`; quality does not matter). Same arguments as :func:`apply`; near_blur and
     debug_view are ignored (the reference is the physical blur only). Slow."""
     s = EFFECT.settings(settings)
     arr = _finite_image(image)
@@ -987,4 +1050,4 @@ def reference(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **se
         return arr.copy()
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
     z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
-    return reference_gather(arr, z, np.abs(r))
+    return reference_gather(arr, z, np.abs(r), aperture=aperture(s), near=r < 0)

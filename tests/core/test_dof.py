@@ -28,7 +28,7 @@ RESOLUTION_PSNR_DB = 36.0
 
 def thin_lens(z_m, *, f=50.0, n=2.0, zf_m=5.0, sensor=36.0, width=1920):
     z, zf = z_m * 1000.0, zf_m * 1000.0
-    return (f / n) * f * abs(z - zf) / (z * (zf - f)) / sensor * width
+    return (f / n) * f * abs(1.0 / zf - 1.0 / z) / sensor * width  # Cycles' thin lens
 
 
 def test_coc_matches_thin_lens_at_several_depths():
@@ -50,10 +50,11 @@ def test_coc_is_affine_in_inverse_depth_and_signed():
 
 def test_background_depth_gives_the_far_asymptote_and_zero_the_aperture():
     far = dof.coc_px(np.float32([1e10, np.inf, np.nan]), **CAMERA)
-    asymptote = 25.0 * 50.0 / (5000.0 - 50.0) / 36.0 * 1920
+    asymptote = 25.0 * 50.0 / 5000.0 / 36.0 * 1920  # A f / zf
     np.testing.assert_allclose(far, asymptote, rtol=COC_RTOL)
     near = dof.signed_coc_px(np.float32([0.0, -3.0, -np.inf, 1e-30]), **CAMERA)
-    np.testing.assert_allclose(near, -25.0 / 36.0 * 1920, rtol=COC_RTOL)  # -A: whole aperture
+    # z = f: c = -A (1 - f / zf), nearly the whole aperture
+    np.testing.assert_allclose(near, -25.0 * (1 - 50.0 / 5000.0) / 36.0 * 1920, rtol=COC_RTOL)
 
 
 @pytest.mark.parametrize("focus", [0.0, 1e-9, math.inf])
@@ -341,7 +342,8 @@ def test_effect_declares_the_node_group_inputs():
     assert dof.EFFECT.name == "dof" and dof.EFFECT.passes == ("depth",)
     assert [p.label for p in dof.EFFECT.params] == [
         "Focal Length", "Sensor Width", "F-Stop", "Focus Distance", "Max Blur", "Near Blur",
-        "Debug View", "Blur Lookup", "Table Near", "Table Far", "Use Scene Camera"]
+        "Debug View", "Blur Lookup", "Table Near", "Table Far", "Quality", "Aperture Blades",
+        "Aperture Rotation", "Aperture Ratio", "Use Scene Camera"]
     image, depth = bench.scene(27, 48)
     out = dof.apply(image, {"depth": depth}, **dict(bench.SETTINGS, max_blur=0.0))
     np.testing.assert_array_equal(out, image)

@@ -21,14 +21,18 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Z Defocus"
-VERSION = 13
+VERSION = 14
 SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
            "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
 DEFAULT_WIDTH = 1920
 
 
-def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, **_):
+def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, quality="fast",
+            **_):
+    if core.EFFECT.param("quality").check(quality) != "fast":
+        raise ValueError(f"RTFX Z Defocus: quality {quality!r} is not built as nodes; the "
+                         "node group has the fast quality only")
     if levels is None:
         mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
         levels = core.levels_needed(mb * width)
@@ -49,7 +53,6 @@ def _radius(g):
     f = g.max(1e-3, "in.Focal Length")
     zf = g.max(g.mul("in.Focus Distance", 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
     inv_zf = g.div(1.0, zf)
-    denom = g.sub(1.0, g.mul(f, inv_zf))
     # Pixels along the fitted axis: the larger side (Auto), the width or the height.
     span = common.to_pixels(g, 1.0, "in.Image", "Greater")
     for code, axis in ((1.0, "X"), (2.0, "Y")):
@@ -58,7 +61,7 @@ def _radius(g):
                       g.sub(common.to_pixels(g, 1.0, "in.Image", axis), span), span)
     ppm = g.div(span, g.max(1e-3, "in.Sensor Width"))
     aperture = g.div(f, g.max(1e-3, "in.F-Stop"))
-    scale = g.mul(g.div(g.mul(aperture, f), denom), ppm)
+    scale = g.mul(g.mul(aperture, f), ppm)
     # NaN and +Inf depth are background; z <= f (z = 0, -Inf) counts as z = f.
     z = g.max(f, g.min(1e20, g.mul("in.Depth", 1000.0)))
     c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))

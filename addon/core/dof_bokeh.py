@@ -1,0 +1,429 @@
+"""Depth of field, "bokeh" quality: layers by circle of confusion blurred with the
+camera's aperture shape, and highlight sprites (DESIGN.md 2.2; entry point
+:func:`addon.core.dof.apply` with ``quality="bokeh"``).
+
+The fast path blends near-Gaussian blur levels; a thin lens spreads every point over
+a hard-edged disc (or polygon) of its own radius, which is what makes small bright
+lights into bokeh balls and far texture into disc-blurred texture. This path
+approximates that scatter:
+
+Blur radius. The signed radius ``s`` (near negative) of :func:`addon.core.dof.signed_radius`
+is taken from the 3x3 minimum depth, so that the anti-aliased edge pixels of a small
+light get the light's depth rather than a mix with the background behind it.
+
+Highlight sprites. Pixels whose luminance ``L`` exceeds a threshold ``T`` (the larger
+of :data:`HIGHLIGHT_MIN` and :data:`HIGHLIGHT_RELATIVE` times the median luminance,
+raised so that at most :data:`HIGHLIGHT_SHARE` of the pixels pass) keep ``T / L`` of
+their colour in the layers below; the excess is scattered as exact anti-aliased
+aperture sprites of the pixel's own radius, at the octave where the sprite is at
+least :data:`SPRITE_TEXELS` texels in radius (area-summed there), with the exact
+reference's occlusion rule: a receiver in front of the sprite's pixel and sharper
+by more than the distance (``r_q - r_p > d - 1/2``) does not receive it.
+
+Layers. Bins at signed radii ``0, +-1, +-2`` px then growing by :data:`BIN_GROWTH`
+until the largest radius; each pixel is shared between its two neighbouring bins by
+linear "hat" weights. Bin ``b`` of radius ``R`` gathers the premultiplied pair
+``(colour * w_b, w_b)`` over the box where ``w_b > 0``, area-scaled to octave ``o``
+(the coarsest where ``R / 2**o >= 3`` texels), blurred there with the aperture kernel
+of radius ``sqrt(R**2 - (4**o - 1)) / 2**o`` texels (the area scaling and the bilinear
+way back blur by ``(4**o - 1) / 4`` px^2 per axis by themselves). Sums are carried
+coarse to fine (bilinear x2 per octave) and the result is ``sum colour / sum weight``
+(each pixel scatters unit energy; the frame border loses nothing).
+
+Occlusion. A receiver ``p`` sharper than bin ``b`` and in front of it
+(``s_b > s_p``) sees the fraction ``1 - clamp((R_lo - r_p + 1/2) / R, 0, 1)**2`` of
+it, ``R_lo`` the lower edge of the bin's support: the share of a disc of radius
+``R`` that the reference's rule leaves visible, so that a sharp foreground is not
+overdrawn by the blurred background behind it. Bins in front of a sharper receiver
+(the near field over what lies behind it) are weakened the same way by
+``1 - near_blur``: ``near_blur`` 1 is the thin lens's own spread.
+
+Aperture. ``blades`` 0 (or fewer than 3) is a circle; 3 and more a regular polygon
+inscribed in the circle with vertices at ``rotation + (2k + 1) pi / blades`` (Cycles'
+polygon sampling); ``ratio`` squeezes it horizontally by ``1 / ratio`` (Cycles'
+anamorphic bokeh). Points behind the focus plane spread with the aperture's shape as
+the camera sees it (x right, y up); points in front of it with the shape turned by
+180 degrees.
+"""
+
+import functools
+import math
+
+import numpy as np
+
+from . import dof as _dof
+
+#: Highlight threshold floor (linear luminance) and its ratio to the median luminance.
+HIGHLIGHT_MIN = 1.0
+HIGHLIGHT_RELATIVE = 4.0
+#: At most this share of the frame's pixels become sprites (the threshold rises).
+HIGHLIGHT_SHARE = 0.005
+#: Sprites are splatted at the coarsest octave where their radius is this many texels.
+SPRITE_TEXELS = 4.0
+#: Layers are blurred at the coarsest octave where their radius is this many texels.
+LAYER_TEXELS = 3.0
+#: Growth of the layer radii beyond 2 px.
+BIN_GROWTH = 1.3
+#: Levels the weights of a kernel are rounded to in the blur (each level multiplies once).
+TAP_LEVELS = 16
+#: Sub-samples per texel axis when the aperture's coverage is integrated.
+SUPERSAMPLE = 8
+
+
+# ---------------------------------------------------------------------------------------
+# Aperture shape
+
+
+def check_aperture(blades, rotation, ratio):
+    """``(blades, rotation_rad, ratio)`` validated: blades a whole number in [0, 64]
+    (below 3: a circle), rotation finite (radians), ratio in (0, inf)."""
+    if isinstance(blades, bool) or int(blades) != blades or not 0 <= blades <= 64:
+        raise ValueError(f"aperture_blades: must be a whole number in [0, 64], got {blades!r}")
+    rot, rat = float(rotation), float(ratio)
+    if not math.isfinite(rot):
+        raise ValueError(f"aperture_rotation: must be finite, got {rotation!r}")
+    if not (math.isfinite(rat) and rat > 0):
+        raise ValueError(f"aperture_ratio: must be in (0, inf), got {ratio!r}")
+    return (int(blades) if blades >= 3 else 0), rot, rat
+
+
+def inside_aperture(x, y, blades, rotation, ratio):
+    """Boolean mask of the points ``(x, y)`` (arrays, in units of the aperture radius,
+    y up) inside the unit aperture: circle or regular polygon, squeezed in x by
+    ``1 / ratio``."""
+    x = np.asarray(x, np.float64) * ratio
+    y = np.asarray(y, np.float64)
+    if blades < 3:
+        return x * x + y * y <= 1.0
+    inner = math.cos(math.pi / blades)
+    inside = np.ones(np.broadcast(x, y).shape, bool)
+    for k in range(blades):
+        a = rotation + 2.0 * math.pi * k / blades  # edge normal, midway between vertices
+        inside &= x * math.cos(a) + y * math.sin(a) <= inner
+    return inside
+
+
+def _gauge_only(x, y, aperture):
+    blades, rotation, ratio = aperture
+    u = x * ratio
+    if blades < 3:
+        return math.hypot(u, y)
+    inner = math.cos(math.pi / blades)
+    return max((u * math.cos(rotation + 2.0 * math.pi * k / blades)
+                + y * math.sin(rotation + 2.0 * math.pi * k / blades)) / inner
+               for k in range(blades))
+
+
+@functools.lru_cache(maxsize=65536)
+def aperture_gauge(x, y, aperture):
+    """``(g, slope)`` of the aperture's gauge at the offset ``(x, y)`` px (y up): the
+    point lies on the boundary of the aperture of radius ``g``, and ``slope`` is how
+    fast ``g`` grows per pixel across that boundary (1 for a circle), so that
+    ``1/2 + (r - g) / slope`` is the anti-aliased coverage of the pixel by the
+    aperture of radius ``r``."""
+    g = _gauge_only(x, y, aperture)
+    if g <= 0:
+        return 0.0, 1.0
+    eps = 1e-3
+    gx = (_gauge_only(x + eps, y, aperture) - _gauge_only(x - eps, y, aperture)) / (2 * eps)
+    gy = (_gauge_only(x, y + eps, aperture) - _gauge_only(x, y - eps, aperture)) / (2 * eps)
+    return g, max(math.hypot(gx, gy), 1e-6)
+
+
+@functools.lru_cache(maxsize=512)
+def aperture_kernel(radius, blades=0, rotation=0.0, ratio=1.0, flip=False):
+    """Normalised anti-aliased aperture of ``radius`` texels (the circle's radius; a
+    polygon is inscribed in it), as a ``(2k + 1, 2k + 1)`` float32 array indexed
+    ``[k + dy, k + dx]`` with dy up; ``flip`` turns it by 180 degrees (near field).
+    Coverage is integrated with SUPERSAMPLE x SUPERSAMPLE points per texel."""
+    r = max(float(radius), 0.0)
+    k = int(math.ceil(r / min(1.0, 1.0 / ratio) + 0.5)) if ratio < 1 else int(math.ceil(r + 0.5))
+    sub = (np.arange(SUPERSAMPLE) + 0.5) / SUPERSAMPLE - 0.5
+    grid = np.arange(-k, k + 1, dtype=np.float64)
+    ys = (grid[:, None] + sub[None, :]).ravel()
+    xs = ys.copy()
+    if r < 0.5:  # below half a texel the shape does not matter: a unit pixel footprint
+        inside = (np.abs(xs[None, :]) <= max(r, 0.5)) & (np.abs(ys[:, None]) <= max(r, 0.5))
+    else:
+        sign = -1.0 if flip else 1.0
+        inside = inside_aperture(sign * xs[None, :] / r, sign * ys[:, None] / r,
+                                 blades, rotation, ratio)
+    n = 2 * k + 1
+    cover = inside.reshape(n, SUPERSAMPLE, n, SUPERSAMPLE).mean(axis=(1, 3))
+    if cover.sum() <= 0:
+        cover[k, k] = 1.0
+    return (cover / cover.sum()).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=512)
+def _row_runs(radius, blades, rotation, ratio, flip):
+    """The gather form of :func:`aperture_kernel` (turned by 180 degrees: the pixel
+    ``p`` receives from ``p - offset``) as ``(reach, runs, taps)``: per kernel row the
+    columns of its largest weight as one run ``(dy, a, b)``, the rest of each side as
+    one tap ``(dy, dx)`` beside it, both grouped by weight (``{weight: [...]}``) so that each weight
+    multiplies once."""
+    kern = aperture_kernel(radius, blades, rotation, ratio, flip)[::-1, ::-1]
+    k = kern.shape[0] // 2
+    # Weights rounded to 1/TAP_LEVELS of the largest, so that few multiplies serve many
+    # taps; renormalised to unit sum.
+    step = float(kern.max()) / TAP_LEVELS
+    kern = np.round(kern.astype(np.float64) / step) * step
+    kern /= kern.sum()
+    runs, taps = {}, {}
+    for i, row in enumerate(kern):
+        nz = np.flatnonzero(row > 0)
+        if not nz.size:
+            continue
+        top = float(row.max())
+        full = np.flatnonzero(row >= top * (1 - 1e-6))
+        a, b = int(full[0]), int(full[-1])
+        runs.setdefault(float(np.float32(top)), []).append((i - k, a - k, b - k))
+        # The partial weights of each side as one tap beside the run (the row's sum and
+        # the kernel's reach kept; at most a fraction of a texel moved).
+        for side, at in ((nz[nz < a], a - 1), (nz[nz > b], b + 1)):
+            if side.size:
+                tap = float(np.float32(row[side].sum()))
+                taps.setdefault(tap, []).append((i - k, int(at) - k))
+    return k, tuple(runs.items()), tuple(taps.items())
+
+
+def blur_with_kernel(layer, radius, aperture, flip=False):
+    """``layer`` (H, W, C) gathered through the aperture kernel of ``radius`` texels
+    (zero outside): per kernel row one run from a prefix sum along x plus its edge taps.
+    Returns a new (H, W, C) float32 array."""
+    blades, rotation, ratio = aperture
+    k, runs, taps = _row_runs(round(float(radius), 3), blades, rotation, ratio, bool(flip))
+    h, w = layer.shape[:2]
+    pad = np.zeros((h + 2 * k, w + 2 * k + 1) + layer.shape[2:], np.float32)
+    pad[k : k + h, k + 1 : k + 1 + w] = layer
+    out = np.zeros_like(layer, dtype=np.float32)
+    group = np.empty_like(out)
+    # Taps first: they read the padded layer, which then becomes its own prefix sum.
+    for weights, add in ((taps, _add_taps), (runs, _add_runs)):
+        if add is _add_runs:
+            np.cumsum(pad, axis=1, out=pad)  # pad[:, j] = sum of the layer's pad[:, 1..j]
+        for weight, items in weights:
+            group[...] = 0.0
+            add(group, pad, items, k, h, w)
+            group *= np.float32(weight)
+            out += group
+    return out
+
+
+def _add_runs(acc, prefix, runs, k, h, w):
+    for dy, a, b in runs:
+        ys = slice(k + dy, k + dy + h)
+        acc += prefix[ys, k + 1 + b : k + 1 + b + w]
+        acc -= prefix[ys, k + a : k + a + w]
+
+
+def _add_taps(acc, pad, taps, k, h, w):
+    for dy, dx in taps:
+        acc += pad[k + dy : k + dy + h, k + 1 + dx : k + 1 + dx + w]
+
+
+# ---------------------------------------------------------------------------------------
+# Radius and highlights
+
+
+def min_filter3(depth):
+    """3x3 minimum of ``depth`` (H, W), edges clamped."""
+    p = np.pad(depth, 1, mode="edge")
+    h, w = depth.shape
+    rows = np.minimum(np.minimum(p[:, :w], p[:, 1 : w + 1]), p[:, 2:])
+    return np.minimum(np.minimum(rows[:h], rows[1 : h + 1]), rows[2:])
+
+
+def bin_radii(largest):
+    """Signed layer radii: ``0, +-1, +-2`` then growing by BIN_GROWTH until ``largest``
+    (px) is reached; ascending."""
+    pos = [0.0]
+    if largest > 0:
+        pos.append(1.0)
+        while pos[-1] < largest:
+            pos.append(2.0 if pos[-1] < 2.0 else pos[-1] * BIN_GROWTH)
+    return np.array([-p for p in pos[:0:-1]] + pos, np.float64)
+
+
+def highlight_threshold(lum, blurred):
+    """Luminance above which a blurred pixel becomes a sprite (see module docstring);
+    ``inf`` when none qualifies."""
+    cand = lum[blurred]
+    if not cand.size:
+        return math.inf
+    t = max(HIGHLIGHT_MIN, HIGHLIGHT_RELATIVE * float(np.median(lum)))
+    cap = max(16, int(HIGHLIGHT_SHARE * lum.size))
+    over = cand[cand > t]
+    if over.size > cap:
+        t = float(np.partition(over, over.size - cap)[over.size - cap])
+    return t
+
+
+# ---------------------------------------------------------------------------------------
+# Layers and sprites
+
+
+def _octave(radius, texels):
+    return max(0, int(math.floor(math.log2(max(radius, 1e-6) / texels)))) if radius > 0 else 0
+
+
+def _down(arr, o):
+    """Area-scale by 2**o (both sizes are multiples of 2**o): ``o`` exact halvings."""
+    for _ in range(o):
+        half = arr[0::2] + arr[1::2]
+        arr = half[:, 0::2] + half[:, 1::2]
+        arr *= np.float32(0.25)
+    return arr
+
+
+def _aligned_box(rows, cols, margin, align, shape):
+    """Slices covering ``rows`` x ``cols`` (index arrays) widened by ``margin``,
+    starting and ending on multiples of ``align`` within ``shape``."""
+    out = []
+    for idx, n in ((rows, shape[0]), (cols, shape[1])):
+        lo = max(0, (int(idx[0]) - margin) // align * align)
+        hi = min(n, -(-(int(idx[-1]) + 1 + margin) // align) * align)
+        out.append(slice(lo, hi))
+    return tuple(out)
+
+
+def _visible(bin_signed, bin_lo, recv_signed, near_blur):
+    """Share of a bin a receiver sees (module docstring, "Occlusion")."""
+    big = abs(bin_signed)
+    if big <= 0:
+        return None
+    r_p = np.abs(recv_signed)
+    jump = np.float32(bin_lo + 0.5) - r_p
+    hidden = np.clip(jump * np.float32(1.0 / big), 0.0, 1.0)
+    hidden *= hidden
+    hidden[r_p >= np.float32(bin_lo)] = 0.0
+    behind = np.float32(bin_signed) > recv_signed
+    if bin_signed < 0:  # near bin: weakened where the receiver is behind it
+        hidden[behind] = 0.0
+        hidden *= np.float32(1.0 - near_blur)
+    else:
+        hidden[~behind] = 0.0
+    return np.float32(1.0) - hidden
+
+
+def _layers(premult, signed, aperture, near_blur, acc, levels):
+    """Add every bin's blurred pair into the octave accumulators ``acc``."""
+    h, w = signed.shape
+    bins = bin_radii(float(np.abs(signed).max()))
+    # Fractional bin position of every pixel: bin i's hat weight is 1 - |u - i|.
+    u = np.interp(signed, bins, np.arange(bins.size, dtype=np.float64)).astype(np.float32)
+    spans = [(u.min(axis=1), u.max(axis=1)), (u.min(axis=0), u.max(axis=0))]
+    for i, s_b in enumerate(bins):
+        rows, cols = (np.flatnonzero((lo < i + 1) & (hi > i - 1)) for lo, hi in spans)
+        if not rows.size or not cols.size:
+            continue
+        big = abs(float(s_b))
+        o = min(_octave(big, LAYER_TEXELS), levels)
+        box = _aligned_box(rows, cols, int(math.ceil(big)) + 2 * (1 << o) + 2, 1 << o, (h, w))
+        wt = u[box] - np.float32(i)
+        np.abs(wt, out=wt)
+        np.subtract(np.float32(1.0), wt, out=wt)
+        np.maximum(wt, np.float32(0.0), out=wt)
+        layer = premult[box] * wt[..., None]
+        layer[..., 3] = wt
+        low = _down(layer, o)
+        if big > 0:
+            rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / (1 << o)
+            low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
+        inner = abs(bins[i - 1 if s_b > 0 else i + 1]) if big > 0 else 0.0
+        vis = _visible(float(s_b), inner, _down(signed[box], o), near_blur)
+        if vis is not None:
+            low *= vis[..., None]
+        ob = tuple(slice(sl.start >> o, sl.stop >> o) for sl in box)
+        acc[o][ob] += low
+
+
+def _sprites(excess, signed, mask, aperture, acc, levels):
+    """Scatter the highlight excess of the pixels in ``mask`` as aperture sprites into
+    the colour channels of the octave accumulators."""
+    h, w = signed.shape
+    r = np.abs(signed)
+    ys, xs = np.nonzero(mask)
+    octs = np.array([min(_octave(float(v), SPRITE_TEXELS), levels) for v in r[ys, xs]], int)
+    for o in np.unique(octs):
+        o = int(o)
+        n = 1 << o
+        sel = octs == o
+        # area-sum the excess of this octave's sprites into texels, radius weighted by it
+        e = np.zeros((h // n, w // n, 3), np.float32)
+        wr = np.zeros((h // n, w // n), np.float64)
+        ws = np.zeros_like(wr)
+        ty, tx = ys[sel] >> o, xs[sel] >> o
+        lum = excess[ys[sel], xs[sel]].sum(axis=1) + 1e-12
+        np.add.at(e, (ty, tx), excess[ys[sel], xs[sel]] / np.float32(n * n))
+        np.add.at(wr, (ty, tx), lum)
+        np.add.at(ws, (ty, tx), lum * signed[ys[sel], xs[sel]])
+        recv = _down(signed, o)
+        target = acc[o]
+        th, tw = recv.shape
+        for y, x in zip(*np.nonzero(wr), strict=True):
+            s_q = ws[y, x] / wr[y, x]
+            r_q = abs(s_q)
+            rho = math.sqrt(max(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
+            kern = aperture_kernel(round(rho, 2), *aperture, s_q < 0)
+            k = kern.shape[0] // 2
+            y0, y1, x0, x1 = max(0, y - k), min(th, y + k + 1), max(0, x - k), min(tw, x + k + 1)
+            kk = kern[y0 - y + k : y1 - y + k, x0 - x + k : x1 - x + k]
+            rp = recv[y0:y1, x0:x1]
+            dy = (np.arange(y0, y1) - y)[:, None] * n
+            dx = (np.arange(x0, x1) - x)[None, :] * n
+            dist = np.sqrt(dy * dy + dx * dx)
+            hidden = (s_q > rp) & (r_q - np.abs(rp) > dist - 0.5 * n)
+            kk = np.where(hidden, 0.0, kk).astype(np.float32)
+            target[y0:y1, x0:x1, :3] += kk[..., None] * e[y, x]
+
+
+def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
+          aperture=(0, 0.0, 1.0)):
+    """The bokeh quality (module docstring). ``image`` (H, W, C) finite float32,
+    ``depth`` (H, W) metres, ``settings`` the dof settings (Max Blur, near_blur, lens),
+    ``aperture`` ``(blades, rotation_rad, ratio)``. Returns a new (H, W, C) float32
+    image (debug tint not applied)."""
+    h, w, c = image.shape
+    z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
+    signed = _dof.signed_radius(min_filter3(z), settings, sensor_fit=sensor_fit, ortho=ortho,
+                                curve=curve)
+    largest = float(np.abs(signed).max())
+    if not largest > 0:
+        return image.copy()
+    aperture = check_aperture(*aperture)
+    levels = max(_octave(largest, LAYER_TEXELS), _octave(largest, SPRITE_TEXELS))
+    while levels > 0 and min(h, w) < (1 << levels):
+        levels -= 1
+    n = 1 << levels
+    ph, pw = -(-h // n) * n, -(-w // n) * n
+    rgb = image[..., :3] if c >= 3 else np.repeat(image, 3, axis=2)
+    premult = np.ones((ph, pw, 4), np.float32)
+    premult[:h, :w, :3] = rgb
+    if (ph, pw) != (h, w):  # the frame padded with its border to a multiple of 2**levels
+        premult[:, :, :3] = np.pad(rgb, ((0, ph - h), (0, pw - w), (0, 0)), mode="edge")
+        signed = np.pad(signed, ((0, ph - h), (0, pw - w)), mode="edge")
+    lum = premult[..., :3].mean(axis=2) if c < 3 else (
+        premult[..., 0] * np.float32(0.2126) + premult[..., 1] * np.float32(0.7152)
+        + premult[..., 2] * np.float32(0.0722))
+    blurred = np.abs(signed) >= 1.0
+    t = highlight_threshold(lum, blurred)
+    mask = blurred & (lum > t)
+    excess = np.zeros((ph, pw, 3), np.float32)
+    if mask.any():
+        keep = np.float32(t) / lum[mask]
+        excess[mask] = premult[mask, :3] * (1.0 - keep)[:, None]
+        premult[mask, :3] *= keep[:, None]
+    acc = [np.zeros((ph >> o, pw >> o, 4), np.float32) for o in range(levels + 1)]
+    _layers(premult, signed, aperture, float(settings["near_blur"]), acc, levels)
+    if mask.any():
+        _sprites(excess, signed, mask, aperture, acc, levels)
+    for o in range(levels, 0, -1):
+        acc[o - 1] += _dof._upsample(acc[o], *acc[o - 1].shape[:2])
+    total = acc[0][:h, :w]
+    out_rgb = total[..., :3] / np.maximum(total[..., 3:], np.float32(1e-12))
+    if c >= 3:
+        out = image.copy()
+        out[..., :3] = out_rgb
+        return out
+    return out_rgb.mean(axis=2, keepdims=True).astype(np.float32)
