@@ -108,14 +108,17 @@ def _group_node(settings, width, quality):
     """The RTFX Z Defocus group of ``quality`` with the scene's camera values."""
     def add(tree, temp):
         from .. import api, compat
-        from ..nodes.specs import dof as spec
 
         group = api.ensure_node_group("RTFX Z Defocus", width=width, quality=quality,
                                       max_blur=settings["max_blur"],
                                       aperture_blades=settings["aperture_blades"])
         node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
         node.node_tree = group
-        spec.fill_inputs(node, settings, sensor_fit="HORIZONTAL")
+        values = {p.label: settings[p.name] for p in dof.PARAMS if p.name in settings}
+        values["Sensor Fit"] = dof.SENSOR_FITS.index("HORIZONTAL")
+        for sock in node.inputs:
+            if sock.name in values and sock.name != "Quality":
+                sock.default_value = values[sock.name]
         return node, "Depth"
     return add
 
