@@ -24,7 +24,8 @@ from .nodes.specs import dof as dof_spec
 GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
 #: Settings that choose a group's structure (its variant) and are not sockets.
-STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings"})
+STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings",
+                        "quality"})
 
 
 def group_names(kind=None):
@@ -112,6 +113,9 @@ def add_effect(scene, name, **inputs):
     _check_name(name)
     if name in SHADER_GROUPS:
         raise ValueError(f"{name} is a shader group for materials, not a compositor effect")
+    if name == dof_spec.NAME and "width" not in inputs:  # blur levels for this frame
+        inputs["width"] = max(1, scene.render.resolution_x * scene.render.resolution_percentage
+                              // 100)
     group = ensure_node_group(name, **inputs)
     values = {}
     for key, value in inputs.items():

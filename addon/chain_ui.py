@@ -8,7 +8,7 @@ import os
 import bpy
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import chain, presets
+from . import camera, chain, presets
 from .core import params
 
 # Enum item lists must outlive the callbacks that return them (Blender keeps
@@ -242,8 +242,18 @@ class RTFX_PT_chain(bpy.types.Panel):
         box.active = item.enabled
         box.label(text=effect.label, icon="SHADERFX")
         group = chain.settings_group(item)
+        from_camera = item.effect == "dof" and group.use_camera
         for p in effect.params:
-            box.prop(group, p.name)
+            row = box.row()
+            # Use Scene Camera replaces these: shown inactive, the camera's in a label.
+            row.active = not (from_camera and p.name in camera.LENS_KEYS)
+            row.prop(group, p.name)
+        if from_camera:
+            lens = camera.lens_settings(scene)
+            text = (f"From the camera: {lens['focal_length']:g} mm, f/{lens['f_stop']:g}, "
+                    f"focus {lens['focus_distance']:.3g} m" if lens else
+                    "The scene has no camera: the values above are used")
+            box.label(text=text, icon="CAMERA_DATA")
         for line in _notes(item, scene):
             box.label(text=line, icon="INFO")
 

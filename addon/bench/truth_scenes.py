@@ -18,16 +18,17 @@ import math
 import os
 
 #: Size and samples of the truth renders (small: the CPUs are shared). A scene may ask
-#: for more thin-lens samples (``lens_samples``).
+#: for more samples (``pinhole_samples``, ``lens_samples``).
 WIDTH, HEIGHT = 640, 360
-PINHOLE_SAMPLES, LENS_SAMPLES = 64, 256
+PINHOLE_SAMPLES, LENS_SAMPLES = 32, 128
 
 #: name -> camera (mm, f-number, m, blades, degrees, ratio), the scene's builder name
 #: and what the scene tests.
 SCENES = {
-    "lights": dict(f_stop=0.5, focus=5.0, build="_lights", lens_samples=512,
+    "lights": dict(f_stop=0.5, focus=5.0, build="_lights", pinhole_samples=64,
+                   lens_samples=512,
                    doc="small bright lights at 2.5-40 m, checkered cubes, ground"),
-    "occluder": dict(f_stop=0.8, focus=4.0, build="_occluder", lens_samples=512,
+    "occluder": dict(f_stop=0.8, focus=4.0, build="_occluder",
                      doc="near posts at 1 m over an in-focus board at 4 m, far wall"),
     "close": dict(f_stop=2.8, focus=0.5, build="_close",
                   doc="close focus: 0.5 m at 50 mm, lights and cubes behind"),
@@ -193,12 +194,14 @@ def _settings(name, width, height, pinhole, samples):
                 lens_samples=samples, camera=lens(name), blender=bpy.app.version_string)
 
 
-def render_truth(folder, name, *, width=WIDTH, height=HEIGHT, pinhole_samples=PINHOLE_SAMPLES,
+def render_truth(folder, name, *, width=WIDTH, height=HEIGHT, pinhole_samples=None,
                  lens_samples=None, log=print):
     """Paths ``(pinhole_exr, lens_exr or None)`` of scene ``name`` in ``folder``,
-    rendering what is missing (``lens_samples`` None: the scene's own or
-    :data:`LENS_SAMPLES`; 0: the pinhole only). The pinhole EXR is multilayer
-    (Combined + Depth); the lens EXR holds the thin-lens Combined."""
+    rendering what is missing (samples None: the scene's own or :data:`PINHOLE_SAMPLES`
+    and :data:`LENS_SAMPLES`; ``lens_samples`` 0: the pinhole only). The pinhole EXR is
+    multilayer (Combined + Depth); the lens EXR holds the thin-lens Combined."""
+    if pinhole_samples is None:
+        pinhole_samples = SCENES[name].get("pinhole_samples", PINHOLE_SAMPLES)
     if lens_samples is None:
         lens_samples = SCENES[name].get("lens_samples", LENS_SAMPLES)
     import shutil

@@ -47,6 +47,9 @@ def add_arguments(parser):
                              "default view")
     parser.add_argument("--alpha", default=DEFAULT_ALPHA, choices=list(ALPHA_MODES),
                         help="output alpha: " + "; ".join(f"{k}: {v}" for k, v in ALPHA_MODES.items()))
+    parser.add_argument("--camera-from", default="", metavar="SCENE.blend[:CAMERA]",
+                        help="take the depth-of-field lens from this camera (default: the "
+                        "camera record kept passes carry in their header)")
     chain_args.add_arguments(parser)
 
 
@@ -137,6 +140,38 @@ def _read(source, exr, needed, args, coverage):
     return passes, selection.notes + notes
 
 
+def _camera_from(spec):
+    """The camera record of ``--camera-from`` (None when not given); exit 2 if bad."""
+    if not spec:
+        return None
+    from ..camera import record_from_blend
+
+    try:
+        return record_from_blend(spec)
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _with_camera(chain, given, source):
+    """The chain with the camera of ``--camera-from`` or of the input's header applied
+    to its DOF items (Use Scene Camera on), and the camera's extra arguments; the
+    chain unchanged when neither has one."""
+    from ..camera import LENS_KEYS, chain_with_lens, ignored_lens, record_from_exr
+    from .read import is_exr
+
+    record = given or (record_from_exr(source) if is_exr(source) else None)
+    if not record:
+        return chain, None
+    lens = {k: record[k] for k in LENS_KEYS if k in record}
+    for line in ignored_lens(chain, lens):
+        print(f"rtfx: warning: {source}: {line}", file=sys.stderr)
+    from ..core import pipeline
+
+    extra = ({"dof": {"sensor_fit": record["sensor_fit"], "ortho": record["ortho"]}}
+             if any(n == "dof" for n, _ in pipeline.active(chain)) else None)
+    return chain_with_lens(chain, lens), extra
+
+
 def run(args):
     import time
 
@@ -159,6 +194,7 @@ def run(args):
               "strength): the inputs are converted unchanged", file=sys.stderr)
     coverage = _coverage(chain)
     afterimage = new_afterimage(chain)
+    given = _camera_from(args.camera_from)
     failed = []
     for source, target in zip(args.inputs, paths, strict=True):
         scene = None
@@ -167,8 +203,10 @@ def run(args):
             passes, notes = _read(source, checked.get(source), needed, args, coverage)
             for note in notes:
                 print(f"{source}: {note}", flush=True)
+            lens_chain, extra = _with_camera(chain, given, source)
             started = time.perf_counter()
-            image = finish_alpha(pipeline.run(chain, passes, afterimage=afterimage), args.alpha)
+            image = finish_alpha(pipeline.run(lens_chain, passes, afterimage=afterimage,
+                                              extra=extra), args.alpha)
             post = time.perf_counter() - started
             write_image(image, target, scene)
             print(f"{source}: post {post:.3f} s -> {target}", flush=True)

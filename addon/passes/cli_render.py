@@ -162,6 +162,10 @@ def _run(args):
     if not frame_list:
         print("rtfx: no frames to render (empty chunk)")
         return 0
+    from ..camera import ignored_lens, lens_settings
+
+    for line in ignored_lens(chain, lens_settings(scene)):
+        print(f"rtfx: warning: {line}", file=sys.stderr)
     first = frame_list[0]
     preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []

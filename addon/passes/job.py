@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 
 from ..atomic import atomic_path
-from ..camera import chain_with_camera
+from ..camera import chain_with_camera, own_dof_off, stamped_camera
 from ..core import pipeline
 from .render import render_frame
 from .write import write_image
@@ -157,9 +157,12 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
                 from .reduced import render_frame_reduced
 
                 render = functools.partial(render_frame_reduced, spec=reduced)
-            passes, exr, result.render_seconds = render(
-                scene, frame, names, folder, view_layer=view_layer
-            )
+            # RTFX blurs the pinhole frame: the camera's own depth of field off; the
+            # kept passes carry the camera in their header for a later apply.
+            with own_dof_off(scene, chain), stamped_camera(scene):
+                passes, exr, result.render_seconds = render(
+                    scene, frame, names, folder, view_layer=view_layer
+                )
             started = time.perf_counter()
             lens_chain = chain_with_camera(chain, scene)  # at this frame: lenses animate
             image = pipeline.run(lens_chain, passes, afterimage=afterimage, extra=extra)

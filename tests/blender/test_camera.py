@@ -1,6 +1,9 @@
 """The scene camera as DOF settings: lens, sensor fit, focus object, clamping, and
 the Use Scene Camera switch."""
 
+import json
+import math
+
 import pytest
 
 from addon import camera
@@ -26,8 +29,11 @@ def shot(empty_scene, bpy):
 
 def test_lens_settings_read_the_camera(shot):
     scene, cam = shot
+    cam.data.dof.aperture_blades, cam.data.dof.aperture_ratio = 6, 2.0
+    cam.data.dof.aperture_rotation = math.radians(15.0)
     assert camera.lens_settings(scene) == pytest.approx(
-        {"focal_length": 85.0, "sensor_width": 36.0, "f_stop": 1.4, "focus_distance": 3.0})
+        {"focal_length": 85.0, "sensor_width": 36.0, "f_stop": 1.4, "focus_distance": 3.0,
+         "aperture_blades": 6, "aperture_rotation": 15.0, "aperture_ratio": 2.0})
     cam.data.sensor_fit = "VERTICAL"
     assert camera.lens_settings(scene)["sensor_width"] == pytest.approx(24.0)
     assert camera.lens_extra(scene) == {"sensor_fit": "VERTICAL", "ortho": False}
@@ -63,3 +69,59 @@ def test_no_camera_leaves_the_chain_alone(empty_scene):
     chain = [("dof", {"f_stop": 4.0})]
     assert camera.lens_settings(empty_scene) == {}
     assert camera.chain_with_camera(chain, empty_scene) == [("dof", {"f_stop": 4.0}, True)]
+
+
+def test_ignored_lens_names_what_the_camera_replaces(shot):
+    scene, _ = shot
+    lens = camera.lens_settings(scene)
+    chain = [("dof", {"f_stop": 2.0, "focal_length": 85.0}),  # 85 is the camera's own
+             ("dof", {"use_camera": False, "f_stop": 8.0}), ("dof", {"max_blur": 0.02})]
+    lines = camera.ignored_lens(chain, lens)
+    assert len(lines) == 1 and "effect 1" in lines[0]
+    assert "f_stop=2 (camera 1.4)" in lines[0] and "focal_length" not in lines[0]
+    assert camera.ignored_lens(chain, {}) == []  # no camera: the values are used
+
+
+def test_own_dof_off_only_while_rtfx_blurs(shot):
+    scene, cam = shot
+    cam.data.dof.use_dof = True
+    with camera.own_dof_off(scene, [("dof", {"max_blur": 0.01})]):
+        assert cam.data.dof.use_dof is False
+    assert cam.data.dof.use_dof is True
+    with camera.own_dof_off(scene, [("dof", {"max_blur": 0.0}), ("glare", {})]):
+        assert cam.data.dof.use_dof is True  # no RTFX blur: the lens stays
+
+
+def test_kept_passes_carry_the_camera_in_their_header(shot, bpy, tmp_path):
+    from addon import compat
+
+    scene, cam = shot
+    cam.data.dof.aperture_blades, cam.data.sensor_fit = 5, "VERTICAL"
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.stamp_note_text, scene.render.use_stamp = "the artist's note", True
+    compat.set_exr(scene.render.image_settings, multilayer=True)
+    scene.render.filepath = str(tmp_path / "passes.exr")
+    with camera.stamped_camera(scene):
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+    assert scene.render.stamp_note_text == "the artist's note" and scene.render.use_stamp
+    record = camera.record_from_exr(str(tmp_path / "passes.exr"))
+    assert record == pytest.approx({**camera.lens_settings(scene), "sensor_fit": "VERTICAL",
+                                    "ortho": False})
+    assert record["sensor_width"] == pytest.approx(24.0) and record["aperture_blades"] == 5
+
+
+def test_camera_record_from_a_blend(shot, bpy, tmp_path):
+    scene, cam = shot
+    path = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    record = camera.record_from_blend(path + ":cam")
+    assert record["focal_length"] == pytest.approx(85.0) and record["f_stop"] == pytest.approx(1.4)
+    assert camera.record_from_blend(path)["focus_distance"] == pytest.approx(3.0)
+    for bad, why in ((path + ":nothing", "no object"), (str(tmp_path / "x.blend"), "no such")):
+        with pytest.raises(ValueError, match=why):
+            camera.record_from_blend(bad)
+    with pytest.raises(ValueError, match="camera record"):
+        camera.check_record({"f_stop": -1}, "camera record")
+    json.dumps(record)  # the header's form

@@ -161,7 +161,7 @@ def test_show_prints_the_chain_every_setting_and_the_needed_passes(capsys):
     assert lines[0] == "name: Night rain city"
     assert "  0. dof: Depth of Field" in lines and "  1. glare: Glare" in lines
     rows = _settings_lines(out)
-    assert rows["f_stop"].split("=")[1].split()[0] == "2.0" and "(default)" not in rows["f_stop"]
+    assert rows["max_blur"].split("=")[1].split()[0] == "0.006" and "(default)" not in rows["max_blur"]
     assert rows["focal_length"].endswith("(default)")  # not in the file: the table's default
     assert rows["weight_source"].split("=")[1].strip() == '"image"'
     passes = lines[lines.index("passes:") + 1 :]

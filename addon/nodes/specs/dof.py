@@ -16,6 +16,8 @@ the first octave is odd (heights of 2 mod 4, such as 90) the mean difference
 reaches 15% of the image's mean.
 """
 
+import math
+
 from ...core import dof as core
 from ..graph import Graph, param_socket, socket
 from . import common
@@ -36,7 +38,26 @@ def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, q
     if levels is None:
         mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
         levels = core.levels_needed(mb * width)
-    return {"levels": max(1, int(levels)), "near": bool(near_blur)}
+    return {"levels": max(1, int(levels)), "near": bool(near_blur), "width": int(width)}
+
+
+def max_blur_built(levels, width):
+    """The largest Max Blur (fraction of the frame width) the group built with
+    ``levels`` blur levels renders fully at ``width`` pixels: level n's radius R_n
+    over the width, and never beyond the parameter's own range. Larger radii would
+    stay at R_n, so the group's socket stops there."""
+    top = core.EFFECT.param("max_blur").max
+    return min(top, math.floor(core.level_radius(levels) / max(1, width) * 1e5) / 1e5)
+
+
+def _max_blur_socket(levels, width):
+    param = core.EFFECT.param("max_blur")
+    limit = max_blur_built(levels, width)
+    doc = (f"{param.doc}, in {param.unit}. Built for 0 to {limit:g} ({core.level_radius(levels):.0f} "
+           f"px radius at {width} px wide); for more, rebuild the group with a larger Max "
+           "Blur (Add Effect, or api.ensure_node_group)")
+    return socket(param.label, "VALUE", default=min(param.default, limit), min=0.0, max=limit,
+                  doc=doc)
 
 
 def sensor_fit_code(fit):
@@ -188,7 +209,7 @@ def _near_layer(g, near_r, scaled, n):
     return tuple(_up(g, t, scaled[0]) for t in total)
 
 
-def spec(*, levels=3, near=False):
+def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
     g = Graph()
     alpha = g.sanitize(g.separate("in.Image")[3])
     sharp = g.set_alpha(g.vsanitize("in.Image"), alpha)
@@ -235,7 +256,8 @@ def spec(*, levels=3, near=False):
     for name in SOCKETS:
         if name == "near_blur" and not near:
             continue
-        inputs.append(param_socket(params[name]))
+        inputs.append(_max_blur_socket(levels, width) if name == "max_blur"
+                      else param_socket(params[name]))
         if name == "sensor_width":
             inputs.append(socket(
                 "Sensor Fit", "INT", default=0, min=0, max=len(core.SENSOR_FITS) - 1,
@@ -247,5 +269,6 @@ def spec(*, levels=3, near=False):
     return g.spec(
         NAME, version=VERSION, inputs=inputs,
         outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
-        meta={"passes": {"depth": "Depth"}, "variant": {"levels": levels, "near": near}},
+        meta={"passes": {"depth": "Depth"}, "variant": {"levels": levels, "near": near,
+                                                           "width": width}},
     )

@@ -1,0 +1,183 @@
+"""Depth of field, bokeh quality: the aperture kernels, the highlight sprites' shape and
+energy, agreement with the exact reference, and hard inputs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from addon.bench import dof as bench
+from addon.bench.measure import psnr
+from addon.core import dof, dof_bokeh
+
+#: A kernel's weights sum to one to float32 rounding.
+SUM_TOL = 1e-5
+#: Hexagon inscribed in its circle: area 3 sqrt(3) / (2 pi) of the circle's.
+HEXAGON_AREA = 3 * math.sqrt(3) / (2 * math.pi)
+#: Coverage integrated on an 8x8 grid per texel: area within 2% at 12 texels radius.
+AREA_RTOL = 0.02
+#: Bokeh against the exact reference on the benchmark scene at 240x135 (measured
+#: 33.5 dB; the fast path measures 26.2 dB there).
+REFERENCE_PSNR_DB = 32.5
+#: A lone highlight keeps its energy to 1% (the layers' normalisation, sprite splats).
+ENERGY_RTOL = 0.01
+
+CAMERA = dict(focal_length=50.0, sensor_width=36.0, f_stop=1.0, focus_distance=5.0)
+#: A lens that gives the lone light at 50 m a 6 px radius on a 192 px wide frame.
+WIDE_OPEN = dict(CAMERA, f_stop=0.2, max_blur=0.25)
+
+
+def _moments(kern):
+    k = kern.shape[0] // 2
+    y, x = np.mgrid[-k : k + 1, -k : k + 1].astype(np.float64)
+    w = kern / kern.sum()
+    return (w * x * x).sum(), (w * y * y).sum(), (w * x).sum(), (w * y).sum()
+
+
+def test_circle_kernel_is_normalised_round_and_centred():
+    kern = dof_bokeh.aperture_kernel(6.3)
+    assert kern.sum() == pytest.approx(1.0, abs=SUM_TOL)
+    xx, yy, x, y = _moments(kern)
+    assert xx == pytest.approx(yy, rel=1e-6) and abs(x) < 1e-9 and abs(y) < 1e-9
+    assert xx == pytest.approx(6.3**2 / 4, rel=0.03)  # a uniform disc: R^2 / 4 per axis
+
+
+def test_polygon_and_anamorphic_kernels_have_the_camera_shape():
+    # Raw coverage (before normalisation) is the area; the circle's is pi R^2.
+    r = 12.0
+    circle = (dof_bokeh.inside_aperture(*_grid(r), 0, 0.0, 1.0)).mean() * (2 * r + 2) ** 2
+    hexagon = (dof_bokeh.inside_aperture(*_grid(r), 6, 0.0, 1.0)).mean() * (2 * r + 2) ** 2
+    assert circle == pytest.approx(math.pi * r * r, rel=AREA_RTOL)
+    assert hexagon / circle == pytest.approx(HEXAGON_AREA, rel=AREA_RTOL)
+    xx, yy, _, _ = _moments(dof_bokeh.aperture_kernel(8.0, 0, 0.0, 2.0))
+    assert yy / xx == pytest.approx(4.0, rel=0.05)  # ratio 2: half as wide as tall
+    # Six blades, rotation 0: a vertex straight up (Cycles' polygon), a flat side at x.
+    up = dof_bokeh.inside_aperture(0.0, 0.99, 6, 0.0, 1.0)
+    side = dof_bokeh.inside_aperture(0.99, 0.0, 6, 0.0, 1.0)
+    assert up and not side
+
+
+def _grid(r):
+    s = np.linspace(-(r + 1), r + 1, 801)
+    return s[None, :] / r, s[:, None] / r
+
+
+def test_odd_blades_turn_by_180_degrees_in_the_near_field():
+    far = dof_bokeh.aperture_kernel(7.0, 3, 0.0, 1.0)
+    near = dof_bokeh.aperture_kernel(7.0, 3, 0.0, 1.0, flip=True)
+    np.testing.assert_allclose(near, far[::-1, ::-1], atol=1e-7)
+    assert _moments(far)[2] * _moments(near)[2] < 0  # the centroid moves to the other side
+
+
+def test_gauge_is_the_radius_on_the_boundary():
+    for aperture in ((0, 0.0, 1.0), (6, 0.3, 1.0), (5, 0.0, 2.0)):
+        for angle in np.linspace(0, 2 * math.pi, 13):
+            x, y = math.cos(angle), math.sin(angle)
+            g, slope = dof_bokeh.aperture_gauge(x, y, aperture)
+            inside = dof_bokeh.inside_aperture(x / (g * 1.001), y / (g * 1.001), *aperture)
+            outside = dof_bokeh.inside_aperture(x / (g * 0.999), y / (g * 0.999), *aperture)
+            assert inside and not outside and slope > 0
+
+
+def _lone_light(h=96, w=192, depth=50.0, value=50.0):
+    image = np.full((h, w, 3), 0.0, np.float32)
+    image[h // 2, w // 2] = value
+    return image, np.full((h, w), depth, np.float32)
+
+
+def test_a_lone_far_highlight_becomes_a_disc_of_its_radius_with_its_energy():
+    image, depth = _lone_light()
+    settings = WIDE_OPEN
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", **settings)
+    want_r = float(dof.signed_radius(depth, dof.EFFECT.settings(settings))[0, 0])
+    assert out.sum() == pytest.approx(image.sum(), rel=ENERGY_RTOL)
+    lit = out[..., 0] > 0.25 * out[..., 0].max()
+    radius = math.sqrt(lit.sum() / math.pi)
+    assert radius == pytest.approx(want_r, abs=1.0)
+    # Hard-edged: inside the disc the level is flat (a Gaussian would fall by half).
+    assert want_r == pytest.approx(6.0, rel=0.01)
+    cy, cx = 48, 96
+    ring = out[cy, cx + int(0.6 * want_r), 0] / out[cy, cx, 0]
+    assert ring > 0.8
+
+
+def test_bokeh_quality_is_close_to_the_exact_reference():
+    image, depth = bench.scene(135, 240)
+    passes = {"depth": depth}
+    ref = dof.reference(image, passes, **bench.SETTINGS)
+    bok = dof.apply(image, passes, quality="bokeh", near_blur=1.0, **bench.SETTINGS)
+    fast = dof.apply(image, passes, **bench.SETTINGS)
+    assert psnr(bok, ref) > REFERENCE_PSNR_DB
+    assert psnr(bok, ref) > psnr(fast, ref) + 2.0
+
+
+def test_fast_quality_is_the_default_and_unchanged():
+    image, depth = bench.scene(45, 80)
+    passes = {"depth": depth}
+    a = dof.apply(image, passes, **bench.SETTINGS)
+    b = dof.apply(image, passes, quality="fast", aperture_blades=6, aperture_ratio=2.0,
+                  **bench.SETTINGS)
+    np.testing.assert_array_equal(a, b)  # the aperture shapes the bokeh quality only
+
+
+def test_reference_takes_the_aperture_shape():
+    image, depth = _lone_light(value=10.0)
+    out = dof.reference(image, {"depth": depth}, aperture_ratio=2.0, **WIDE_OPEN)
+    lit = out[..., 0] > 0.25 * out[..., 0].max()
+    rows, cols = np.flatnonzero(lit.any(axis=1)), np.flatnonzero(lit.any(axis=0))
+    tall, wide = rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1
+    assert tall / wide == pytest.approx(2.0, rel=0.15)
+    assert out.sum() == pytest.approx(image.sum(), rel=ENERGY_RTOL)
+
+
+@pytest.mark.parametrize("shape", [(1, 1, 3), (1, 7, 3), (5, 1, 4), (6, 9, 1), (0, 4, 3)])
+def test_tiny_and_empty_frames(shape):
+    image = np.full(shape, 2.0, np.float32)
+    depth = np.full(shape[:2], 1e10, np.float32)
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", **dict(CAMERA, max_blur=0.25))
+    assert out.shape == shape and np.isfinite(out).all()
+    np.testing.assert_allclose(out, 2.0, rtol=1e-4)  # a flat frame stays flat
+
+
+def test_hard_depths_and_colours_stay_finite():
+    image, depth = bench.scene(40, 64)
+    image[0, 0] = np.nan
+    image[1, 1] = np.inf
+    image[2, 2] = 1e30
+    depth[3, :] = np.nan
+    depth[4, :] = np.inf
+    depth[5, :] = -np.inf
+    depth[6, :] = 0.0
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", aperture_blades=5,
+                    **bench.SETTINGS)
+    assert np.isfinite(out).all()
+
+
+def test_nothing_blurred_returns_the_frame():
+    image, depth = bench.scene(30, 50)
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", **dict(bench.SETTINGS,
+                                                                     max_blur=0.0))
+    np.testing.assert_array_equal(out, image)
+
+
+def test_bad_quality_and_aperture_are_refused():
+    image, depth = bench.scene(8, 8)
+    with pytest.raises(ValueError, match="quality"):
+        dof.apply(image, {"depth": depth}, quality="pretty")
+    with pytest.raises(ValueError, match="aperture_ratio"):
+        dof.apply(image, {"depth": depth}, quality="bokeh", aperture_ratio=0.0)
+    with pytest.raises(ValueError, match="aperture_blades"):
+        dof_bokeh.check_aperture(2.5, 0.0, 1.0)
+
+
+def test_shipped_looks_carry_no_lens_values_the_scene_camera_replaces():
+    from addon.presets import files
+
+    lens = {"focal_length", "sensor_width", "f_stop", "focus_distance", "aperture_blades",
+            "aperture_rotation", "aperture_ratio"}
+    assert lens <= {p.name for p in dof.PARAMS}
+    for name in files.library():
+        for item in files.load_library(name)["chain"]:
+            settings = item.get("settings", {})
+            if item["effect"] == "dof" and settings.get("use_camera", True):
+                assert not lens & set(settings), name
