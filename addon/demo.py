@@ -77,7 +77,7 @@ def render_and_apply(scene, output, *, log=print):
     """Render the scene's current frame with every pass the showcase needs, write
     the plain render, the look, the before/after and one image per effect. Returns
     {name: path} of the pictures and {name: post seconds}."""
-    from .camera import chain_with_camera, lens_extra
+    from .camera import chain_with_camera, lens_extra, own_dof_off
     from .passes.render import render_frame
     from .passes.write import set_format, write_image
 
@@ -87,7 +87,10 @@ def render_and_apply(scene, output, *, log=print):
     for chain in [look] + [c for _, c in showcase]:
         names.update(pipeline.needed_passes(chain))
     extra = {"dof": lens_extra(scene)}
-    with tempfile.TemporaryDirectory(prefix="rtfx-demo-") as folder:
+    every = [item for chain in [LOOK] + [c for _, c in SHOWCASE] for item in chain]
+    # RTFX blurs the pinhole frame: the camera's own depth of field stays off, so the
+    # plain render is sharp and the look is not blurred twice.
+    with tempfile.TemporaryDirectory(prefix="rtfx-demo-") as folder, own_dof_off(scene, every):
         passes, _, render_seconds = render_frame(scene, scene.frame_current, list(names), folder)
     log(f"demo: rendered {scene.render.resolution_x}x{scene.render.resolution_y} "
         f"with passes {', '.join(names)} in {render_seconds:.1f} s")

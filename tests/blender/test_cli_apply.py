@@ -152,3 +152,30 @@ def test_afterimage_leaves_a_decaying_trail(bpy, tmp_path, capsys):
     assert 0 < excess[0] < excess[1] < excess[2]
     # The first frame has no history: the same with or without afterimage.
     assert np.abs(trail[0] - none[0]).max() <= SAME_TOL
+
+
+def test_apply_takes_the_camera_from_the_kept_passes_or_a_blend(bpy, tmp_path, capsys):
+    scene = make_scene(tmp_path / "tiny.blend")
+    bpy.ops.wm.open_mainfile(filepath=str(scene))
+    cam = bpy.data.cameras["Cam"]  # a lens unlike the settings' defaults
+    cam.lens, cam.dof.aperture_fstop, cam.dof.focus_distance = 35.0, 1.2, 6.0
+    bpy.ops.wm.save_mainfile()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    chain = ["--effects", "dof", "--set", "dof.max_blur=0.02"]  # Use Scene Camera on
+    proc = rtfx("render", scene, "--frame", 2, *chain, "-o", tmp_path / "r", "--keep-passes")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    exr = tmp_path / "r" / "passes" / "tiny_0002.exr"
+    rendered = _read(tmp_path / "r" / "tiny_0002.exr")
+    for extra, name in (([], "header.exr"), (["--camera-from", str(scene)], "blend.exr")):
+        target = tmp_path / name
+        assert cli.main(["apply", str(exr), "-o", str(target), *chain, *extra]) == 0, \
+            capsys.readouterr().err
+        assert np.abs(_read(target) - rendered).max() <= SAME_TOL, name
+    # The settings' own lens instead of the camera's: the result differs.
+    target = tmp_path / "other.exr"
+    assert cli.main(["apply", str(exr), "-o", str(target), *chain, "--set",
+                     "dof.use_camera=false"]) == 0
+    assert np.abs(_read(target) - rendered).max() > 0.01
+    assert cli.main(["apply", str(exr), "-o", str(tmp_path / "x.exr"), *chain,
+                     "--camera-from", str(tmp_path / "none.blend")]) == 2
+    assert "no such .blend" in capsys.readouterr().err

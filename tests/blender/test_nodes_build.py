@@ -204,3 +204,32 @@ def test_example_scene_passes_and_restore(bpy):
     api.remove_effect(scene, glare)
     api.remove_effect(scene, dof)
     assert state() == before
+
+
+def test_defocus_max_blur_socket_covers_what_is_built(api, bpy):
+    from addon import compat
+    from addon.core import dof
+    from addon.nodes.specs import dof as spec
+
+    def socket(group):
+        return next(s for s in compat.interface_sockets(group, "INPUT") if s.name == "Max Blur")
+
+    group = api.ensure_node_group("RTFX Z Defocus", width=1920, max_blur=0.01)
+    levels = dof.levels_needed(0.01 * 1920)
+    limit = spec.max_blur_built(levels, 1920)
+    assert 0.01 <= limit < dof.EFFECT.param("max_blur").max
+    assert socket(group).max_value == pytest.approx(limit, rel=1e-6)
+    assert f"{limit:g}" in socket(group).description and "1920 px" in socket(group).description
+    # A larger Max Blur rebuilds it with the levels that value needs.
+    group = api.ensure_node_group("RTFX Z Defocus", width=1920, max_blur=0.2)
+    assert 0.2 <= socket(group).max_value <= dof.EFFECT.param("max_blur").max
+    # Add Effect builds for the scene's own width.
+    bpy.context.scene.render.resolution_x, bpy.context.scene.render.resolution_percentage = 640, 50
+    node = api.add_effect(bpy.context.scene, "RTFX Z Defocus", max_blur=0.05)
+    assert f"{spec.max_blur_built(dof.levels_needed(0.05 * 320), 320):g}" in \
+        socket(node.node_tree).description
+
+
+def test_defocus_group_refuses_a_quality_it_does_not_build(api):
+    with pytest.raises(ValueError, match="quality 'bokeh'"):
+        api.ensure_node_group("RTFX Z Defocus", quality="bokeh")
