@@ -246,6 +246,17 @@ def remove_compositor_tree(scene):
         scene.use_nodes = False
 
 
+def scene_compositor(scene):
+    """The scene's own compositor tree when it has one that runs on render (4.5:
+    ``use_nodes``; 5.x: an assigned group or, on 5.3, the active effect's), else
+    None. Changes nothing on the scene."""
+    if IS_5X:
+        tree = _scene_group(scene)
+    else:
+        tree = scene.node_tree if scene.use_nodes else None
+    return tree if tree is not None and len(tree.nodes) else None
+
+
 def shader_tree(block):
     """The shader node tree of a material, world or light, created if needed
     (4.5 makes it on ``use_nodes``; 5.x always has one)."""

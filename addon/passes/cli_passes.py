@@ -1,7 +1,9 @@
 """``passes SCENE.blend [--effects ...] [--preset FILE] [--set ...]``: print which
 render passes the chain needs and why, one line per pass (``pass: reason``), the
-Blender pass it maps to, and nothing else. SCENE may be ``-`` (or omitted) for the
-file open in Blender; without a scene only the command-line chain is used."""
+Blender pass it maps to, and, when the scene has its own compositor tree, a last
+line saying that ``render`` does not run it (``compositor: ...``). SCENE may be
+``-`` (or omitted) for the file open in Blender; without a scene only the
+command-line chain is used."""
 
 from ..cli import UsageError
 from ..session import registered
@@ -23,15 +25,20 @@ def run(args):
 
 def _run(args):
     from ..core import pipeline
+    from .cli_render import compositor_notes
     from .job import scene_chain
     from .scene_file import open_scene
 
     try:
-        base = scene_chain(open_scene(args.scene))
+        scene = open_scene(args.scene)
+        base = scene_chain(scene)
         chain = chain_args.build_chain(args, base)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     for name, reasons in pipeline.needed_passes(chain).items():
         blender = PASSES[name].socket if name in PASSES else "?"
         print(f"{name} ({blender}): {'; '.join(reasons)}")
+    note = compositor_notes(scene, False)
+    if note:
+        print(note.replace("rtfx: ", "compositor: ", 1))
     return 0

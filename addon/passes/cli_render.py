@@ -24,6 +24,9 @@ import sys
 from ..cli import UsageError
 from ..session import registered
 from . import chain_args, frames, reduced
+from .write import FORMAT_NAMES, set_format
+
+ALL_LAYERS = "all"
 
 
 def add_arguments(parser):
@@ -53,6 +56,14 @@ def add_arguments(parser):
     parser.add_argument("--keep-passes", action="store_true",
                         help="also keep each frame's passes as OUTPUT_DIR/passes/NAME.exr")
     reduced.add_arguments(parser)
+    parser.add_argument("--format", default="", choices=[""] + list(FORMAT_NAMES),
+                        help="output file type instead of the scene's")
+    parser.add_argument("--view-layer", default="", metavar="NAME",
+                        help="the view layer to render (default: the active one); all: "
+                        "each enabled layer in turn, each into its own subfolder")
+    parser.add_argument("--keep-compositor", action="store_true",
+                        help="run the scene's own compositor tree first, the effects on "
+                        "its result (otherwise the effects work on the raw render)")
 
 
 def _resolution(text):
@@ -109,6 +120,42 @@ def apply_overrides(scene, args, size):
         scene.render.resolution_percentage = 100
     if args.percent is not None:
         scene.render.resolution_percentage = args.percent
+    if args.format:
+        set_format(scene.render.image_settings, args.format)
+
+
+def view_layers(scene, name):
+    """The view layers to render: the active one, the one called ``name``, or for
+    ``all`` every layer the scene renders (``use`` on)."""
+    import bpy
+
+    if not name:
+        return [bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]]
+    if name == ALL_LAYERS:
+        layers = [layer for layer in scene.view_layers if layer.use]
+        if not layers:
+            raise UsageError(f"--view-layer all: the scene {scene.name!r} renders no view layer "
+                             "(every layer's Use for Rendering is off)")
+        return layers
+    if name not in scene.view_layers:
+        known = ", ".join(repr(layer.name) for layer in scene.view_layers)
+        raise UsageError(f"--view-layer: no view layer {name!r} in scene {scene.name!r} "
+                         f"(has: {known}; or all)")
+    return [scene.view_layers[name]]
+
+
+def compositor_notes(scene, keep):
+    """What happens to the scene's own compositor tree, for the log ("" if nothing)."""
+    from .. import compat
+
+    tree = compat.scene_compositor(scene)
+    if tree is None:
+        return "rtfx: --keep-compositor: the scene has no compositor tree to run" if keep else ""
+    if keep:
+        return (f"rtfx: the scene's compositor tree {tree.name!r} runs first; the effects work "
+                "on its result")
+    return (f"rtfx: the scene's compositor tree {tree.name!r} is not run (the effects work on "
+            "the raw render passes); --keep-compositor runs it first")
 
 
 def run(args):
@@ -143,6 +190,9 @@ def _run(args):
             reduced.collection_objects(scene, small.collection)
     except ValueError as exc:
         raise UsageError(f"--{exc}") from None
+    if small is not None and args.keep_compositor:
+        raise UsageError("--keep-compositor: not with a reduced-resolution buffer (it is "
+                         "blended into the raw render, before any compositor tree)")
     if scene.render.is_movie_format:
         raise UsageError(f"SCENE {args.scene!r}: the output is a movie; RTFX writes image "
                          "files, choose an image format in the scene's output settings")
@@ -150,18 +200,33 @@ def _run(args):
         frame_list = list(range(scene.frame_start, scene.frame_end + 1, scene.frame_step))
     if chunk:
         frame_list = frames.chunk(frame_list, *chunk)
+    layers = view_layers(scene, args.view_layer)
+    # One layer: the usual names; several: each layer's frames in its own subfolder.
+    subfolders = [job.layer_folder(layer.name) if len(layers) > 1 else "" for layer in layers]
+    if len(set(subfolders)) != len(subfolders):
+        raise UsageError("--view-layer all: two view layers' names give the same folder name")
 
-    def path_of(frame):
-        return job.output_path(scene, frame, args.output)
+    def path_of(frame, sub=""):
+        return job.output_path(scene, frame, args.output, subfolder=sub)
 
     protected = {os.path.realpath(bpy.data.filepath)} if bpy.data.filepath else set()
-    for frame in frame_list:
-        path = path_of(frame)
+    paths = [path_of(frame, sub) for sub in subfolders for frame in frame_list]
+    for path in paths:
         if os.path.realpath(path) in protected or path.lower().endswith(".blend"):
             raise UsageError(f"output {path!r} would overwrite the scene file; use -o DIR")
     if not frame_list:
         print("rtfx: no frames to render (empty chunk)")
         return 0
+    folders = job.output_folders(paths, keep_passes=args.keep_passes)
+    try:
+        job.check_writable(folders)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for path in job.remove_leftovers(folders):
+        print(f"rtfx: removed {path} (left by a run that ended)")
+    for note in (compositor_notes(scene, args.keep_compositor), job.format_note(scene)):
+        if note:
+            print(note)
     from ..camera import ignored_lens, lens_settings
 
     for line in ignored_lens(chain, lens_settings(scene)):
@@ -169,18 +234,21 @@ def _run(args):
     first = frame_list[0]
     preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []
-    # Another scene than the file's active one renders its own first view layer.
-    view_layer = None if scene == bpy.context.scene else scene.view_layers[0]
-    for result in job.frames(scene, chain, frame_list, path_of, preroll=preroll,
-                             view_layer=view_layer,
-                             keep_passes=args.keep_passes, skip_existing=args.skip_existing,
-                             reduced=small):
-        print(result.line(), flush=True)
-        if result.error:
-            failed.append(result)
+    for layer, sub in zip(layers, subfolders, strict=True):
+        if len(layers) > 1:
+            print(f"rtfx: view layer {layer.name!r}", flush=True)
+        for result in job.frames(scene, chain, frame_list, lambda f, s=sub: path_of(f, s),
+                                 preroll=preroll, view_layer=layer,
+                                 keep_passes=args.keep_passes, skip_existing=args.skip_existing,
+                                 keep_compositor=args.keep_compositor, reduced=small):
+            print(result.line(), flush=True)
+            if result.error:
+                failed.append((layer.name, result))
     if failed:
-        print(f"rtfx: {len(failed)} of {len(frame_list)} frames failed:", file=sys.stderr)
-        for result in failed:
-            print(f"  frame {result.frame}: {result.error}", file=sys.stderr)
+        total = len(frame_list) * len(layers)
+        print(f"rtfx: {len(failed)} of {total} frames failed:", file=sys.stderr)
+        for name, result in failed:
+            where = f" (view layer {name!r})" if len(layers) > 1 else ""
+            print(f"  frame {result.frame}{where}: {result.error}", file=sys.stderr)
         return 1
     return 0

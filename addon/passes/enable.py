@@ -6,9 +6,10 @@ Blender as :data:`PASSES` says: ``image`` is the Combined pass, ``depth`` the Z
 pass, ``glare_weight`` the ``rtfx_luminance`` AOV (a VALUE AOV written by a
 material's shader), ``normal`` the Normal pass. Every other pass of the active
 view layer (Blender's ``use_pass_*`` switches, the Cycles and EEVEE extras, other
-AOVs) is switched off for the render, and the other view layers are skipped
-(``use_single_layer``), so the render computes and writes nothing that no effect
-reads.
+AOVs) is switched off for the render, and the scene's other view layers are
+turned off (``use``: in background mode Blender renders every enabled layer
+whatever ``use_single_layer`` says), so the render computes and writes nothing
+that no effect reads, and the passes file holds the one layer.
 """
 
 import contextlib
@@ -27,17 +28,20 @@ class Pass:
     socket: the pass's name on a compositor Image / Render Layers node.
     channels: how many channels the effects read (1 for scalar passes).
     aov: the AOV name, for passes written by shaders.
+    components: the channel suffixes Blender gives the pass in a multilayer EXR
+      (``ViewLayer.Depth.Z``).
     """
 
-    def __init__(self, socket, *, switch="", channels=1, aov=""):
+    def __init__(self, socket, *, switch="", channels=1, aov="", components="X"):
         self.socket, self.switch, self.channels, self.aov = socket, switch, channels, aov
+        self.components = components
 
 
 PASSES = {
-    "image": Pass("Combined", switch="use_pass_combined", channels=4),
-    "depth": Pass("Depth", switch="use_pass_z"),
+    "image": Pass("Combined", switch="use_pass_combined", channels=4, components="RGBA"),
+    "depth": Pass("Depth", switch="use_pass_z", components="Z"),
     "glare_weight": Pass(AOV_NAME, aov=AOV_NAME),
-    "normal": Pass("Normal", switch="use_pass_normal", channels=3),
+    "normal": Pass("Normal", switch="use_pass_normal", channels=3, components="XYZ"),
 }
 
 
@@ -70,22 +74,30 @@ def _owners(view_layer):
 
 
 @contextlib.contextmanager
-def only_passes(scene, view_layer, names):
+def only_passes(scene, view_layer, names, *, keep_user=False):
     """Within the block, ``view_layer`` renders exactly the passes ``names`` (chain
-    pass names) and the scene renders only that view layer; everything is restored
-    on exit, also after an exception. AOVs of the user's are removed for the
-    render and re-created afterwards with their names and types, in order."""
+    pass names) and the scene renders only that view layer (the others are turned
+    off, ``view_layer`` on); everything is restored on exit, also after an
+    exception. AOVs of the user's are removed for the render and re-created
+    afterwards with their names and types, in order. ``keep_user``: the user's
+    own passes and AOVs stay on beside the chain's (the scene's compositor tree
+    may read them)."""
     names = list(names)
     check_names(names)
     wanted = {PASSES[n].switch for n in names if PASSES[n].switch}
     wanted.add("use_pass_combined")
     saved = [(o, s, getattr(o, s)) for o in _owners(view_layer) for s in _switches(o)]
     saved_aovs = [(a.name, a.type) for a in view_layer.aovs]
+    if keep_user:
+        wanted |= {s for _, s, on in saved if on}
     saved_single = scene.render.use_single_layer
+    saved_use = [(layer, layer.use) for layer in scene.view_layers]
     try:
+        for layer, _ in saved_use:
+            layer.use = layer == view_layer
         for owner, switch, _ in saved:
             setattr(owner, switch, switch in wanted)
-        for name, _ in saved_aovs:
+        for name, _ in [] if keep_user else saved_aovs:
             compat.remove_aov(view_layer, name)
         for n in names:
             if PASSES[n].aov:
@@ -93,6 +105,8 @@ def only_passes(scene, view_layer, names):
         scene.render.use_single_layer = True
         yield view_layer
     finally:
+        for layer, use in saved_use:
+            layer.use = use
         scene.render.use_single_layer = saved_single
         for aov in list(view_layer.aovs):
             view_layer.aovs.remove(aov)

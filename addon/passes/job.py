@@ -10,16 +10,21 @@ fails is reported in its result (``error``) and the job goes on with the next.
 
 import functools
 import os
+import re
 import shutil
 import tempfile
 import time
 from dataclasses import dataclass
 
-from ..atomic import atomic_path
+from ..atomic import TMP_PREFIX, atomic_path, owned_prefix, remove_stale, temp_folder
 from ..camera import chain_with_camera, own_dof_off, stamped_camera
 from ..core import pipeline
 from .render import render_frame
-from .write import write_image
+from .write import write_frame
+
+FRAME_PREFIX = "rtfx-frame-"
+#: Folders of OpenEXR files decoded through Blender (see :mod:`.exr_blender`).
+EXR_PREFIX = "rtfx-exr-"
 
 
 @dataclass
@@ -82,21 +87,47 @@ def blend_stem(path):
     return stem
 
 
-def output_path(scene, frame, folder=""):
+def output_path(scene, frame, folder="", *, subfolder=""):
     """Where ``frame`` goes: the scene's output path with ``#`` expanded and the
     format's extension, or ``folder/<file name>_####.<ext>`` when ``folder`` is given
-    (the file name as :func:`blend_stem` gives it)."""
+    (the file name as :func:`blend_stem` gives it); inside ``subfolder`` of that
+    path's folder when given (one per view layer)."""
     import bpy
 
     if not folder:
-        return scene.render.frame_path(frame=frame)
-    stem = blend_stem(bpy.data.filepath) or scene.name
-    keep = scene.render.filepath
-    try:
-        scene.render.filepath = os.path.join(os.path.abspath(folder), f"{stem}_####")
-        return scene.render.frame_path(frame=frame)
-    finally:
-        scene.render.filepath = keep
+        path = scene.render.frame_path(frame=frame)
+    else:
+        stem = blend_stem(bpy.data.filepath) or scene.name
+        keep = scene.render.filepath
+        try:
+            scene.render.filepath = os.path.join(os.path.abspath(folder), f"{stem}_####")
+            path = scene.render.frame_path(frame=frame)
+        finally:
+            scene.render.filepath = keep
+    if subfolder:
+        head, name = os.path.split(path)
+        path = os.path.join(head, subfolder, name)
+    return path
+
+
+def layer_folder(name):
+    """A folder name for the view layer ``name``: path separators and characters
+    file systems refuse become ``_``."""
+    safe = re.sub(r'[\\/:*?"<>|\x00-\x1f]', "_", name).strip(" .")
+    return safe or "_"
+
+
+def format_note(scene):
+    """What the output format changes, for the log ("" if nothing): a multilayer
+    output's codec that RTFX writes as another."""
+    from .. import compat
+    from .multilayer import codec_for
+
+    settings = scene.render.image_settings
+    if not compat.is_multilayer(settings):
+        return ""
+    note = codec_for(settings.exr_codec)[1]
+    return f"rtfx: {note}" if note else ""
 
 
 def passes_path(path):
@@ -106,7 +137,7 @@ def passes_path(path):
 
 
 def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=False,
-           skip_existing=False, preroll=(), reduced=None):
+           skip_existing=False, preroll=(), reduced=None, keep_compositor=False):
     """Render, post-process and write each frame of ``frame_list`` in order.
 
     path_of(frame) -> output path. With ``skip_existing`` a frame whose output
@@ -116,7 +147,8 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     and existing frames that precede a missing one are rendered for the afterimage
     only, never written. ``reduced`` (a :class:`addon.passes.reduced.Spec`) renders
     its collection into a small buffer blended over each frame before the chain.
-    Restores the scene's current frame at the end."""
+    ``keep_compositor``: the scene's compositor tree runs before the chain (not
+    with ``reduced``). Restores the scene's current frame at the end."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -141,18 +173,18 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
                 yield FrameResult(frame, path, skipped=True)
                 continue
             yield _one(scene, chain, frame, path, names, view_layer, afterimage, extra,
-                       keep_passes and write, write, reduced)
+                       keep_passes and write, write, reduced, keep_compositor)
     finally:
         scene.frame_set(start_frame)
 
 
 def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_passes,
-         write=True, reduced=None):
+         write=True, reduced=None, keep_compositor=False):
     result = FrameResult(frame, path, history=not write)
     try:
-        with tempfile.TemporaryDirectory(prefix="rtfx-frame-") as folder:
+        with temp_folder(FRAME_PREFIX) as folder:
             if reduced is None:
-                render = render_frame
+                render = functools.partial(render_frame, keep_compositor=keep_compositor)
             else:
                 from .reduced import render_frame_reduced
 
@@ -170,7 +202,7 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
             if not write:
                 return result
             started = time.perf_counter()
-            write_image(image, path, scene)
+            write_frame(image, path, scene, layer=view_layer.name, passes=passes)
             if keep_passes:
                 with atomic_path(passes_path(path)) as tmp:
                     shutil.copyfile(exr, tmp)
@@ -178,6 +210,47 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
     except Exception as exc:  # one failed frame must not stop the others
         result.error = f"{type(exc).__name__}: {exc}"
     return result
+
+
+def output_folders(paths, *, keep_passes=False):
+    """The folders the outputs ``paths`` (and their kept passes) go to, in order."""
+    folders = {}
+    for path in paths:
+        folders[os.path.dirname(os.path.abspath(path))] = None
+        if keep_passes:
+            folders[os.path.dirname(passes_path(os.path.abspath(path)))] = None
+    return list(folders)
+
+
+def check_writable(folders):
+    """Raise ValueError naming the first of ``folders`` that cannot be created or
+    written (a file in the way, a read-only folder or disk), before any frame is
+    rendered. A folder that is missing is created, as writing the frame would."""
+    for folder in folders:
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except FileExistsError:
+            raise ValueError(f"output folder {folder!r}: a file is in the way") from None
+        except OSError as exc:
+            raise ValueError(f"output folder {folder!r}: cannot be created ({exc.strerror})") from None
+        try:
+            fd, probe = tempfile.mkstemp(dir=folder, prefix=owned_prefix(TMP_PREFIX))
+            os.close(fd)
+            os.remove(probe)
+        except OSError as exc:
+            raise ValueError(f"output folder {folder!r}: cannot be written ({exc.strerror})") from None
+
+
+def remove_leftovers(folders):
+    """Remove what killed runs left: temporary outputs in ``folders`` and frame
+    folders in the temporary directory, each only when its run has ended
+    (:func:`addon.atomic.is_stale`). Returns the paths removed."""
+    removed = []
+    for folder in folders:
+        removed += remove_stale(folder, TMP_PREFIX)
+    for kind in (FRAME_PREFIX, EXR_PREFIX):
+        removed += remove_stale(tempfile.gettempdir(), kind)
+    return removed
 
 
 def scene_chain(scene):

@@ -2,18 +2,25 @@
 
 The frame is rendered with the scene's own engine and camera into a multilayer
 EXR in a temporary folder (compositing and the sequencer off, so the file holds
-the raw passes), then split into arrays (:func:`addon.passes.read.split_exr`).
+the raw passes; or, asked to keep the scene's compositor, its result as the
+image), checked to be whole, then split into arrays
+(:func:`addon.passes.read.split_exr`).
 Everything changed on the scene (output path and format, pass switches, the
 current frame) is restored afterwards.
 """
 
 import contextlib
 import os
+import shutil
 import time
 
 from .. import compat
 from .enable import only_passes
+from .exr_check import check
 from .read import split_exr
+
+#: The layer of a multilayer render that holds the compositor's result.
+COMPOSITE_LAYER = "Composite"
 
 _IMAGE_SETTINGS = (
     "media_type",  # before file_format: it decides which formats are allowed
@@ -46,18 +53,25 @@ def saved_output(scene):
             setattr(render, key, value)
 
 
-def render_frame(scene, frame, names, folder, *, view_layer=None):
+def render_frame(scene, frame, names, folder, *, view_layer=None, keep_compositor=False):
     """Render ``frame`` of ``scene`` with exactly the chain passes ``names`` and
     return ``(passes, exr_path, seconds)``: the arrays by pass name, the
-    multilayer EXR they came from (inside ``folder``) and the render time in s."""
+    multilayer EXR they came from (inside ``folder``) and the render time in s.
+
+    Only ``view_layer`` (default: the active one) is rendered. ``keep_compositor``:
+    the scene's own compositor tree runs and its result is the ``image`` pass (the
+    view layer's other passes the tree reads stay on); otherwise compositing is
+    off and ``image`` is the raw Combined pass. The file Blender wrote is checked
+    to be whole before it is read: a write that failed (a full disk) raises
+    RuntimeError saying so instead of handing a partial file to the EXR reader."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
     path = os.path.join(folder, f"passes_{frame:06d}.exr")
-    with saved_output(scene), only_passes(scene, view_layer, names):
+    with saved_output(scene), only_passes(scene, view_layer, names, keep_user=keep_compositor):
         render = scene.render
         compat.set_exr(render.image_settings, multilayer=True, codec="NONE", depth="32")
-        render.use_compositing = False
+        render.use_compositing = keep_compositor
         render.use_sequencer = False
         render.filepath = path
         scene.frame_set(frame)
@@ -66,4 +80,17 @@ def render_frame(scene, frame, names, folder, *, view_layer=None):
         seconds = time.perf_counter() - started
     if not os.path.isfile(path):
         raise RuntimeError(f"frame {frame}: the render wrote no file")
-    return split_exr(path, list(names)), path, seconds
+    try:
+        exr = check(path)
+    except ValueError as exc:
+        free = shutil.disk_usage(folder).free
+        raise RuntimeError(f"writing the passes file failed ({exc}; {free} bytes free "
+                           f"in {folder})") from None
+    names = list(names)
+    if not keep_compositor:
+        return split_exr(path, names, layer=view_layer.name, header=exr), path, seconds
+    passes = split_exr(path, ["image"], layer=COMPOSITE_LAYER, header=exr)
+    rest = [n for n in names if n != "image"]
+    if rest:
+        passes.update(split_exr(path, rest, layer=view_layer.name, header=exr))
+    return passes, path, seconds

@@ -1,7 +1,9 @@
 """Write finished frames: a temporary Blender image saved with a scene's output
 settings (format, colour depth, colour management), under a temporary name in the
 target folder and then renamed, so a failed or interrupted write never leaves a
-partial file under the final name."""
+partial file under the final name. A scene whose output is a multilayer EXR gets
+one (:mod:`addon.passes.multilayer`): the finished image as the view layer's
+Combined pass, with the passes the frame was rendered with beside it."""
 
 import os
 
@@ -9,6 +11,8 @@ import numpy as np
 
 from .. import compat
 from ..atomic import atomic_path
+from .enable import PASSES
+from .multilayer import codec_for, write_multilayer
 
 #: Output file extension -> (file format, colour depth, colour mode) for ``apply``.
 FORMATS = {
@@ -19,6 +23,11 @@ FORMATS = {
     ".jpg": ("JPEG", "8", "RGB"),
     ".jpeg": ("JPEG", "8", "RGB"),
 }
+#: Format names (``render --format``) -> extension; a multilayer EXR is named apart
+#: because it shares its extension with the single-layer one.
+FORMAT_NAMES = {"png": ".png", "exr": ".exr", "exr-multilayer": ".exr", "tiff": ".tif",
+                "jpeg": ".jpg"}
+MULTILAYER = "exr-multilayer"
 
 
 #: ``--alpha``: what a finished frame's alpha becomes. Colour is premultiplied
@@ -74,9 +83,40 @@ def write_image(pixels, path, scene):
     return path
 
 
+def write_frame(pixels, path, scene, *, layer="ViewLayer", passes=None):
+    """Write a finished frame to ``path`` in ``scene``'s output format: as
+    :func:`write_image` does, or for a multilayer EXR output, ``pixels`` as view
+    layer ``layer``'s Combined pass with the chain ``passes`` (``{name: array}`` as
+    rendered; ``image`` is left out, the finished frame replaces it), in the
+    scene's colour depth and codec (see :func:`multilayer.codec_for`)."""
+    settings = scene.render.image_settings
+    if not compat.is_multilayer(settings):
+        return write_image(pixels, path, scene)
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] not in (3, 4) or pixels.size == 0:
+        raise ValueError(f"write: expected (H, W, 3|4) pixels, got shape {pixels.shape}")
+    if pixels.shape[2] == 3:
+        pixels = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,), np.float32)], axis=2)
+    combined = ("RGB", pixels[..., :3]) if settings.color_mode == "RGB" else ("RGBA", pixels)
+    data = {"Combined": combined}
+    for name, array in (passes or {}).items():
+        if name != "image":
+            data[PASSES[name].socket] = (PASSES[name].components, array)
+    codec, _ = codec_for(settings.exr_codec)
+    with atomic_path(path) as tmp:
+        write_multilayer(tmp, layer, data, codec=codec, half=settings.color_depth == "16")
+    return path
+
+
 def set_format(settings, path):
     """Set image ``settings`` (a scene's ``render.image_settings``) to the format of
-    ``path``'s extension (:data:`FORMATS`); ValueError for an unknown one."""
+    ``path``'s extension (:data:`FORMATS`) or to a format name
+    (:data:`FORMAT_NAMES`, e.g. ``exr-multilayer``); ValueError for an unknown one."""
+    if path in FORMAT_NAMES:
+        if path == MULTILAYER:
+            compat.set_exr(settings, multilayer=True, codec="ZIP", depth="32")
+            return
+        path = FORMAT_NAMES[path]
     ext = os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
         raise ValueError(f"{path}: unknown output type {ext!r} (use {', '.join(FORMATS)})")
