@@ -1,7 +1,10 @@
 """The ``rtfx.render_passes`` operator: render the current frame or the scene's
 frame range with only the passes the scene's effect chain needs, apply the chain
 with the numpy core (afterimages carry across frames in order) and write each
-result to the scene's output path, in the scene's output format.
+result to the scene's output path, in the scene's output format (a multilayer EXR
+gets the finished frame as the view layer's Combined pass). Only the active view
+layer is rendered; the scene's own compositor tree is not run unless Keep
+Compositor is on (a report says so).
 
 In the UI it runs modally, one frame per timer event, with a progress bar; Esc
 cancels between frames. In the background (``blender -b``) it runs to the end
@@ -14,13 +17,15 @@ import os
 
 import bpy
 
+from . import compat
 from .core import pipeline
 from .passes import job, reduced
 
 
-def _plan(scene, animation):
+def _plan(scene, animation, keep_passes=False):
     """``(chain, frames, reduced spec or None)`` for ``scene``, or a ValueError saying
-    what is wrong."""
+    what is wrong (also an output folder that cannot be written); removes what
+    killed runs left."""
     chain = job.scene_chain(scene)
     pipeline.normalise(chain)
     if scene.camera is None:
@@ -32,13 +37,16 @@ def _plan(scene, animation):
     else:
         frames = [scene.frame_current]
     blend = os.path.realpath(bpy.data.filepath) if bpy.data.filepath else ""
-    for frame in frames:
-        path = scene.render.frame_path(frame=frame)
+    paths = [scene.render.frame_path(frame=frame) for frame in frames]
+    for path in paths:
         if blend and os.path.realpath(path) == blend:
             raise ValueError(f"output {path!r} would overwrite the .blend; change the output path")
     small = reduced.scene_spec(scene)
     if small is not None:
         reduced.collection_objects(scene, small.collection)
+    folders = job.output_folders(paths, keep_passes=keep_passes)
+    job.check_writable(folders)
+    job.remove_leftovers(folders)
     return chain, frames, small
 
 
@@ -57,20 +65,36 @@ class RTFX_OT_render_passes(bpy.types.Operator):
         name="Keep Passes", description="Also keep each frame's passes as passes/NAME.exr",
         default=False,
     )
+    keep_compositor: bpy.props.BoolProperty(
+        name="Keep Compositor",
+        description="Run the scene's own compositor tree first and the effects on its result "
+        "(otherwise the effects work on the raw render)",
+        default=False,
+    )
 
     def _start(self, context):
         try:
-            chain, frames, small = _plan(context.scene, self.animation)
+            chain, frames, small = _plan(context.scene, self.animation, self.keep_passes)
         except (ValueError, AttributeError, KeyError) as exc:
             self.report({"ERROR"}, f"RTFX: {exc}")
             return False
         scene = context.scene
+        keep = self.keep_compositor and compat.scene_compositor(scene) is not None
+        if keep and small is not None:
+            self.report({"ERROR"}, "RTFX: Keep Compositor does not go with a reduced-resolution "
+                        "buffer (it is blended into the raw render)")
+            return False
+        for note in (job.compositor_note(scene, self.keep_compositor, "Keep Compositor"),
+                     job.format_note(scene)):
+            if note:
+                self.report({"INFO"}, note.replace("rtfx: ", "RTFX: ", 1))
         self._frames = frames
         self._failed = []
         self._done = 0
         self._steps = job.frames(
             scene, chain, frames, lambda f: scene.render.frame_path(frame=f),
             view_layer=context.view_layer, keep_passes=self.keep_passes, reduced=small,
+            keep_compositor=keep,
         )
         return True
 

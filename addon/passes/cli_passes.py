@@ -25,8 +25,7 @@ def run(args):
 
 def _run(args):
     from ..core import pipeline
-    from .cli_render import compositor_notes
-    from .job import scene_chain
+    from .job import compositor_note, scene_chain
     from .scene_file import open_scene
 
     try:
@@ -38,7 +37,7 @@ def _run(args):
     for name, reasons in pipeline.needed_passes(chain).items():
         blender = PASSES[name].socket if name in PASSES else "?"
         print(f"{name} ({blender}): {'; '.join(reasons)}")
-    note = compositor_notes(scene, False)
+    note = compositor_note(scene, False)
     if note:
         print(note.replace("rtfx: ", "compositor: ", 1))
     return 0

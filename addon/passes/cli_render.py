@@ -144,20 +144,6 @@ def view_layers(scene, name):
     return [scene.view_layers[name]]
 
 
-def compositor_notes(scene, keep):
-    """What happens to the scene's own compositor tree, for the log ("" if nothing)."""
-    from .. import compat
-
-    tree = compat.scene_compositor(scene)
-    if tree is None:
-        return "rtfx: --keep-compositor: the scene has no compositor tree to run" if keep else ""
-    if keep:
-        return (f"rtfx: the scene's compositor tree {tree.name!r} runs first; the effects work "
-                "on its result")
-    return (f"rtfx: the scene's compositor tree {tree.name!r} is not run (the effects work on "
-            "the raw render passes); --keep-compositor runs it first")
-
-
 def run(args):
     # The scene's effect chain and its water live in RTFX properties and handlers.
     with registered():
@@ -167,6 +153,7 @@ def run(args):
 def _run(args):
     import bpy
 
+    from .. import compat
     from . import job
     from .scene_file import open_scene
 
@@ -224,13 +211,15 @@ def _run(args):
         raise UsageError(str(exc)) from None
     for path in job.remove_leftovers(folders):
         print(f"rtfx: removed {path} (left by a run that ended)")
-    for note in (compositor_notes(scene, args.keep_compositor), job.format_note(scene)):
+    for note in (job.compositor_note(scene, args.keep_compositor), job.format_note(scene)):
         if note:
             print(note)
     from ..camera import ignored_lens, lens_settings
 
     for line in ignored_lens(chain, lens_settings(scene)):
         print(f"rtfx: warning: {line}", file=sys.stderr)
+    # Without a tree of the scene's there is nothing to keep: the raw render it is.
+    keep_compositor = args.keep_compositor and compat.scene_compositor(scene) is not None
     first = frame_list[0]
     preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []
@@ -240,7 +229,7 @@ def _run(args):
         for result in job.frames(scene, chain, frame_list, lambda f, s=sub: path_of(f, s),
                                  preroll=preroll, view_layer=layer,
                                  keep_passes=args.keep_passes, skip_existing=args.skip_existing,
-                                 keep_compositor=args.keep_compositor, reduced=small):
+                                 keep_compositor=keep_compositor, reduced=small):
             print(result.line(), flush=True)
             if result.error:
                 failed.append((layer.name, result))

@@ -117,6 +117,21 @@ def layer_folder(name):
     return safe or "_"
 
 
+def compositor_note(scene, keep, option="--keep-compositor"):
+    """What happens to the scene's own compositor tree, for the log ("" if nothing);
+    ``option`` names the switch that keeps it."""
+    from .. import compat
+
+    tree = compat.scene_compositor(scene)
+    if tree is None:
+        return f"rtfx: {option}: the scene has no compositor tree to run" if keep else ""
+    if keep:
+        return (f"rtfx: the scene's compositor tree {tree.name!r} runs first; the effects work "
+                "on its result")
+    return (f"rtfx: the scene's compositor tree {tree.name!r} is not run (the effects work on "
+            f"the raw render passes); {option} runs it first")
+
+
 def format_note(scene):
     """What the output format changes, for the log ("" if nothing): a multilayer
     output's codec that RTFX writes as another."""
@@ -229,7 +244,7 @@ def check_writable(folders):
     for folder in folders:
         try:
             os.makedirs(folder, exist_ok=True)
-        except FileExistsError:
+        except (FileExistsError, NotADirectoryError):
             raise ValueError(f"output folder {folder!r}: a file is in the way") from None
         except OSError as exc:
             raise ValueError(f"output folder {folder!r}: cannot be created ({exc.strerror})") from None

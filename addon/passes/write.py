@@ -112,12 +112,10 @@ def set_format(settings, path):
     """Set image ``settings`` (a scene's ``render.image_settings``) to the format of
     ``path``'s extension (:data:`FORMATS`) or to a format name
     (:data:`FORMAT_NAMES`, e.g. ``exr-multilayer``); ValueError for an unknown one."""
-    if path in FORMAT_NAMES:
-        if path == MULTILAYER:
-            compat.set_exr(settings, multilayer=True, codec="ZIP", depth="32")
-            return
-        path = FORMAT_NAMES[path]
-    ext = os.path.splitext(path)[1].lower()
+    if path == MULTILAYER:
+        compat.set_exr(settings, multilayer=True, codec="ZIP", depth="32")
+        return
+    ext = FORMAT_NAMES.get(path) or os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
         raise ValueError(f"{path}: unknown output type {ext!r} (use {', '.join(FORMATS)})")
     file_format, depth, mode = FORMATS[ext]

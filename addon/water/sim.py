@@ -7,6 +7,14 @@ same sequence of rain draws and collider pushes, so it does not depend on how th
 frame was reached: playing, jumping ahead (the missing frames are simulated) or
 scrubbing back (replayed from the nearest kept state) give the bitwise same
 heights. Any setting change drops the cache.
+
+Memory stays flat whatever the frame: besides the flat start, at most
+:func:`keyframe_limit` states are kept (:data:`KEYFRAMES`, fewer for large grids so
+that they fit in :data:`KEYFRAME_BYTES`); storing one more drops the one stored
+longest ago. Reaching frame F therefore costs F - start steps from a fresh start
+(a render of frame 20000 in a new process simulates all 20000 frames; bake the
+water for farm renders of late frames), and going back to a frame older than
+every kept state replays from the flat start.
 """
 
 import bpy
@@ -22,6 +30,15 @@ _CACHES = {}
 _STATUS = {}
 
 EDGES = {"WRAP": "wrap", "CLOSED": "clamp"}
+#: Most kept states per plane (besides the flat start).
+KEYFRAMES = 32
+#: Most bytes of kept states per plane; large grids keep fewer (at least 2).
+KEYFRAME_BYTES = 256 << 20
+
+
+def keyframe_limit(rows, cols):
+    """How many states a ``rows`` x ``cols`` simulation keeps (two float32 grids each)."""
+    return max(2, min(KEYFRAMES, KEYFRAME_BYTES // (rows * cols * 8)))
 
 
 def grid_shape(obj, resolution):
@@ -75,8 +92,10 @@ class _Cache:
         self.watched = {obj.name, *(sh.name for sh in self.shapes)}
         self.depth = self._depth(s.start_frame)
         # Kept states only: the collider depths are recomputed from the keyframes
-        # on replay (the same computation, so the same numbers).
+        # on replay (the same computation, so the same numbers). In the order they
+        # were stored, so that the first non-start one is the one to drop.
         self.keyframes = {0: self.water.state()}
+        self.limit = keyframe_limit(rows, cols)
 
     def _depth(self, frame):
         if not self.shapes:
@@ -99,7 +118,10 @@ class _Cache:
             w.add_height(push.astype(np.float32))
             self.depth = depth
         if w.frame % st["interval"] == 0:
+            self.keyframes.pop(w.frame, None)  # stored again: now the newest
             self.keyframes[w.frame] = w.state()
+            while len(self.keyframes) > self.limit + 1:
+                del self.keyframes[next(f for f in self.keyframes if f)]
 
     def field(self, frame, *, cancel=None):
         """The Water at scene ``frame`` (frames before the start are flat)."""

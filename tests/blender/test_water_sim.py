@@ -251,3 +251,40 @@ def test_cells_stay_square_on_a_stretched_plane(bpy, plane, water):
     bpy.context.view_layer.update()
     ops.add_water(plane, bpy.context.scene)
     assert tuple(plane.rtfx_water.height_image.size) == (GRID, GRID // 2)  # (width, height)
+
+
+def test_the_cache_keeps_a_bounded_number_of_states_and_stays_exact(bpy, plane, water):
+    ops, sim = water
+    scene = bpy.context.scene
+    s = plane.rtfx_water
+    s.rain_rate, s.cache_interval = 3.0, 1
+    ops.add_water(plane, scene)
+    limit = sim.keyframe_limit(GRID, GRID)
+    assert limit == sim.KEYFRAMES  # a 64x64 grid is far below the byte budget
+
+    scene.frame_set(20 * limit)  # jump ahead: a state stored every frame on the way
+    cache = sim.cache(plane)
+    assert len(cache.keyframes) == limit + 1  # the flat start and the newest states
+    steps = 20 * limit - s.start_frame
+    assert sorted(cache.keyframes)[1:] == list(range(steps - limit + 1, steps + 1))
+    late = height_pixels(plane)
+    # Back before every kept state: replayed from the flat start, bitwise the same.
+    scene.frame_set(limit)
+    early = height_pixels(plane)
+    assert len(cache.keyframes) == limit + 1
+    scene.frame_set(20 * limit)
+    assert np.array_equal(late, height_pixels(plane))
+
+    sim.clear()
+    scene.frame_set(limit)
+    assert np.array_equal(early, height_pixels(plane))
+    assert not np.array_equal(early, late)
+
+
+def test_large_grids_keep_fewer_states_within_the_byte_budget(water):
+    _, sim = water
+    for rows, cols in ((64, 64), (2048, 2048), (8192, 8192), (1, 1)):
+        limit = sim.keyframe_limit(rows, cols)
+        assert 2 <= limit <= sim.KEYFRAMES
+        assert limit == 2 or limit * rows * cols * 8 <= sim.KEYFRAME_BYTES
+    assert sim.keyframe_limit(2048, 2048) == 8  # 32 MiB a state, 256 MiB in all
