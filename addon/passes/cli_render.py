@@ -15,6 +15,13 @@ way, so a chunked or resumed run writes the frames an uninterrupted run would. O
 after the others finish, and the failures are listed at the end.
 SCENE ``-`` (or omitted) is the file already open in Blender; ``--scene NAME``
 renders another scene of the file than its active one.
+
+The active view layer is rendered (``--view-layer NAME`` another, ``all`` each in
+turn into its own subfolder), the other layers off. The scene's compositor tree is
+not run unless ``--keep-compositor``. ``--format`` replaces the scene's output
+format; a multilayer EXR gets the finished frame as the layer's Combined pass.
+Output folders are tested for writing before the first frame (exit 2), and what
+killed runs left there and in the temporary directory is removed.
 """
 
 import os
