@@ -87,11 +87,23 @@ def run(*args, tmpdir=None, preexec=None, timeout=300):
                           capture_output=True, text=True, timeout=timeout, preexec_fn=preexec)
 
 
-def _passes(bpy, path, names):
-    from addon.passes.read import read_exr_header, split_exr
+def _layers(path):
+    """``{view layer: {pass, ...}}`` of a Blender multilayer EXR (channels are named
+    ``Layer.Pass.C``), and its channel names in file order."""
+    from addon.passes.exr_check import check
 
-    header = read_exr_header(str(path))
-    return header, split_exr(str(path), names)
+    names = [n for part in check(str(path)).parts for n in part.channel_names()]
+    out = {}
+    for name in names:
+        layer, _, rest = name.partition(".")
+        out.setdefault(layer, set()).add(rest.rpartition(".")[0])
+    return out, names
+
+
+def _passes(bpy, path, names, layer=""):
+    from addon.passes.read import split_exr
+
+    return _layers(path), split_exr(str(path), names, layer=layer)
 
 
 def _max_lum(image):
@@ -105,15 +117,14 @@ def test_the_active_view_layer_alone_is_rendered_into_a_multilayer_frame(bpy, la
     proc = run("render", layered, "--frame", 2, "--effects", "dof", "--set",
                "dof.focus_distance=6", "--keep-passes", "-o", out, tmpdir=temp)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    header, frame = _passes(bpy, out / "tiny_0002.exr", ["image", "depth"])
+    (layers, channels), frame = _passes(bpy, out / "tiny_0002.exr", ["image", "depth"])
     # The finished frame: the active layer's Combined (half, as the scene asks) and Depth.
-    assert header.channels == [f"Beta.Combined.{c}" for c in "ABGR"] + ["Beta.Depth.Z"]
+    assert channels == [f"Beta.Combined.{c}" for c in "ABGR"] + ["Beta.Depth.Z"]
     assert _max_lum(frame["image"]) < LAMP_LUM  # Beta does not see the lamp
     assert np.all(np.isfinite(frame["image"])) and frame["image"][..., :3].max() > 0.01
     # The passes render held that layer only, and only what DOF needs.
-    kept, _ = _passes(bpy, out / "passes" / "tiny_0002.exr", ["image"])
-    assert set(kept.passes()) == {"Beta"}
-    assert kept.passes()["Beta"] == {"Combined", "Depth"}
+    kept, _ = _layers(out / "passes" / "tiny_0002.exr")
+    assert kept == {"Beta": {"Combined", "Depth"}}
     assert sorted(os.listdir(out)) == ["passes", "tiny_0002.exr"]
     assert os.listdir(temp) == []  # no frame folder left behind
 
@@ -126,8 +137,8 @@ def test_a_named_layer_and_the_multilayer_frame_holds_the_processed_image(bpy, l
     assert multi.returncode == 0 and single.returncode == 0, multi.stderr[-2000:] + single.stderr
     from addon.passes.read import load_pixels
 
-    header, frame = _passes(bpy, tmp_path / "m" / "tiny_0002.exr", ["image"])
-    assert set(header.passes()) == {"Alpha"}
+    (layers, _), frame = _passes(bpy, tmp_path / "m" / "tiny_0002.exr", ["image"])
+    assert set(layers) == {"Alpha"}
     reference = load_pixels(str(tmp_path / "s" / "tiny_0002.exr"))
     image = frame["image"]
     assert _max_lum(reference) > LAMP_LUM  # Alpha sees the lamp
@@ -142,8 +153,8 @@ def test_view_layer_all_writes_one_sequence_per_layer(bpy, layered, tmp_path):
     assert len(frame_lines(proc.stdout)) == 3
     assert sorted(os.listdir(tmp_path)) == sorted(LAYERS)
     for name in LAYERS:
-        header, frame = _passes(bpy, tmp_path / name / "tiny_0002.exr", ["image"])
-        assert set(header.passes()) == {name}
+        (layers, _), frame = _passes(bpy, tmp_path / name / "tiny_0002.exr", ["image"])
+        assert set(layers) == {name}
         assert (_max_lum(frame["image"]) > LAMP_LUM) == (name == "Alpha")
 
 
@@ -281,18 +292,20 @@ def test_leftovers_of_ended_runs_are_removed_and_those_of_live_ones_kept(bpy, ti
     dead = mine.replace(str(os.getpid()), str(_dead_pid()), 1)
     other_host = "4242-00000000-"
     old = time.time() - 2 * STALE_AGE
+    # Folders of EXRs decoded through Blender carry no owner: judged by age alone.
     stale = [out / f"{TMP_PREFIX}{dead}a.exr", temp / f"rtfx-frame-{dead}b",
-             temp / f"rtfx-split-{dead}c", out / f"{TMP_PREFIX}{other_host}old.exr"]
+             temp / "rtfx-exr-c", out / f"{TMP_PREFIX}{other_host}old.exr"]
     live = [out / f"{TMP_PREFIX}{mine}d.exr", temp / f"rtfx-frame-{mine}e",
             out / f"{TMP_PREFIX}{other_host}new.exr", temp / f"rtfx-demo-{dead}f",
-            out / "notes.txt"]
+            temp / "rtfx-exr-g", out / "notes.txt"]
     for path in stale + live:
-        if "rtfx-frame" in path.name or "rtfx-split" in path.name or "demo" in path.name:
+        if path.parent == temp:
             path.mkdir()
             (path / "passes_000001.exr").write_bytes(b"v/1\x01")
         else:
             path.write_bytes(b"partial")
-    os.utime(out / f"{TMP_PREFIX}{other_host}old.exr", (old, old))
+    for path in (out / f"{TMP_PREFIX}{other_host}old.exr", temp / "rtfx-exr-c"):
+        os.utime(path, (old, old))
     proc = run("render", tiny, "--frame", 1, "--effects", "", "-o", out, tmpdir=temp)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert [p for p in stale if p.exists()] == []
@@ -348,11 +361,11 @@ def test_the_operator_renders_the_active_layer_into_the_multilayer_output(operat
     scene.render.filepath = str(tmp_path / "out" / "f_####")
     scene.frame_current = 2
     assert bpy.ops.rtfx.render_passes(keep_passes=True) == {"FINISHED"}
-    header, frame = _passes(bpy, tmp_path / "out" / "f_0002.exr", ["image", "depth"])
-    assert set(header.passes()) == {"Beta"} and header.passes()["Beta"] == {"Combined", "Depth"}
+    (layers, _), frame = _passes(bpy, tmp_path / "out" / "f_0002.exr", ["image", "depth"])
+    assert layers == {"Beta": {"Combined", "Depth"}}
     assert _max_lum(frame["image"]) < LAMP_LUM
-    kept, _ = _passes(bpy, tmp_path / "out" / "passes" / "f_0002.exr", ["image"])
-    assert set(kept.passes()) == {"Beta"}
+    kept, _ = _layers(tmp_path / "out" / "passes" / "f_0002.exr")
+    assert set(kept) == {"Beta"}
     # The other layers are on again, as the user had them.
     assert all(layer.use for layer in scene.view_layers)
     # An output folder with a file in the way: cancelled before rendering, reported
