@@ -32,6 +32,8 @@ class FrameResult:
     frame: int
     path: str
     render_seconds: float = 0.0
+    passes_seconds: float | None = 0.0  # writing the passes EXR (None: within the render)
+    read_seconds: float = 0.0  # reading it back
     post_seconds: float = 0.0
     write_seconds: float = 0.0
     error: str = ""
@@ -39,18 +41,19 @@ class FrameResult:
     history: bool = False  # rendered only to feed the afterimage, not written
 
     def line(self):
-        """One line for logs: frame, render time, post time."""
+        """One line for logs: frame, and the seconds of every step (the render, writing
+        the passes EXR, reading it back, the effects, writing the result)."""
         if self.skipped:
             return f"frame {self.frame}: skipped, {self.path} exists"
         if self.error:
             return f"frame {self.frame}: FAILED: {self.error}"
+        passes = ("passes file in the render" if self.passes_seconds is None
+                  else f"passes file {self.passes_seconds:.3f} s")
+        steps = (f"render {self.render_seconds:.2f} s, {passes}, "
+                 f"read {self.read_seconds:.3f} s, post {self.post_seconds:.3f} s")
         if self.history:
-            return (f"frame {self.frame}: afterimage history only (not written), render "
-                    f"{self.render_seconds:.2f} s, post {self.post_seconds:.3f} s")
-        return (
-            f"frame {self.frame}: render {self.render_seconds:.2f} s, "
-            f"post {self.post_seconds:.3f} s, write {self.write_seconds:.3f} s -> {self.path}"
-        )
+            return f"frame {self.frame}: afterimage history only (not written), {steps}"
+        return f"frame {self.frame}: {steps}, write {self.write_seconds:.3f} s -> {self.path}"
 
 
 def new_afterimage(chain):
@@ -206,10 +209,12 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
                 render = functools.partial(render_frame_reduced, spec=reduced)
             # RTFX blurs the pinhole frame: the camera's own depth of field off; the
             # kept passes carry the camera in their header for a later apply.
+            times = {}
             with own_dof_off(scene, chain), stamped_camera(scene):
                 passes, exr, result.render_seconds = render(
-                    scene, frame, names, folder, view_layer=view_layer
+                    scene, frame, names, folder, view_layer=view_layer, times=times
                 )
+            result.passes_seconds, result.read_seconds = times["passes_file"], times["read"]
             started = time.perf_counter()
             lens_chain = chain_with_camera(chain, scene)  # at this frame: lenses animate
             image = pipeline.run(lens_chain, passes, afterimage=afterimage, extra=extra)

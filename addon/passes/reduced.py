@@ -99,15 +99,17 @@ def render_layer(scene, frame, objects, scale, folder, *, view_layer=None):
     return passes["image"], seconds
 
 
-def render_frame_reduced(scene, frame, names, folder, *, spec, view_layer=None):
+def render_frame_reduced(scene, frame, names, folder, *, spec, view_layer=None, times=None):
     """:func:`addon.passes.render.render_frame` with the collection of ``spec``
     rendered small and blended in: returns ``(passes, exr_path, seconds)`` where
-    ``passes["image"]`` is the blended frame and seconds covers both renders."""
+    ``passes["image"]`` is the blended frame and seconds covers both renders;
+    ``times`` as for ``render_frame`` (the main render's steps)."""
     objects = collection_objects(scene, spec.collection)
     wanted = list(dict.fromkeys([*names, *spec.extra_passes()]))
     hidden = [(o, "visible_camera", False) for o in objects]
     with _changed(hidden):
-        passes, exr, main_s = render_frame(scene, frame, wanted, folder, view_layer=view_layer)
+        passes, exr, main_s = render_frame(scene, frame, wanted, folder, view_layer=view_layer,
+                                           times=times)
     layer, layer_s = render_layer(scene, frame, objects, spec.settings["scale"], folder,
                                   view_layer=view_layer)
     s = spec.settings

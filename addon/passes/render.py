@@ -53,7 +53,8 @@ def saved_output(scene):
             setattr(render, key, value)
 
 
-def render_frame(scene, frame, names, folder, *, view_layer=None, keep_compositor=False):
+def render_frame(scene, frame, names, folder, *, view_layer=None, keep_compositor=False,
+                 times=None):
     """Render ``frame`` of ``scene`` with exactly the chain passes ``names`` and
     return ``(passes, exr_path, seconds)``: the arrays by pass name, the
     multilayer EXR they came from (inside ``folder``) and the render time in s.
@@ -63,7 +64,14 @@ def render_frame(scene, frame, names, folder, *, view_layer=None, keep_composito
     view layer's other passes the tree reads stay on); otherwise compositing is
     off and ``image`` is the raw Combined pass. The file Blender wrote is checked
     to be whole before it is read: a write that failed (a full disk) raises
-    RuntimeError saying so instead of handing a partial file to the EXR reader."""
+    RuntimeError saying so instead of handing a partial file to the EXR reader.
+
+    Without the compositor the render and the writing of its passes file are two
+    steps (the Render Result saved with the same multilayer EXR settings writes
+    the same file as ``write_still``), so each gets its figure: ``times`` (a dict),
+    when given, receives ``render``, ``passes_file`` (writing the EXR; None when
+    the compositor runs, which writes it within the render) and ``read`` (reading
+    it back with numpy), in seconds."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -76,21 +84,48 @@ def render_frame(scene, frame, names, folder, *, view_layer=None, keep_composito
         render.filepath = path
         scene.frame_set(frame)
         started = time.perf_counter()
-        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+        bpy.ops.render.render(write_still=keep_compositor, scene=scene.name,
+                              layer=view_layer.name)
         seconds = time.perf_counter() - started
+        saved = None
+        if not keep_compositor:
+            saved = _save_passes(bpy, scene, path, folder)
     if not os.path.isfile(path):
         raise RuntimeError(f"frame {frame}: the render wrote no file")
     try:
         exr = check(path)
     except ValueError as exc:
-        free = shutil.disk_usage(folder).free
-        raise RuntimeError(f"writing the passes file failed ({exc}; {free} bytes free "
-                           f"in {folder})") from None
+        raise _write_failed(exc, folder) from None
+    started = time.perf_counter()
     names = list(names)
     if not keep_compositor:
-        return split_exr(path, names, layer=view_layer.name, header=exr), path, seconds
-    passes = split_exr(path, ["image"], layer=COMPOSITE_LAYER, header=exr)
-    rest = [n for n in names if n != "image"]
-    if rest:
-        passes.update(split_exr(path, rest, layer=view_layer.name, header=exr))
+        passes = split_exr(path, names, layer=view_layer.name, header=exr)
+    else:
+        passes = split_exr(path, ["image"], layer=COMPOSITE_LAYER, header=exr)
+        rest = [n for n in names if n != "image"]
+        if rest:
+            passes.update(split_exr(path, rest, layer=view_layer.name, header=exr))
+    if times is not None:
+        times.update(render=seconds, passes_file=saved, read=time.perf_counter() - started)
     return passes, path, seconds
+
+
+def _write_failed(exc, folder):
+    free = shutil.disk_usage(folder).free
+    return RuntimeError(f"writing the passes file failed ({exc}; {free} bytes free in {folder})")
+
+
+def _save_passes(bpy, scene, path, folder):
+    """Save the Render Result as the passes file ``path``; returns the seconds."""
+    result = bpy.data.images.get("Render Result")
+    if result is None:
+        raise RuntimeError("the render left no Render Result")
+    started = time.perf_counter()
+    try:
+        result.save_render(path, scene=scene)
+    except RuntimeError as exc:
+        raise _write_failed(exc, folder) from None
+    saved = time.perf_counter() - started
+    # The line Blender's write_still logs, which farm logs and tools look for.
+    print(f"Saved: '{path}' ({saved:.3f} s)", flush=True)
+    return saved
