@@ -463,16 +463,35 @@ def _half_size(height, width):
     return max(1, round(height / 2)), max(1, round(width / 2))
 
 
+#: Output rows per band of the exact halving in :func:`_downsample`.
+HALVE_BAND = 16
+
+
 def _downsample(arr, height, width):
-    """Area downsample; the exact halving of even sizes takes a faster path."""
+    """Area downsample; the exact halving of even sizes takes a faster path: band by
+    band of rows, the even and odd columns are first gathered as whole pixels into
+    contiguous arrays, then ``((a00 + a10) + a01) + a11) / 4`` runs on whole rows."""
     h, w = arr.shape[:2]
-    if (h, w) == (2 * height, 2 * width):
-        out = arr[0::2, 0::2] + arr[1::2, 0::2]
-        out += arr[0::2, 1::2]
-        out += arr[1::2, 1::2]
-        out *= np.float32(0.25)
-        return out
-    return area_downsample(arr, height, width)
+    if (h, w) != (2 * height, 2 * width):
+        return area_downsample(arr, height, width)
+    arr = np.ascontiguousarray(arr)
+    out = np.empty((height, width) + arr.shape[2:], np.float32)
+    pixels = _pixels(arr)
+
+    def work(r0):
+        r1 = min(height, r0 + HALVE_BAND)
+        rows = pixels[2 * r0 : 2 * r1]
+        even = np.ascontiguousarray(rows[:, 0::2]).view(np.float32).reshape(
+            (2 * (r1 - r0), width) + arr.shape[2:])
+        odd = np.ascontiguousarray(rows[:, 1::2]).view(np.float32).reshape(even.shape)
+        band = out[r0:r1]
+        np.add(even[0::2], even[1::2], out=band)
+        band += odd[0::2]
+        band += odd[1::2]
+        band *= np.float32(0.25)
+
+    run_bands(work, range(0, height, HALVE_BAND))
+    return out
 
 
 def _pixels(arr):
@@ -577,13 +596,16 @@ def level_weight(radius, j):
 
 def _weighted(image, weight):
     """The premultiplied pair ``(image * weight, weight)``; RGB and weight share one
-    RGBA buffer so that one blur pass serves both."""
-    if image.shape[2] == 3:
-        out = np.empty(image.shape[:2] + (4,), np.float32)
-        np.multiply(image, weight[..., None], out=out[..., :3])
+    RGBA buffer so that one blur pass serves both. One channel at a time: a
+    broadcast over an inner axis of 3 or 4 runs numpy's slowest loops."""
+    channels = image.shape[2]
+    out = np.empty(image.shape[:2] + (4 if channels == 3 else channels,), np.float32)
+    for c in range(channels):
+        np.multiply(image[..., c], weight, out=out[..., c])
+    if channels == 3:
         out[..., 3] = weight
         return out, None
-    return image * weight[..., None], weight
+    return out, weight
 
 
 def _blur_pair(pair, passes):
@@ -595,7 +617,10 @@ def _normalised(pair):
     colour, weight = pair
     if weight is None:
         colour, weight = colour[..., :3], colour[..., 3]
-    return colour / weight[..., None]
+    out = np.empty(colour.shape, np.float32)
+    for c in range(colour.shape[2]):  # one channel at a time (see _weighted)
+        np.divide(colour[..., c], weight, out=out[..., c])
+    return out
 
 
 class _Levels:
@@ -632,9 +657,14 @@ def _expand(t):
 
 
 def _mix_into(b, a, t):
-    """``a + (b - a) * t`` computed in ``b``'s memory."""
+    """``a + (b - a) * t`` computed in ``b``'s memory (a 2-D ``t`` one channel at a
+    time: see :func:`_weighted`)."""
     b -= a
-    b *= _expand(t)
+    if t.ndim == 2 and b.ndim == 3:
+        for c in range(b.shape[2]):
+            b[..., c] *= t
+    else:
+        b *= _expand(t)
     b += a
     return b
 
