@@ -140,7 +140,7 @@ def level_rows(image, *, environment, repeats):
 
 
 def run(quick=False):
-    size = (32, 64) if quick else (128, 256)
+    size = (32, 64) if quick else (64, 128)
     env = environment(*size)
     repeats = 3 if quick else 7
     rows = level_rows(env, environment=True, repeats=repeats)
