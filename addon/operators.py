@@ -20,6 +20,7 @@ import bpy
 from . import compat
 from .core import pipeline
 from .passes import job, reduced
+from .passes.scene_file import missing_files
 
 
 def _plan(scene, animation, keep_passes=False):
@@ -88,6 +89,8 @@ class RTFX_OT_render_passes(bpy.types.Operator):
                      job.format_note(scene)):
             if note:
                 self.report({"INFO"}, note.replace("rtfx: ", "RTFX: ", 1))
+        for line in missing_files():
+            self.report({"WARNING"}, f"RTFX: {line}")
         self._frames = frames
         self._failed = []
         self._done = 0

@@ -162,7 +162,7 @@ def _run(args):
 
     from .. import compat
     from . import job
-    from .scene_file import open_scene
+    from .scene_file import missing_files, open_scene
 
     frame_list, chunk, size = check_arguments(args)
     try:
@@ -221,6 +221,8 @@ def _run(args):
     for note in (job.compositor_note(scene, args.keep_compositor), job.format_note(scene)):
         if note:
             print(note)
+    for line in missing_files():
+        print(f"rtfx: warning: {line}; the frames render without them", file=sys.stderr)
     from ..camera import ignored_lens, lens_settings
 
     for line in ignored_lens(chain, lens_settings(scene)):

@@ -42,3 +42,27 @@ def open_scene(path, name=""):
         raise ValueError(f"--scene: {path!r} has no scene {name!r} (scenes: {known})")
     return scene
 
+
+
+def missing_files(limit=5):
+    """Lines naming the files the open .blend refers to but that are not there:
+    linked libraries and image files (not packed). Blender renders on without them
+    (linked data missing, images pink or black), so a render should say so."""
+    import bpy
+
+    def absent(path, block):
+        full = bpy.path.abspath(path, library=getattr(block, "library", None))
+        return bool(path) and not os.path.exists(full)
+
+    lines = []
+    libraries = [lib.filepath for lib in bpy.data.libraries if absent(lib.filepath, None)]
+    images = [img.filepath for img in bpy.data.images
+              if img.source in {"FILE", "SEQUENCE", "MOVIE", "TILED"} and img.packed_file is None
+              and absent(img.filepath, img)]
+    for what, paths in (("linked library", libraries), ("image file", images)):
+        if paths:
+            shown = ", ".join(repr(p) for p in paths[:limit])
+            more = f" and {len(paths) - limit} more" if len(paths) > limit else ""
+            lines.append(f"{len(paths)} {what}{'s' if len(paths) > 1 else ''} missing: "
+                         f"{shown}{more}")
+    return lines

@@ -374,3 +374,20 @@ def test_the_operator_renders_the_active_layer_into_the_multilayer_output(operat
     scene.render.filepath = str(tmp_path / "blocked" / "f_####")
     with pytest.raises(RuntimeError, match="a file is in the way"):
         bpy.ops.rtfx.render_passes()
+
+
+REALBLEND = "/work/shared/realfiles/blend"
+
+
+@pytest.mark.skipif(not os.path.isdir(REALBLEND), reason="third-party scenes not present")
+def test_third_party_scenes_render_or_say_what_is_wrong(bpy, tmp_path):
+    quick = ["--frame", 1, "--samples", 1, "--resolution", "16x16", "--effects", ""]
+    # A glTF test scene linking a library and an HDR that are not shipped with it.
+    linked = run("render", f"{REALBLEND}/gltf_03_animated_cube.blend", *quick, "-o", tmp_path / "a")
+    assert linked.returncode == 0, linked.stderr[-2000:]
+    assert "1 linked library missing: '//../pbr_node/glTF2.blend'" in linked.stderr
+    assert "1 image file missing: '//../environments/field.hdr'" in linked.stderr
+    # No camera: refused before anything renders.
+    lens = run("render", f"{REALBLEND}/gltf_00_scene_export.blend", *quick, "-o", tmp_path / "b")
+    assert lens.returncode == 2 and "has no camera" in lens.stderr
+    assert not (tmp_path / "b").exists()
