@@ -221,6 +221,10 @@ def _run(args):
     for note in (job.compositor_note(scene, args.keep_compositor), job.format_note(scene)):
         if note:
             print(note)
+    for layer in layers:
+        if not layer.use:
+            print(f"rtfx: view layer {layer.name!r} has Use for Rendering off; it is rendered "
+                  "all the same (--view-layer picks another)")
     for line in missing_files():
         print(f"rtfx: warning: {line}; the frames render without them", file=sys.stderr)
     from ..camera import ignored_lens, lens_settings

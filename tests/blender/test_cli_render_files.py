@@ -146,6 +146,28 @@ def test_a_named_layer_and_the_multilayer_frame_holds_the_processed_image(bpy, l
     assert np.all(np.abs(image - reference) <= HALF_REL * np.abs(reference) + 1e-6)
 
 
+@pytest.mark.parametrize("fmt, ext, magic", [
+    ("png", "png", b"\x89PNG"), ("jpeg", "jpg", b"\xff\xd8\xff"), ("tiff", "tif", b"II*\x00"),
+    ("exr", "exr", b"\x76\x2f\x31\x01"),
+])
+def test_format_replaces_the_scene_s_multilayer_output(bpy, layered, tmp_path, fmt, ext, magic):
+    proc = run("render", layered, "--frame", 2, "--view-layer", "Alpha", "--effects", "",
+               "--format", fmt, "-o", tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert os.listdir(tmp_path) == [f"tiny_0002.{ext}"]
+    path = tmp_path / f"tiny_0002.{ext}"
+    assert path.read_bytes()[: len(magic)] == magic
+    if fmt == "exr":  # single-layer: root channels, no view layer
+        from addon.passes.exr_check import check
+
+        assert check(str(path)).parts[0].channel_names() == list("ABGR")
+    image = bpy.data.images.load(str(path))
+    try:
+        assert tuple(image.size) == (96, 54)
+    finally:
+        bpy.data.images.remove(image)
+
+
 def test_view_layer_all_writes_one_sequence_per_layer(bpy, layered, tmp_path):
     proc = run("render", layered, "--frame", 2, "--view-layer", "all", "--effects", "",
                "-o", tmp_path)
