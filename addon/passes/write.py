@@ -78,9 +78,38 @@ def write_image(pixels, path, scene):
         image.pixels.foreach_set(np.ascontiguousarray(pixels).ravel())
         with atomic_path(path) as tmp:
             image.save_render(tmp, scene=scene)
+            check_complete(tmp, scene.render.image_settings.file_format, name=path)
     finally:
         bpy.data.images.remove(image)
     return path
+
+
+#: How a whole file of a format ends. Blender reports a PNG or JPEG it could not
+#: finish (a full disk) as saved, so the end is looked at before the rename.
+_ENDINGS = {"PNG": b"IEND\xaeB`\x82", "JPEG": b"\xff\xd9"}
+
+
+def check_complete(path, file_format, *, name=None):
+    """Raise OSError naming ``name`` (default ``path``) when the file Blender just
+    wrote at ``path`` in ``file_format`` is empty or cut short."""
+    from .exr_check import check
+
+    name = name or path
+    size = os.path.getsize(path)
+    problem = "" if size else "the file is empty"
+    end = _ENDINGS.get(file_format)
+    if end and size:
+        with open(path, "rb") as f:
+            f.seek(max(0, size - len(end)))
+            if f.read() != end:
+                problem = f"the file stops at {size} bytes, before its end"
+    elif file_format == "OPEN_EXR" and size:
+        try:
+            check(path)
+        except ValueError as exc:
+            problem = str(exc).replace(path, "the file")
+    if problem:
+        raise OSError(f"writing {name} failed: {problem} (is the disk full?)")
 
 
 def write_frame(pixels, path, scene, *, layer="ViewLayer", passes=None):

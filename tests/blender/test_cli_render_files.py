@@ -413,3 +413,39 @@ def test_third_party_scenes_render_or_say_what_is_wrong(bpy, tmp_path):
     lens = run("render", f"{REALBLEND}/gltf_00_scene_export.blend", *quick, "-o", tmp_path / "b")
     assert lens.returncode == 2 and "has no camera" in lens.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_a_disk_that_fills_while_the_frame_is_written_fails_the_frame(bpy, tiny, tmp_path):
+    # Blender reports a PNG it could not finish as saved: the end of the file tells.
+    small = _full_disk(tmp_path / "small")  # 64 KiB; the PNG of the frame is about 7 KB
+    if small is None:
+        pytest.skip("needs root to mount a small file system")
+    try:
+        (small / "filler").write_bytes(b"\0" * (60 << 10))
+        proc = run("render", tiny, "--frame", 2, "--effects", "", "--format", "png",
+                   "-o", small / "o")
+        left = sorted(os.listdir(small / "o"))
+    finally:
+        subprocess.run(["umount", str(small)], check=True)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "writing" in proc.stderr and "tiny_0002.png failed" in proc.stderr
+    assert left == []  # neither a partial frame nor its temporary file
+
+
+@pytest.mark.parametrize("ext", [".png", ".jpg", ".exr"])
+def test_a_written_file_cut_short_is_found(bpy, tmp_path, ext):
+    from addon.passes.write import FORMATS, check_complete, output_scene, remove_scene, write_image
+
+    scene = output_scene(str(tmp_path / f"f{ext}"))
+    try:
+        rng = np.random.default_rng(3)
+        write_image(rng.random((20, 30, 4), np.float32), str(tmp_path / f"f{ext}"), scene)
+    finally:
+        remove_scene(scene)
+    data = (tmp_path / f"f{ext}").read_bytes()
+    fmt = FORMATS[ext][0]
+    check_complete(str(tmp_path / f"f{ext}"), fmt)
+    for size in (0, 8, len(data) // 2, len(data) - 1):
+        (tmp_path / "cut").write_bytes(data[:size])
+        with pytest.raises(OSError, match="failed"):
+            check_complete(str(tmp_path / "cut"), fmt, name="frame")
