@@ -31,6 +31,14 @@ HEADLINE_LEVEL = 3
 #: Rotation per frame in texels of level 0 (a fraction of a texel).
 STEP = 0.3
 
+#: Point samples per texel and axis of the rotating environment: enough that level 0
+#: itself hardly changes as its hard-edged lights cross sample positions.
+FLICKER_SUPERSAMPLE = 16
+
+#: Window stripes round the horizon (light and dark pairs): 2.7 texels a pair at 128
+#: columns, so level 0 of the test sizes holds them without aliasing.
+STRIPES = 48
+
 #: The procedural environment's small lights: (longitude, latitude) in degrees,
 #: radiance, angular radius in degrees.
 LIGHTS = ((40.0, 25.0, 400.0, 0.6), (130.0, 8.0, 60.0, 1.2), (250.0, 45.0, 2000.0, 0.4),
@@ -48,7 +56,7 @@ def environment(height, width, *, rotation=0.0, supersample=4):
     lon = u * 2.0 * math.pi
     la, lo = np.meshgrid(lat, lon, indexing="ij")
     sky = np.where(la > 0, 0.3 + 0.7 * np.sin(la), 0.08)[..., None] * np.array([0.5, 0.7, 1.0])
-    stripes = ((np.floor(lo / (2 * math.pi) * 96) % 2 == 0) & (la < 0.12) & (la > 0.0))
+    stripes = ((np.floor(lo / (2 * math.pi) * STRIPES) % 2 == 0) & (la < 0.12) & (la > 0.0))
     img = sky + stripes[..., None] * np.array([3.0, 2.4, 1.2])
     d = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], -1)
     for lon_deg, lat_deg, radiance, radius_deg in LIGHTS:
@@ -79,6 +87,12 @@ def flicker(level, *, frames=8, size=(64, 128), view=(32, 64), spread=1.0):
     """Flicker of a blurry reflection that uses mip ``level`` (see the module
     docstring): ``{"box": ..., "gloss": ..., "box_err": ..., "gloss_err": ...}``, the
     flicker and the mean relative RMS error against the ideal frames."""
+    return flicker_frames(level, frames=frames, size=size, view=view, spread=spread)[0]
+
+
+def flicker_frames(level, *, frames=8, size=(64, 128), view=(32, 64), spread=1.0):
+    """:func:`flicker`'s figures and the frames themselves: ``(figures, {"ideal": R,
+    "box": M, "gloss": M})`` with arrays ``(frames, rows, columns, 3)``."""
     h, w = size
     dirs = view_directions(*view)
     u = (np.arange(view[1]) + 0.5) / view[1]
@@ -88,7 +102,7 @@ def flicker(level, *, frames=8, size=(64, 128), view=(32, 64), spread=1.0):
     seen = {"box": [], "gloss": []}
     ideal = []
     for t in range(frames):
-        env = environment(h, w, rotation=t * STEP)
+        env = environment(h, w, rotation=t * STEP, supersample=FLICKER_SUPERSAMPLE)
         ideal.append(gloss.blur_at(env, dirs, sigma))
         for name, d in (("box", 0.0), ("gloss", spread)):
             mips = gloss.gloss_mips(env, level + 1, spread=d, environment=True)
@@ -102,7 +116,66 @@ def flicker(level, *, frames=8, size=(64, 128), view=(32, 64), spread=1.0):
         out[name] = math.sqrt(float(np.mean(extra ** 2))) / norm
         out[f"{name}_err"] = float(np.mean([rel_rms(a, b) for a, b in zip(m, ideal,
                                                                           strict=True)]))
-    return out
+    return out, {"ideal": ideal, **{k: np.array(v) for k, v in seen.items()}}
+
+
+def plot_flicker(path, *, level=4, frames=24):
+    """Write a figure of the flicker test: the luminance of the view pixel where box
+    mips jump most, frame by frame, for the ideal blur, box mips and gloss mips.
+    Returns the path, or "" without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return ""
+    from ..atomic import atomic_path
+
+    figures, seen = flicker_frames(level, frames=frames)
+    lum = {k: v @ np.array([0.2126, 0.7152, 0.0722]) for k, v in seen.items()}
+    # The pixel whose ideal value changes most as the environment turns (an edge or a
+    # light passing by): where flicker shows.
+    moving = lum["ideal"].std(axis=0)
+    r, c = np.unravel_index(int(np.argmax(moving)), moving.shape)
+    fig, ax = plt.subplots(figsize=(7, 3.6), dpi=110)
+    t = np.arange(frames) * STEP
+    for name, style in (("ideal", "k-"), ("box", "C3.-"), ("gloss", "C0.-")):
+        label = name if name == "ideal" else (
+            f"{name} mips (flicker {figures[name]:.3f})")
+        ax.plot(t, lum[name][:, r, c], style, label=label)
+    ax.set_xlabel("rotation of the environment (texels of level 0)")
+    ax.set_ylabel("luminance of one reflected pixel")
+    ax.set_title(f"Blurry reflection from mip level {level} while the environment turns")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    """``python -m addon.bench.gloss -o FOLDER``: write ``gloss_flicker.png`` there."""
+    import argparse
+    import os
+
+    parser = argparse.ArgumentParser(prog="python -m addon.bench.gloss",
+                                     description=main.__doc__)
+    parser.add_argument("-o", "--output", required=True, help="folder for the figure")
+    args = parser.parse_args(argv)
+    path = plot_flicker(os.path.join(args.output, "gloss_flicker.png"))
+    print(path or "matplotlib is not installed: no figure")
+    return 0 if path else 1
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
 
 
 def level_rows(image, *, environment, repeats):

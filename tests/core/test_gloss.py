@@ -25,8 +25,8 @@ RESOLUTION_REL = 0.03
 #: A bright meridian near the poles against the sphere's ideal blur, relative RMS.
 POLAR_REL = 0.3
 #: Flicker of a blurry reflection (level 3, environment rotating 0.3 texel per frame):
-#: gloss mips must flicker at most this fraction of box mips' (measured 0.54).
-FLICKER_RATIO = 0.7
+#: gloss mips must flicker at most this fraction of box mips' (measured 0.22).
+FLICKER_RATIO = 0.5
 
 
 def noisy(h, w, c=3, seed=1):
