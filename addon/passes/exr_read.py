@@ -101,7 +101,9 @@ def _to_float(rows, pixel_type, w):
 def _unpredict(packed):
     """Undo OpenEXR's delta predictor and byte split (ZIP, RLE)."""
     d = np.frombuffer(packed, np.uint8)
-    t = ((np.cumsum(d.astype(np.int64) - 128) + 128) & 0xFF).astype(np.uint8)
+    e = d.copy()
+    e[1:] -= np.uint8(128)  # wraps mod 256, as the predictor does
+    t = np.cumsum(e, dtype=np.uint8)  # t[i] = t[i-1] + d[i] - 128 (mod 256)
     half = (d.size + 1) // 2
     out = np.empty(d.size, np.uint8)
     out[0::2], out[1::2] = t[:half], t[half:]

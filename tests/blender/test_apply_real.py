@@ -388,3 +388,22 @@ def test_damaged_files_never_crash_and_exit_as_stated(bpy, tmp_path):
     for name, paths, _ in cases:
         if status[name] == 2:
             assert paths[0] in proc.stderr, name
+
+
+def test_straight_alpha_png_round_trips(bpy, tmp_path, capsys):
+    """PNG holds straight alpha; Blender hands it out straight and writes a float
+    buffer back as premultiplied. apply premultiplies what it reads, so a
+    half-transparent pixel comes back as it was (not with its colour doubled)."""
+    from addon.passes.write import output_scene, remove_scene, write_image
+
+    pixels = np.zeros((4, 5, 4), np.float32)
+    pixels[..., :3] = (0.2, 0.1, 0.05)  # premultiplied: straight (0.4, 0.2, 0.1) at A = 0.5
+    pixels[..., 3] = 0.5
+    src = str(tmp_path / "half.png")
+    scene = output_scene(src)
+    write_image(pixels, src, scene)
+    remove_scene(scene)
+    assert _apply([src], tmp_path / "out.png", "--effects", "") == 0, capsys.readouterr().err
+    np.testing.assert_allclose(_load(tmp_path / "out.png"), _load(src), atol=1 / 255 + 1e-6)
+    straight = _load(src)[0, 0]
+    assert abs(straight[0] - 0.4) < 0.01 and abs(straight[3] - 0.5) < 0.01
