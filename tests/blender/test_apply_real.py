@@ -407,3 +407,40 @@ def test_straight_alpha_png_round_trips(bpy, tmp_path, capsys):
     np.testing.assert_allclose(_load(tmp_path / "out.png"), _load(src), atol=1 / 255 + 1e-6)
     straight = _load(src)[0, 0]
     assert abs(straight[0] - 0.4) < 0.01 and abs(straight[3] - 0.5) < 0.01
+
+
+@pytest.mark.parametrize("layout", ["multipart", "tiled", "multiview", "lines"])
+def test_blender_path_reads_what_numpy_reads(bpy, tmp_path, monkeypatch, layout):
+    """The renamed single-part copy Blender decodes (PIZ, DWA, B44 files) holds the
+    same pixels as the numpy decoder reads: shown on ZIP files, decoded both ways,
+    with data windows away from the origin, tiles, several parts and views."""
+    from addon.passes import exr_blender, read
+    from addon.passes.read import read_exr
+
+    rng = np.random.default_rng(9)
+
+    def chans(names, shape=(13, 21)):
+        return {n: rng.random(shape).astype(np.float16) for n in names}
+
+    if layout == "multipart":
+        parts = [Part(chans("RGBA"), name="beauty", data_origin=(3, 2), display=(0, 0, 29, 19)),
+                 Part(chans(["Z"], (9, 7)), name="depth", data_origin=(10, 5),
+                      display=(0, 0, 29, 19))]
+        kwargs = {}
+    elif layout == "tiled":
+        parts = Part({**chans("RGBA"), "depth.Z": rng.random((13, 21)).astype(np.float32)},
+                     tiles=(8, 4), data_origin=(-2, 1), display=(0, 0, 15, 15))
+        kwargs = {}
+    elif layout == "multiview":
+        parts = Part({**chans("RGB"), **chans(["left.R", "left.G", "left.B", "left.Z"])})
+        kwargs = {"multiview": ["center", "left"]}
+    else:
+        parts = Part({**chans(["VL.Combined." + c for c in "RGBA"]), **chans(["VL.Depth.Z"])},
+                     data_origin=(0, -3), display=(0, 0, 20, 9))
+        kwargs = {}
+    path = write_exr(tmp_path / f"{layout}.exr", parts, **kwargs)
+    numpy_read = read_exr(path, ["image", "depth"])[0]
+    monkeypatch.setattr(read, "_decode", exr_blender.read_channels)
+    blender_read = read_exr(path, ["image", "depth"])[0]
+    for name in ("image", "depth"):
+        np.testing.assert_array_equal(blender_read[name], numpy_read[name])
