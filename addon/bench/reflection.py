@@ -9,9 +9,11 @@ and the reflection either from the mirror camera (the camera reflected in the
 water plane, the water hidden: a second render) or the same frame flipped at the
 horizon row (no second render), then offsets and Fresnel-mixes it in numpy
 (:func:`addon.core.reflection.offset_reflection`). Rows: the Cycles reference
-render; each fast path at the strength that scores best and at the default; the
-frame without any reflection for scale; and flat water, where the mirror-camera
-path should match Cycles but for the Fresnel form and the noise. PSNR over the
+render; each fast path at the strength that scores best and at the default, with
+the talk's Fresnel form and, to tell the lookup's error from the form's, with the
+exact dielectric Fresnel; the frame without any reflection for scale; and flat
+water, where the mirror-camera path differs from Cycles only by the Fresnel form
+and the noise. PSNR over the
 water pixels only. Time: the renders each path needs, and the numpy step.
 
 Full run: 480x270, 16 samples, render times the median of 3 (flat water: one).
@@ -27,7 +29,7 @@ from .measure import psnr, timed
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "smoke_yard.blend")
-STRENGTHS = (0.0, 0.005, 0.01, 0.02, 0.03, 0.04, 0.08)  # 0.03: the default
+STRENGTHS = (0.0, 0.01, 0.03, 0.06, 0.12)  # 0.03: the default
 RIPPLE = 0.3  # bump strength of the ripples
 
 
@@ -138,21 +140,23 @@ def run(quick=False, *, pictures=None, repeats=None):
                                  error={"psnr_db": psnr(base["image"][on], want)},
                                  note="the water's specular layer off"))
             sources = [("mirror camera", mirrored["image"], 0.5, base_s + mirror_s,
-                        "two renders")]
+                        "two renders", None),
+                       ("mirror camera, exact Fresnel", mirrored["image"], 0.5, base_s + mirror_s,
+                        "two renders, the dielectric Fresnel of IOR 1.33", 1.33)]
             if label == "ripples":
                 row = reflection.horizon_row(up=look["up"], back=look["back"],
                                              tan_y=look["tan_y"])
                 sources.append(("flipped frame", base["image"], row, base_s,
-                                f"one render, horizon row {row:.3f}"))
+                                f"one render, horizon row {row:.3f}", None))
             default = reflection.SETTINGS.defaults()
-            for name, source, horizon, render_s, note in sources:
+            for name, source, horizon, render_s, note, ior in sources:
                 scores = {}
                 for k in STRENGTHS if label == "ripples" else (0.0,):
                     kw = {**default, "strength": k, "horizon": horizon}
 
-                    def fast(kw=kw, source=source, base=base, mask=mask):
+                    def fast(kw=kw, source=source, base=base, mask=mask, ior=ior):
                         return reflection.offset_reflection(base["image"], source, base["normal"],
-                                                            mask, **kw, **look)
+                                                            mask, **kw, **look, ior=ior)
 
                     post_s, out = timed(fast, repeats)
                     scores[k] = (psnr(out[on], want), post_s)

@@ -34,9 +34,12 @@ from . import fresnel
 from .image import CEILING, check_image, sanitize
 from .params import Effect, Param
 
-#: Fresnel defaults for water from air: F0 = ((1.33 - 1) / (1.33 + 1))^2 = 0.02 and
-#: s = 1 - F0 (the talk's form with b = F0).
+#: Fresnel defaults for water from air: b = F0 = ((1.33 - 1) / (1.33 + 1))^2 = 0.02 and
+#: s fitted to the exact curve with b kept (:func:`addon.core.fresnel.fit`, 0.891;
+#: s = 1 - F0 reflects up to 0.13 too much at middle angles, which against a Cycles
+#: render of the same water cost 2 dB).
 WATER_F0 = fresnel.normal_reflectance(1.33)
+WATER_S = round(fresnel.fit(1.33, keep_f0=True)[0], 3)
 
 SETTINGS = Effect(
     name="water_reflection",
@@ -45,7 +48,7 @@ SETTINGS = Effect(
     params=(
         Param("strength", "float", 0.03, 0.0, 1.0, "fraction of frame width per unit tilt",
               "How far the water's normals move the reflection"),
-        Param("fresnel_strength", "float", round(1.0 - WATER_F0, 4), 0.0, 1.0,
+        Param("fresnel_strength", "float", WATER_S, 0.0, 1.0,
               doc="The talk's s in (1 - N.E)^4 * s + b"),
         Param("fresnel_bias", "float", round(WATER_F0, 4), 0.0, 1.0,
               doc="The talk's b: reflectance looking straight down"),
@@ -132,7 +135,7 @@ def sample_bilinear(image, u, v):
 
 def offset_reflection(image, reflection, normal, mask, *, strength, fresnel_strength,
                       fresnel_bias, horizon=0.5, right=(1, 0, 0), up=(0, 0, 1),
-                      back=(0, -1, 0), tan_x=0.5, tan_y=0.28125):
+                      back=(0, -1, 0), tan_x=0.5, tan_y=0.28125, ior=None):
     """The water with its offset reflection mixed in by the talk's Fresnel term.
 
     image: ``(H, W, 3 or 4)`` the frame (the water's own colour where ``mask`` is set).
@@ -144,6 +147,9 @@ def offset_reflection(image, reflection, normal, mask, *, strength, fresnel_stre
     strength, fresnel_strength, fresnel_bias, horizon: see :data:`SETTINGS`.
     right, up, back, tan_x, tan_y: the camera (see :func:`view_vectors`); the defaults
       are a level camera looking along +y with a 53 degree, 16:9 view.
+    ior: None for the talk's Fresnel form; a number uses the exact dielectric Fresnel
+      of that index instead (beyond the talk: it separates the lookup's error from the
+      Fresnel form's when comparing with a ray-traced render).
     Returns ``(H, W, C)`` float32 like ``image``; alpha is kept.
     """
     img = sanitize(check_image(image, "image", channels=(3, 4)))
@@ -167,7 +173,10 @@ def offset_reflection(image, reflection, normal, mask, *, strength, fresnel_stre
     reflected = sample_bilinear(refl[..., :3].astype(np.float64), su, sv)
     eye = view_vectors(h, w, right=right, up=up, back=back, tan_x=tan_x, tan_y=tan_y)
     facing = np.einsum("hwc,hwc->hw", n, eye)
-    r = fresnel.kawase(facing, s=settings["fresnel_strength"], b=settings["fresnel_bias"])
+    if ior is None:
+        r = fresnel.kawase(facing, s=settings["fresnel_strength"], b=settings["fresnel_bias"])
+    else:
+        r = fresnel.exact(facing, ior=ior)
     weight = (m * r)[..., None]
     out = img.copy()
     out[..., :3] = img[..., :3] + weight * (reflected - img[..., :3])

@@ -117,3 +117,15 @@ def test_bad_arguments():
         reflection.offset_reflection(image, refl, normal[:4], mask, **KW)
     with pytest.raises(ValueError, match="right"):
         reflection.offset_reflection(image, refl, normal, mask, right=(1, 0), **KW)
+
+
+def test_exact_fresnel_option_follows_the_dielectric_curve():
+    image, refl, normal, mask = _frame(12, 16)
+    h, w = mask.shape
+    out = reflection.offset_reflection(image, refl, normal, mask, ior=1.33, **KW)
+    eye = reflection.view_vectors(h, w, right=(1, 0, 0), up=(0, 0, 1), back=(0, -1, 0),
+                                  tan_x=0.5, tan_y=0.28125)
+    r = fresnel.exact(eye[..., 2], ior=1.33)[..., None]
+    want = image[..., :3] + r * (refl[::-1] - image[..., :3])
+    np.testing.assert_allclose(out[: h // 2, :, :3], want[: h // 2], atol=EXACT)
+    assert reflection.SETTINGS.param("fresnel_strength").default == pytest.approx(0.891, abs=1e-3)
