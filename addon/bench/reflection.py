@@ -1,8 +1,10 @@
 """Water offset reflection (EMBM) against Cycles' ray-traced reflection of the same
 water frame.
 
-The smoke yard without its smoke, its ground turned into water: a Principled
-surface (IOR 1.33, roughness 0) with small noise ripples from a Bump node. The exact
+The smoke yard without its smoke, its ground replaced by water: a Principled
+surface (IOR 1.33, roughness 0) on a finely divided square whose heights are two
+crossing swells of 3 cm and about 1 m wavelength (geometry, so the normals are the
+same in the Normal pass and in Cycles' own reflection). The exact
 reference is Cycles rendering that water's reflection. The fast path renders the
 frame with the water's specular layer off (its Normal pass carries the ripples),
 and the reflection either from the mirror camera (the camera reflected in the
@@ -30,27 +32,42 @@ from .measure import psnr, timed
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "smoke_yard.blend")
 STRENGTHS = (0.0, 0.01, 0.03, 0.06, 0.12)  # 0.03: the default
-RIPPLE = 0.3  # bump strength of the ripples
+RIPPLE = 0.03  # metres: amplitude of the swells
 
 
-def _water_material(ripple):
+def _water_material():
     import bpy
 
     mat = bpy.data.materials.new("BenchWater")
     if mat.node_tree is None:
         mat.use_nodes = True
-    tree = mat.node_tree
-    bsdf = tree.nodes["Principled BSDF"]
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.02, 0.05, 0.06, 1.0)
     bsdf.inputs["Roughness"].default_value = 0.0
     bsdf.inputs["IOR"].default_value = 1.33
-    noise = tree.nodes.new("ShaderNodeTexNoise")
-    noise.inputs["Scale"].default_value = 5.0
-    bump = tree.nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = ripple
-    tree.links.new(noise.outputs["Fac"], bump.inputs["Height"])
-    tree.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
     return mat, bsdf
+
+
+def _water_surface(material, amplitude):
+    """A 30 m square of water at z = 0 made of 200 x 200 smooth-shaded quads whose
+    heights are two crossing swells of ``amplitude`` metres and about 1 m wavelength
+    (real geometry: its normals reach the Normal pass and Cycles' reflection alike)."""
+    import bpy
+
+    n, size = 200, 30.0
+    xs = np.linspace(-size / 2, size / 2, n + 1)
+    x, y = np.meshgrid(xs, xs + 2.0)
+    z = amplitude * (np.sin(6.0 * x + 1.3 * y) + np.sin(4.1 * y - 2.2 * x + 0.7)) / 2
+    verts = np.stack([x, y, z], -1).reshape(-1, 3)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    quads = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 4)
+    mesh = bpy.data.meshes.new("BenchWater")
+    mesh.from_pydata(verts.tolist(), [], quads.tolist())
+    mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new("BenchWater", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
 
 
 def _specular(bsdf, on):
@@ -96,7 +113,7 @@ def run(quick=False, *, pictures=None, repeats=None):
     scene.render.resolution_percentage = 100
     for o in list(bpy.data.collections["Smoke"].all_objects):
         o.hide_render = True
-    water = bpy.data.objects["Ground"]
+    bpy.data.objects["Ground"].hide_render = True
     camera = scene.camera
     view = view_settings(scene)
     look = {k: view[k] for k in ("right", "up", "back", "tan_x", "tan_y")}
@@ -114,16 +131,18 @@ def run(quick=False, *, pictures=None, repeats=None):
             os.makedirs(path, exist_ok=True)
             return render_frame(scene, 1, names, path)
 
+        mat, bsdf = _water_material()
         for ripple, label in ((RIPPLE, "ripples"), (0.0, "flat water")):
-            mat, bsdf = _water_material(ripple)
-            water.data.materials.clear()
-            water.data.materials.append(mat)
+            for old in [o for o in scene.objects if o.name.startswith("BenchWater")]:
+                old.hide_render = True
+            water = _water_surface(mat, ripple)
             _specular(bsdf, True)
             n = repeats if label == "ripples" else 1
             truth_s, (truth, _, _) = timed(lambda: render(["image"], "truth"), n)
             _specular(bsdf, False)
             base_s, (base, _, _) = timed(lambda: render(["image", "normal", "depth"], "base"), n)
-            mask = _water_mask(base["depth"], view, tuple(camera.matrix_world.translation))
+            mask = _water_mask(base["depth"], view, tuple(camera.matrix_world.translation),
+                               tolerance=ripple + 0.02)
             scene.camera = mirror
             water.hide_render = True
             mirror_s, (mirrored, _, _) = timed(lambda: render(["image"], "mirror"), n)
