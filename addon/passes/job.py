@@ -206,7 +206,8 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
             else:
                 from .reduced import render_frame_reduced
 
-                render = functools.partial(render_frame_reduced, spec=reduced)
+                render = functools.partial(render_frame_reduced, spec=reduced,
+                                           keep_compositor=keep_compositor)
             # RTFX blurs the pinhole frame: the camera's own depth of field off; the
             # kept passes carry the camera in their header for a later apply.
             times = {}

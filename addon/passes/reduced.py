@@ -78,9 +78,10 @@ def layer_size(scene, scale):
     return max(1, round(width * scale)), max(1, round(height * scale))
 
 
-def render_layer(scene, frame, objects, scale, folder, *, view_layer=None):
+def render_layer(scene, frame, objects, scale, folder, *, view_layer=None, times=None):
     """Render only ``objects`` at ``scale`` with everything else as holdout;
-    returns ``(premultiplied RGBA array, seconds)``."""
+    returns ``(premultiplied RGBA array, seconds)``. ``times``: as for
+    :func:`addon.passes.render.render_frame`."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -95,23 +96,31 @@ def render_layer(scene, frame, objects, scale, folder, *, view_layer=None):
     sub = os.path.join(folder, "reduced")
     os.makedirs(sub, exist_ok=True)
     with _changed(changes):
-        passes, _, seconds = render_frame(scene, frame, ["image"], sub, view_layer=view_layer)
+        passes, _, seconds = render_frame(scene, frame, ["image"], sub, view_layer=view_layer,
+                                          times=times)
     return passes["image"], seconds
 
 
-def render_frame_reduced(scene, frame, names, folder, *, spec, view_layer=None, times=None):
+def render_frame_reduced(scene, frame, names, folder, *, spec, view_layer=None,
+                         keep_compositor=False, times=None):
     """:func:`addon.passes.render.render_frame` with the collection of ``spec``
     rendered small and blended in: returns ``(passes, exr_path, seconds)`` where
-    ``passes["image"]`` is the blended frame and seconds covers both renders;
-    ``times`` as for ``render_frame`` (the main render's steps)."""
+    ``passes["image"]`` is the blended frame and seconds covers both renders; the
+    figures put in ``times`` are the sums of both renders' too. ``keep_compositor``
+    applies to the main render (the layer is the raw render of the collection)."""
     objects = collection_objects(scene, spec.collection)
     wanted = list(dict.fromkeys([*names, *spec.extra_passes()]))
     hidden = [(o, "visible_camera", False) for o in objects]
+    main_times, layer_times = {}, {}
     with _changed(hidden):
         passes, exr, main_s = render_frame(scene, frame, wanted, folder, view_layer=view_layer,
-                                           times=times)
+                                           keep_compositor=keep_compositor, times=main_times)
     layer, layer_s = render_layer(scene, frame, objects, spec.settings["scale"], folder,
-                                  view_layer=view_layer)
+                                  view_layer=view_layer, times=layer_times)
+    if times is not None:
+        for key in set(main_times) | set(layer_times):
+            got = [t.get(key) for t in (main_times, layer_times) if t.get(key) is not None]
+            times[key] = sum(got) if got else None
     s = spec.settings
     passes = dict(passes)
     passes["image"] = reduced.composite(
@@ -120,7 +129,6 @@ def render_frame_reduced(scene, frame, names, folder, *, spec, view_layer=None, 
         depth_tolerance=s["depth_tolerance"])
     passes = {k: v for k, v in passes.items() if k in names}
     return passes, exr, main_s + layer_s
-
 
 
 # --------------------------------------------------------------------------- command line
