@@ -300,3 +300,22 @@ def test_a_missing_file_and_a_folder(tmp_path):
         exr_check.check(str(tmp_path / "nope.exr"))
     with pytest.raises(ExrError, match="not a regular file"):
         exr_check.check(str(tmp_path))
+
+
+def test_the_check_decoder_and_layer_rules_need_no_blender(tmp_path):
+    """Farm tools and the render side import these without Blender."""
+    import subprocess
+    import sys
+
+    path = write_exr(tmp_path / "a.exr", Part(_smooth(5, 7)))
+    code = (
+        "import sys; sys.modules['bpy'] = None; sys.path.insert(0, sys.argv[1])\n"
+        "from addon.passes import exr_check, exr_layers, exr_read, read\n"
+        "exr = exr_check.check(sys.argv[2])\n"
+        "print(read.read_exr(sys.argv[2], ['image'], exr=exr)[0]['image'].shape)\n"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    proc = subprocess.run([sys.executable, "-c", code, root, path], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "(5, 7, 4)"
