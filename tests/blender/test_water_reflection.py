@@ -51,6 +51,7 @@ def test_group_matches_the_core(bpy, group):
     from addon.nodes import run
 
     img, refl, nrm, mask = _inputs(36, 64)
+    nrm[3:5, 10:20] = 0.0  # no normal: flat water in both
     want = reflection.offset_reflection(img, refl, nrm, mask, **KW, **CAMERA)
     got = run.run_group(group, _sockets(img, refl, nrm, mask))
     err = float(np.abs(got[..., :3] - want[..., :3]).max())

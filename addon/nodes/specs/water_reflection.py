@@ -10,7 +10,7 @@ from ..graph import Graph, param_socket, socket
 from . import common
 
 NAME = "RTFX Water Reflection"
-VERSION = 1
+VERSION = 2
 
 CAMERA_SOCKETS = (
     ("Camera Right", "right", (1.0, 0.0, 0.0), "The camera's local x axis in world space"),
@@ -45,7 +45,9 @@ def _sockets():
 def spec(**variant):
     g = Graph()
     uv = f"{g.node('CompositorNodeImageCoordinates', {'Image': 'in.Image'})}.Normalized"
-    n = g.vmath("NORMALIZE", "in.Normal")
+    # A zero normal (no surface) reads as flat water, as in the core: the tiny upward
+    # bias changes no real normal.
+    n = g.vmath("NORMALIZE", g.vmath("ADD", "in.Normal", (0.0, 0.0, 1e-9)))
     right = g.vmath("NORMALIZE", g.vmath("MULTIPLY", "in.Camera Right", (1.0, 1.0, 0.0)))
     forward = g.vmath("CROSS_PRODUCT", (0.0, 0.0, 1.0), right)
     width = common.to_pixels(g, 1.0, "in.Image", "X")
