@@ -20,6 +20,7 @@ from .core.params import GLARE_WEIGHT_AOV
 from .nodes import builder
 from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
 from .nodes.specs import dof as dof_spec
+from .nodes.specs import haze as haze_spec
 
 GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
@@ -145,8 +146,21 @@ def add_effect(scene, name, **inputs):
             tree.links.new(sock, node.inputs[socket_name])
     for socket_name, value in values.items():
         node.inputs[socket_name].default_value = value
+    if name == haze_spec.NAME and "Time" not in values:
+        drive_by_frame(node.inputs["Time"])
     node[RECORD_KEY] = json.dumps(record)
     return node
+
+
+def drive_by_frame(socket):
+    """A driver that keeps ``socket``'s value equal to the scene frame (Heat Haze's
+    Time: its ripples move as the animation plays). A simple expression: it runs
+    without Python script execution."""
+    socket.driver_remove("default_value")
+    drv = socket.driver_add("default_value").driver
+    drv.type = "SCRIPTED"
+    drv.expression = "frame"
+    return drv
 
 
 def remove_effect(scene, node):

@@ -67,3 +67,21 @@ def test_group_keeps_hard_inputs_finite_and_is_a_no_op_at_zero(bpy, group):
     clean = _frame(16, 16)
     same = run_group(group, _inputs(clean, mask, dict(SETTINGS, amount=0.0)))
     np.testing.assert_allclose(same[..., :3], clean[..., :3], atol=1e-6)
+
+
+def test_added_to_the_compositor_its_time_follows_the_frame(bpy, empty_scene):
+    from addon import api
+
+    scene = empty_scene
+    node = api.add_effect(scene, "RTFX Heat Haze", offset=0.01)
+    tree = node.id_data
+    scene.frame_set(17)
+    assert node.inputs["Time"].default_value == pytest.approx(17.0)
+    drivers = [d.driver.expression for d in (tree.animation_data.drivers if
+                                              tree.animation_data else [])]
+    assert drivers == ["frame"]
+    fixed = api.add_effect(scene, "RTFX Heat Haze", time=3.0)
+    scene.frame_set(30)
+    assert fixed.inputs["Time"].default_value == pytest.approx(3.0)
+    api.remove_effect(scene, node)
+    assert not [d for d in tree.animation_data.drivers]  # gone with its node
