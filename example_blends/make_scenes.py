@@ -1,6 +1,6 @@
 """Write the example scenes into example_blends/ (run with the pip bpy module)::
 
-    .venv/blender-5.0/bin/python example_blends/make_scenes.py [--output-dir DIR]
+    .venv/blender-4.5/bin/python example_blends/make_scenes.py [--output-dir DIR]
         [--render PNG [--resolution 640x360] [--samples 16]]
 
 ``night_street.blend`` is a rainy street at night built to exercise every effect of the
@@ -34,6 +34,7 @@ newer Blender binary, expect loss of data" warning.
 """
 
 import argparse
+import contextlib
 import math
 import os
 import random
@@ -478,24 +479,30 @@ def main(argv=None):
                         help=f"render samples (default {SAMPLES})")
     args = parser.parse_args(argv)
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    water_was_registered = _water_registered()
-    try:
+    with water_as_found():
         scene = build_night_street()
         print(save(args.output_dir / f"{SCENE_NAME}.blend"))
         if args.render:
             print(render(scene, args.render, resolution=args.resolution, samples=args.samples))
-    finally:
-        # setup_water registers the water package to build the puddle: leave Blender as
-        # we found it (bpy 4.5 also hangs at exit while Python classes or handlers remain).
-        if _water_registered() and not water_was_registered:
-            from addon import water
-
-            water.unregister()
     return 0
 
 
 def _water_registered():
     return hasattr(bpy.types.Object, "rtfx_water")
+
+
+@contextlib.contextmanager
+def water_as_found():
+    """Building water registers the water package: leave Blender as it was found
+    (bpy 4.5 also hangs at exit while Python classes or handlers remain)."""
+    was_registered = _water_registered()
+    try:
+        yield
+    finally:
+        if _water_registered() and not was_registered:
+            from addon import water
+
+            water.unregister()
 
 
 if __name__ == "__main__":

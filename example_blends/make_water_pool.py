@@ -1,7 +1,8 @@
 """Write example_blends/water_pool.blend: balls falling into a pool make rings on an
-RTFX water surface (run with the pip bpy module)::
+RTFX water surface (run with the pip bpy module of the oldest Blender RTFX
+supports, so that every supported version reads it without loss)::
 
-    .venv/blender-5.0/bin/python example_blends/make_water_pool.py [--output-dir DIR]
+    .venv/blender-4.5/bin/python example_blends/make_water_pool.py [--output-dir DIR]
         [--render PNG [--frame 52] [--resolution 480x270] [--samples 16]]
 
 A 4 x 4 m pool (closed borders: the rings reflect off its walls), five balls
@@ -21,7 +22,7 @@ import bpy
 HERE = Path(__file__).resolve().parent
 sys.path[:0] = [str(HERE), str(HERE.parent)]
 
-from make_scenes import render, save  # noqa: E402
+from make_scenes import render, save, water_as_found  # noqa: E402
 
 from addon import water  # noqa: E402
 from addon.water import ops  # noqa: E402
@@ -198,12 +199,13 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=None)
     args = parser.parse_args(argv)
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    scene = build_water_pool()
-    print(save(args.output_dir / f"{SCENE_NAME}.blend"))
-    if args.render:
-        scene.frame_set(args.frame)
-        size = tuple(int(v) for v in args.resolution.lower().split("x")) if args.resolution else None
-        print(render(scene, args.render, resolution=size, samples=args.samples))
+    with water_as_found():
+        scene = build_water_pool()
+        print(save(args.output_dir / f"{SCENE_NAME}.blend"))
+        if args.render:
+            scene.frame_set(args.frame)
+            size = tuple(int(v) for v in args.resolution.lower().split("x")) if args.resolution else None
+            print(render(scene, args.render, resolution=size, samples=args.samples))
     return 0
 
 
