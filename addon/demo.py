@@ -1,12 +1,15 @@
-"""The main job: build the extension, render the example scene once with the passes
-the effects need, apply each effect alone and the whole look with the numpy core,
-and write the images and the speed/error report.
+"""The main job, the first thing to run: build the extension, render the example
+scenes once with the passes the effects need, apply each effect alone and the whole
+look with the numpy core, write the pictures and a short core report, and print
+where they are. About a minute and a half on 2 busy cores, most of it the Cycles
+render of the example; the full speed/error report is ``python -m addon bench all``.
 
 ``python -m addon demo [-o out] [--quick] [--docs]`` writes, under the output folder:
-``rtfx-<version>.zip`` is built into dist/; ``night_street_plain.png`` (the render),
-``night_street_rtfx.png`` (the look), ``night_street_before_after.png``, one image per
-effect in ``effects/``, ``water_pool.png`` (the water example), and ``report/`` (report.md, report.json, speed_vs_error.png).
-``--docs`` copies the pictures and the report into docs/ for the README.
+``night_street_plain.png`` (the render), ``night_street_rtfx.png`` (the look),
+``night_street_before_after.png``, one image per effect in ``effects/``,
+``water_pool.png`` (the water example) and ``report/`` (report.md, report.json,
+speed_vs_error.png: the numpy core against its exact references at small sizes);
+the extension zip goes to dist/. ``--docs`` copies the pictures into docs/images/.
 """
 
 import os
@@ -31,10 +34,11 @@ LOOK = [
                "streak_length": 0.95, "color_shift": 0.5}),
 ]
 
-#: What the report measures: the numpy core against its references, the node groups
-#: against Blender's own nodes, and depth of field against a Cycles thin-lens render
-#: (``--quick``: the core only).
-REPORT_GROUPS = ["core", "nodes", "thin-lens"]
+#: The demo's report: the numpy core against its exact references, at the bench's
+#: quick sizes (seconds). The node groups against Blender's nodes and depth of field
+#: against a Cycles thin lens take minutes: ``python -m addon bench all``.
+REPORT_GROUP = "core"
+FULL_BENCH = "python -m addon bench all -o DIR"
 
 #: One picture per effect: (file stem, chain).
 SHOWCASE = [
@@ -60,9 +64,10 @@ def add_arguments(parser):
                         help="denoise the render (cleaner pictures for docs; filters then see "
                         "no render noise)")
     parser.add_argument("--no-build", action="store_true", help="skip building the zip")
-    parser.add_argument("--no-bench", action="store_true", help="skip the speed/error report")
+    parser.add_argument("--no-bench", action="store_true", help="skip the core report")
     parser.add_argument("--docs", action="store_true",
-                        help="also copy the pictures and the report into docs/")
+                        help="also copy the pictures into docs/images/ (the report in docs/ "
+                        f"comes from {FULL_BENCH.replace('DIR', 'docs')})")
 
 
 def side_by_side(left, right, gap=4):
@@ -145,8 +150,8 @@ def render_pool(output, args, *, log=print):
     return write_image(passes["image"], path, scene)
 
 
-def copy_to_docs(pictures, report_folder):
-    """Copy the pictures (and the report, when there is one) into docs/."""
+def copy_to_docs(pictures):
+    """Copy the pictures into docs/images/."""
     images = os.path.join(DOCS, "images")
     os.makedirs(images, exist_ok=True)
     for stem, path in pictures.items():
@@ -154,11 +159,6 @@ def copy_to_docs(pictures, report_folder):
             f"effect_{os.path.basename(path)}"
         )
         shutil.copyfile(path, os.path.join(images, name))
-    if report_folder:
-        for name in ("report.md", "report.json", "speed_vs_error.png"):
-            src = os.path.join(report_folder, name)
-            if os.path.exists(src):
-                shutil.copyfile(src, os.path.join(DOCS, name))
 
 
 def run(args):
@@ -182,21 +182,36 @@ def _run(args):
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     os.makedirs(output, exist_ok=True)
+    started = time.perf_counter()
+    zip_path = ""
     if not args.no_build:
         from .build import build
 
-        print("demo: built", build())
+        zip_path = str(build())
+        print("demo: built", zip_path)
     render_settings(scene, args)
     pictures, _ = render_and_apply(scene, output)
     pictures["pool"] = render_pool(output, args)
     report = ""
     if not args.no_bench:
-        groups = ["core"] if args.quick else REPORT_GROUPS
-        rows = bench.run_modules([m for g in groups for m in bench.GROUPS[g]], quick=args.quick)
-        print(bench.table(rows))
-        report = bench.write_report(rows, os.path.join(output, "report"))
-        print("demo: report written to", report)
+        rows = bench.run_modules(bench.GROUPS[REPORT_GROUP], quick=True)
+        report = bench.write_report(rows, os.path.join(output, "report"),
+                                    title="RTFX core speed and error (quick sizes)")
     if args.docs:
-        copy_to_docs(pictures, report)
-    print("demo: pictures in", output)
+        copy_to_docs(pictures)
+    print(summary(output, pictures, report, zip_path, time.perf_counter() - started))
     return 0
+
+
+def summary(output, pictures, report, zip_path, seconds):
+    """Where everything went, for the last lines of the job."""
+    lines = [f"demo: done in {seconds:.0f} s. Pictures in {output}:"]
+    for path in sorted(pictures.values()):
+        lines.append(f"  {os.path.relpath(path, output)}")
+    if report:
+        lines.append(f"Core report (numpy core against exact references): "
+                     f"{os.path.join(report, 'report.md')}")
+    if zip_path:
+        lines.append(f"Extension to install in Blender: {zip_path}")
+    lines.append(f"Full speed/error report (node groups, Blender's nodes; minutes): {FULL_BENCH}")
+    return "\n".join(lines)

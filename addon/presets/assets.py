@@ -14,6 +14,10 @@ groups that were not assets are unmarked, and existing assets get their metadata
 back. Both files are written whole (temporary name, then rename); a catalog file
 that cannot be read is refused before anything is written.
 
+Each asset gets a preview of what it does (:mod:`addon.presets.previews`: the group
+applied to a small reference frame, a Cycles swatch for shader groups), stored as
+its ID preview, which the library file keeps and the Asset Browser shows.
+
 Works the same on Blender 4.5, 5.0 and 5.3: ``ID.asset_mark``, ``AssetMetaData``
 (``description``, ``author``, ``license``, ``catalog_id``, ``tags.new``) and
 ``bpy.data.libraries.write`` are unchanged between them (``path_remap`` changed from
@@ -26,10 +30,12 @@ import os
 import uuid
 
 import bpy
+import numpy as np
 
 from .. import api
 from ..atomic import atomic_path, write_text
 from ..nodes import builder
+from . import previews
 
 LIBRARY_FILE = "rtfx_node_groups.blend"
 CATALOG_FILE = "blender_assets.cats.txt"
@@ -179,8 +185,20 @@ def mark(group, catalog_id):
 # --------------------------------------------------------------------------- export
 
 
-def export_library(folder, *, names=None):
-    """Write the RTFX node groups (``names``; default all) as assets into ``folder``.
+def _preview_of(group):
+    """A group's preview as it is (to put back after the export): None without one."""
+    preview = group.preview
+    if preview is None or not preview.image_size[0]:
+        return None
+    w, h = preview.image_size
+    pixels = np.empty(w * h * 4, np.float32)
+    preview.image_pixels_float.foreach_get(pixels)
+    return pixels.reshape(h, w, 4)
+
+
+def export_library(folder, *, names=None, with_previews=True):
+    """Write the RTFX node groups (``names``; default all) as assets into ``folder``,
+    each with a rendered preview (``with_previews``).
 
     Returns ``{"blend": path, "catalogs": path, "groups": [names]}``. Raises
     ValueError for a bad folder, an unreadable catalog file or a group that cannot
@@ -195,10 +213,13 @@ def export_library(folder, *, names=None):
     text, catalog_id = catalog_text(_read_catalogs(cats))
 
     saved = {g.name: (g.use_fake_user, _metadata(g)) for g in bpy.data.node_groups}
+    own_previews = {g.name: _preview_of(g) for g in bpy.data.node_groups}
     try:
         groups = [api.ensure_node_group(name) for name in names]
         for group in groups:
             mark(group, catalog_id)
+            if with_previews:
+                previews.store(group, previews.render_preview(group))
         try:
             with atomic_path(blend) as tmp:
                 bpy.data.libraries.write(tmp, set(groups), fake_user=True)
@@ -208,6 +229,14 @@ def export_library(folder, *, names=None):
         return {"blend": blend, "catalogs": cats, "groups": [g.name for g in groups]}
     finally:
         _restore(saved)
+        for name, pixels in own_previews.items():
+            group = bpy.data.node_groups.get(name)
+            if group is not None and group.library is None and with_previews:
+                if pixels is None:
+                    if group.preview is not None:
+                        group.preview.image_size = (0, 0)
+                else:
+                    previews.store(group, pixels)
 
 
 def _restore(saved):

@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.blender, pytest.mark.compat]
 SMALL = ("RTFX HDR Alpha Encode", "RTFX HDR Alpha Decode")
 
 FRESH_SESSION = r"""
-import json, sys
+import hashlib, json, sys
 import bpy
 path = sys.argv[-1]
 with bpy.data.libraries.load(path, assets_only=True) as (data_from, data_to):
@@ -24,6 +24,18 @@ with bpy.data.libraries.load(path, assets_only=True) as (data_from, data_to):
 bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
 groups = {}
 used = {}
+def preview(g):
+    p = g.preview
+    if p is None or not p.image_size[0]:
+        return None
+    w, h = p.image_size
+    px = [0.0] * (w * h * 4)
+    p.image_pixels_float.foreach_get(px)
+    rgb = [v for i, v in enumerate(px) if i % 4 != 3]
+    mean = sum(rgb) / len(rgb)
+    std = (sum((v - mean) ** 2 for v in rgb) / len(rgb)) ** 0.5
+    digest = hashlib.sha1(repr([round(v, 3) for v in rgb]).encode()).hexdigest()
+    return {"size": [w, h], "mean": mean, "std": std, "digest": digest}
 for g in bpy.data.node_groups:
     a = g.asset_data
     used[g.name] = g.users
@@ -31,7 +43,7 @@ for g in bpy.data.node_groups:
         "catalog_id": a.catalog_id, "description": a.description, "author": a.author,
         "tags": [t.name for t in a.tags], "fake_user": g.use_fake_user,
         "inputs": len([i for i in g.interface.items_tree if getattr(i, "in_out", "") == "INPUT"]),
-        "nodes": len(g.nodes), "kind": g.bl_idname,
+        "nodes": len(g.nodes), "kind": g.bl_idname, "preview": preview(g),
     }
 print("RESULT " + json.dumps({"listed": listed, "groups": groups, "used": used}))
 """
@@ -64,6 +76,13 @@ def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
     names = sorted(api.group_names())
     assert sorted(result["groups"]) == names and len(names) >= 3
     assert {"RTFX Glare Weight", "RTFX Fresnel", "RTFX Water"} <= set(names)
+    # Every asset shows what it does: a 128x128 picture with content, each its own.
+    shown = {name: fresh["groups"][name]["preview"] for name in names}
+    for name, preview in shown.items():
+        assert preview and preview["size"] == [128, 128], name
+        assert preview["std"] > 0.05 and 0.02 < preview["mean"] < 0.98, (name, preview)
+    digests = [p["digest"] for p in shown.values()]
+    assert len(set(digests)) == len(digests)
     assert fresh["listed"] == names  # the Asset Browser's view: assets only
     assets_written = sorted(n for n, data in fresh["groups"].items() if data is not None)
     assert assets_written == names
@@ -112,6 +131,7 @@ def test_the_open_file_is_left_as_it_was(bpy, empty_scene, tmp_path):
     assert [t.name for t in decode.asset_data.tags] == ["shot-12"]
     assert decode.asset_data.catalog_id == "00000000-0000-0000-0000-000000000000"
     assert not decode.use_fake_user
+    assert decode.preview is None or tuple(decode.preview.image_size) == (0, 0)
     # ... while the library file has both as RTFX assets.
     with bpy.data.libraries.load(result["blend"], assets_only=True) as (data_from, _):
         assert sorted(data_from.node_groups) == sorted(SMALL)

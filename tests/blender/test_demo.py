@@ -21,6 +21,7 @@ def demo(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "addon", "demo", "--quick", "--no-build",
                            "-o", str(out)], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    (out / "stdout.txt").write_text(proc.stdout)
     return out
 
 
@@ -53,3 +54,14 @@ def test_report_has_rows_and_a_plot(demo):
     data = json.loads((demo / "report" / "report.json").read_text())
     assert {r["module"] for r in data["rows"]} >= {"glare", "dof", "water", "filters"}
     assert (demo / "report" / "speed_vs_error.png").stat().st_size > 1000
+
+
+def test_the_job_ends_saying_where_everything_is(demo):
+    tail = (demo / "stdout.txt").read_text().split("demo: done in", 1)[1].splitlines()
+    listed = {line.strip() for line in tail}
+    assert set(PICTURES) <= listed
+    assert any(line.endswith(str(demo / "report" / "report.md")) for line in tail)
+    assert any("python -m addon bench all" in line for line in tail)
+    data = json.loads((demo / "report" / "report.json").read_text())
+    # The demo's report is the core's alone; the node groups are `bench all`'s.
+    assert {r["module"] for r in data["rows"]} == {"glare", "dof", "water", "filters"}
