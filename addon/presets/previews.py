@@ -35,7 +35,9 @@ def reference_frame(size=SIZE):
     img[..., 0] = 0.02 + 0.05 * sky
     img[..., 1] = 0.03 + 0.08 * sky
     img[..., 2] = 0.06 + 0.25 * sky
-    depth = np.where(y > 0.45, 1e10, 2.0 + 30.0 * (0.45 - y) ** 0.5).astype(np.float32)
+    # Blender's background depth above the horizon, the street nearer towards the bottom.
+    depth = np.where(y > 0.45, 1e10, 2.0 + 30.0 * np.sqrt(np.maximum(0.45 - y, 0.0)))
+    depth = depth.astype(np.float32)
     # Buildings: saturated blocks at 12 m with lit windows far above white.
     for i, (x0, x1, h, colour) in enumerate(((0.05, 0.3, 0.75, (0.6, 0.15, 0.1)),
                                              (0.35, 0.55, 0.85, (0.1, 0.35, 0.6)),
