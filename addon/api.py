@@ -51,6 +51,18 @@ def ensure_node_group(name, **settings):
     return builder.ensure(SPECS[name](**variant), variant=variant)
 
 
+def load_encoded_image(path):
+    """Load an RGBA8 luminance-in-alpha PNG for ``RTFX HDR Alpha Decode``: as data
+    (Non-Color, no sRGB decode) with alpha Channel Packed, so that Blender does not
+    multiply RGB by alpha (which would erase every alpha-0 pixel). Returns the image."""
+    import bpy
+
+    image = bpy.data.images.load(path, check_existing=False)
+    image.colorspace_settings.name = "Non-Color"
+    image.alpha_mode = "CHANNEL_PACKED"
+    return image
+
+
 def _socket_name(group, key):
     """Map a parameter name (``glow_size``) or socket label to the group's input."""
     names = [s.name for s in compat.interface_sockets(group, "INPUT")]

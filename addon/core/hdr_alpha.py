@@ -64,6 +64,7 @@ pixels in [0, 1] (E = 7), and about 0.2 % of the brightest channel above white.
 
 import numpy as np
 
+from . import png
 from .image import check_image, luminance, sanitize
 
 #: Guard against division by zero in the threshold and fallback weight.
@@ -195,6 +196,18 @@ def to_uint8(encoded):
     """The bytes of :func:`encode`'s output (exact: its values are multiples of 1/255)."""
     arr = check_image(encoded, "encoded", channels=(4,))
     return np.round(np.clip(sanitize(arr), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def save_png(path, encoded):
+    """Write :func:`encode`'s output to ``path`` as an RGBA PNG holding its bytes
+    exactly (straight alpha, no colour conversion: :mod:`addon.core.png`)."""
+    return png.write_rgba8(path, to_uint8(encoded))
+
+
+def load_png(path):
+    """An encoded PNG as :func:`encode` made it: ``(H, W, 4)`` float32 multiples of
+    1/255, read as raw bytes with straight alpha; :func:`decode` takes it."""
+    return png.read_rgba8(path).astype(np.float32) / np.float32(255.0)
 
 
 def roundtrip_bound(image, *, scale=ENCODE_SCALE):

@@ -18,7 +18,9 @@ Output: with one input, ``-o`` is the output file (its extension picks the
 format: .exr, .png, .tif, .jpg) or an existing folder; with several, a folder,
 and each output is named after its input with ``--format`` (default: the input's
 extension). Colour is written with the Standard view transform (an sRGB image
-read and written again is unchanged). Every input is checked before anything is
+read and written again is unchanged). With glare's ``weight_source=alpha`` the
+inputs are RGBA8 luminance-in-alpha images: a PNG is read as its raw bytes (RGB
+as stored, alpha straight), as :func:`addon.core.hdr_alpha.save_png` writes them. Every input is checked before anything is
 written (exit 2); outputs never overwrite an input and appear whole (temporary
 name, then rename).
 """

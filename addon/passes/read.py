@@ -169,7 +169,13 @@ def read_picture(path, *, coverage=True):
     images without alpha get alpha 1.
 
     coverage: alpha is coverage, so straight-alpha files are premultiplied (False
-    when alpha carries something else, such as luminance-in-alpha encoding)."""
+    when alpha carries something else, such as luminance-in-alpha encoding: a PNG
+    then holds that encoding's bytes, and is read raw, without the sRGB decode,
+    by :func:`addon.core.hdr_alpha.load_png`)."""
+    if not coverage and path.lower().endswith(".png"):
+        from ..core import hdr_alpha
+
+        return {"image": hdr_alpha.load_png(path)}
     pixels = load_pixels(path, premultiply=coverage)
     if pixels.shape[2] < 3:
         grey = np.repeat(pixels[..., :1], 3, axis=2)

@@ -51,7 +51,8 @@ def test_hdr_alpha_encode_matches_core(nodes):
 
     api, _, run = nodes
     img = _scene_image()
-    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img})
+    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img},
+                        output="Encoded")
     err = np.abs(out - hdr_alpha.encode(img))
     assert err.max() <= STEP_TOL
     assert err.mean() <= TIE_MEAN_TOL
@@ -73,9 +74,71 @@ def test_hdr_alpha_encode_hard_inputs_are_finite(nodes):
     api, _, run = nodes
     img = _scene_image()
     img[0, 0, 0], img[0, 1, 1], img[0, 2, 2], img[0, 3, 0] = np.nan, np.inf, -np.inf, 1e30
-    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img})
+    out = run.run_group(api.ensure_node_group("RTFX HDR Alpha Encode"), {"Image": img},
+                        output="Encoded")
     assert np.isfinite(out).all()
     assert np.abs(out - hdr_alpha.encode(img)).max() <= STEP_TOL
+
+
+def _encoded_scene_image():
+    """The scene image with the pixel Blender's PNG writer used to spoil: bytes
+    [253, 197, 114, 29] (29 / 255 of the extra range at Scale 5 is 1.57x)."""
+    img = _scene_image()
+    factor = 1.0 + 5.0 * 29.0 / 255.0
+    img[0, 0, :3] = np.array([253.0, 197.0, 114.0], np.float32) / 255.0 * factor
+    return img
+
+
+def test_hdr_alpha_encode_writes_its_bytes_to_a_real_png(nodes, bpy, tmp_path):
+    """Encode's Image output rendered to an RGBA 8-bit PNG (Raw view) holds the core's
+    bytes, read back raw: alpha straight, RGB neither un-premultiplied nor sRGB."""
+    from addon import compat
+    from addon.core import hdr_alpha, png
+
+    api, _, run = nodes
+    img = _encoded_scene_image()
+    want = hdr_alpha.to_uint8(hdr_alpha.encode(img, scale=5.0))
+    assert tuple(want[0, 0]) == (253, 197, 114, 29)
+    with run.Scratch(W, H) as scratch:
+        node = scratch.group(api.ensure_node_group("RTFX HDR Alpha Encode"),
+                             {"Image": img, "Scale": 5.0})
+        scratch.tree.links.new(node.outputs["Image"], compat.output_socket(scratch.tree))
+        settings = scratch.scene.render.image_settings
+        settings.file_format, settings.color_mode, settings.color_depth = "PNG", "RGBA", "8"
+        scratch.scene.view_settings.view_transform = "Raw"
+        scratch.scene.render.dither_intensity = 0.0
+        path = str(tmp_path / "encoded.png")
+        scratch.scene.render.filepath = path
+        bpy.ops.render.render(write_still=True, scene=scratch.scene.name)
+    got = png.read_rgba8(path)
+    assert tuple(got[0, 0]) == (253, 197, 114, 29)
+    steps = np.abs(got.astype(int) - want.astype(int))
+    assert steps.max() <= 1 and (steps > 0).mean() <= TIE_MEAN_TOL * 255
+    decoded = hdr_alpha.decode(got, scale=5.0)
+    assert np.abs(decoded - hdr_alpha.decode(want, scale=5.0)).max() <= STEP_TOL * (1 + 5.0)
+
+
+def test_hdr_alpha_decode_reads_a_real_png_as_written(nodes, tmp_path):
+    """A PNG holding the core's bytes (alpha 0 with full colour, and alpha above 0),
+    loaded with api.load_encoded_image and decoded by the group, is the core's decode."""
+    from addon.core import hdr_alpha
+
+    api, _, run = nodes
+    enc = hdr_alpha.encode(_encoded_scene_image(), scale=5.0)
+    path = hdr_alpha.save_png(tmp_path / "encoded.png", enc)
+    image = api.load_encoded_image(str(path))
+    with run.Scratch(W, H) as scratch:
+        source = scratch.tree.nodes.new("CompositorNodeImage")
+        source.image = image
+        node = scratch.group(api.ensure_node_group("RTFX HDR Alpha Decode"), {"Scale": 5.0})
+        scratch.tree.links.new(source.outputs["Image"], node.inputs["Image"])
+        from addon import compat
+
+        scratch.tree.links.new(node.outputs["Image"], compat.output_socket(scratch.tree))
+        out, _ = scratch.render()
+    want = hdr_alpha.decode(enc, scale=5.0)
+    assert (enc[..., 3] == 0).mean() > 0.5 and (enc[..., 3] > 0).any()
+    assert np.abs(out[..., :3] - want).max() <= HDR_TOL * want.max()
 
 
 @pytest.mark.parametrize("streaks", [0, 4])

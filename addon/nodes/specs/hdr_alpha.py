@@ -1,12 +1,27 @@
 """RTFX HDR Alpha Encode / Decode: the RGBA8 luminance-in-alpha encoding of
-:mod:`addon.core.hdr_alpha` built from Math nodes, channel by channel."""
+:mod:`addon.core.hdr_alpha` built from Math nodes, channel by channel.
+
+The encoding is data, and Blender's image pipeline treats colour with alpha as a
+picture: the compositor's images are premultiplied, and saving one to an 8-bit PNG
+divides RGB by alpha (straight alpha in the file) after the view transform. So:
+
+- Encode's ``Image`` output is the encoding in premultiplied form (RGB times alpha
+  where alpha > 0; alpha 0 pixels, which Blender saves as they are, unchanged):
+  rendered to an RGBA 8-bit PNG with the Raw view transform and Dither 0 (dither
+  adds noise of about one step before the bytes are rounded), the file holds the
+  encoding's bytes exactly. ``Encoded`` is the straight values, for a Decode in the
+  same tree.
+- Decode takes the straight values: load an encoded PNG with
+  :func:`addon.api.load_encoded_image` (Non-Color, alpha Channel Packed, so Blender
+  neither decodes sRGB nor multiplies RGB by alpha), or feed it Encode's ``Encoded``.
+"""
 
 from ...core import hdr_alpha
 from ..graph import Graph, socket
 
 ENCODE = "RTFX HDR Alpha Encode"
 DECODE = "RTFX HDR Alpha Decode"
-VERSION = 2
+VERSION = 3
 
 SCALE_DOC = ("Extra brightness alpha = 1 stands for: decoded RGB = RGB * (1 + Scale * A); "
              "range 0.001 to 255")
@@ -34,13 +49,19 @@ def encode_spec():
     for c in rgb:
         q = g.math("ROUND", g.mul(g.math("DIVIDE", c, factor, clamp=True), 255.0))
         out.append(g.div(q, 255.0))
-    g.link(g.combine(*out, alpha), "out.Image")
+    g.link(g.combine(*out, alpha), "out.Encoded")
+    # Premultiplied form: Blender divides by alpha when it saves, except where alpha is 0.
+    keep = g.add(alpha, g.math("LESS_THAN", alpha, 0.5 / 255.0))
+    g.link(g.combine(*(g.mul(c, keep) for c in out), alpha), "out.Image")
     return g.spec(
         ENCODE, version=VERSION,
         inputs=[socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0),
                        doc="Linear HDR colour"), _scale_socket()],
-        outputs=[socket("Image", "RGBA", doc="RGB in [0, 1] and luminance in alpha, "
-                        "quantised to 8 bits")],
+        outputs=[socket("Image", "RGBA", doc="The encoding as Blender saves it: render to "
+                        "an RGBA 8-bit PNG with the Raw view transform and Dither 0 and the "
+                        "file holds its bytes (RGB in [0, 1], luminance in alpha)"),
+                 socket("Encoded", "RGBA", doc="The encoded values themselves (straight "
+                        "alpha), quantised to 8 bits, for a Decode in the same tree")],
     )
 
 
@@ -54,7 +75,8 @@ def decode_spec():
     return g.spec(
         DECODE, version=VERSION,
         inputs=[socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 0.0),
-                       doc="RGB plus luminance-in-alpha, as written by the encoder"),
+                       doc="RGB plus luminance-in-alpha, straight: an encoded PNG loaded "
+                       "with api.load_encoded_image, or Encode's Encoded output"),
                 _scale_socket()],
         outputs=[socket("Image", "RGBA", doc="Decoded linear HDR colour")],
     )
