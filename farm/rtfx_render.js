@@ -46,7 +46,9 @@ const JOB_TYPE = {
     { key: "rtfx_effects", type: "string", default: "", visible: "submission",
       description: "Optional comma-separated effects to run, e.g. 'glare,dof'" },
     { key: "rtfx_set", type: "string", default: "", visible: "submission",
-      description: "Optional settings, space-separated: 'glare.strength=0.6 dof.f_stop=2'" },
+      description: "Optional settings, space-separated: 'glare.strength=0.6 " +
+                   "dof.use_camera=false dof.f_stop=2' (with the scene camera's lens on, " +
+                   "the camera's f-stop replaces dof.f_stop)" },
     { key: "rtfx_module", type: "string", default: RTFX_MODULE_DEFAULT, visible: "submission",
       description: "Python module of the installed RTFX extension" },
     { key: "blendfile", type: "string", required: true, visible: "web",

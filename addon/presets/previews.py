@@ -72,6 +72,15 @@ def _inputs(name, size):
                 "Focal Length": 50.0}
     if name == "RTFX HDR Alpha Decode":
         return {"Image": hdr_alpha.encode(img)}
+    if name == "RTFX Water Reflection":
+        # The street as a puddle: the frame mirrored, rippled normals, water below.
+        y, x = (np.mgrid[0:size, 0:size].astype(np.float32) + 0.5) / size
+        normal = np.zeros((size, size, 3), np.float32)
+        normal[..., 0] = 0.08 * np.sin(40.0 * x + 9.0 * y)
+        normal[..., 1] = 0.08 * np.cos(33.0 * y - 5.0 * x)
+        normal[..., 2] = 1.0
+        return {"Image": img, "Reflection": img[::-1].copy(), "Normal": normal,
+                "Mask": (y < 0.3).astype(np.float32)}
     return {"Image": img}
 
 
@@ -94,8 +103,8 @@ def compositor_preview(group, size=SIZE):
 
 def _swatch_material(group):
     """A material showing the shader group: its shader output when it has one,
-    otherwise its colour (Fresnel); the glare weight as brightness of a
-    striped luminous texture."""
+    otherwise its first colour output as emission (Fresnel, environments); the
+    glare weight as brightness of a striped luminous texture."""
     import bpy
 
     mat = bpy.data.materials.new(".rtfx-swatch")
@@ -128,12 +137,14 @@ def _swatch_material(group):
         return mat
     if "Shader" in node.outputs:
         links.new(node.outputs["Shader"], out.inputs["Surface"])
-    else:
+        return mat
+    if "Specular" in node.inputs:  # Fresnel: a red diffuse with a bluish-white sheen
         node.inputs["Specular"].default_value = (0.9, 0.95, 1.0, 1.0)
         node.inputs["Diffuse"].default_value = (0.6, 0.12, 0.05, 1.0)
-        emit = nodes.new("ShaderNodeEmission")
-        links.new(node.outputs["Color"], emit.inputs["Color"])
-        links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    colour = next((o for o in node.outputs if o.type == "RGBA"), node.outputs[0])
+    emit = nodes.new("ShaderNodeEmission")
+    links.new(colour, emit.inputs["Color"])
+    links.new(emit.outputs["Emission"], out.inputs["Surface"])
     return mat
 
 

@@ -80,7 +80,7 @@ SETTINGS = {
     "render_output_root": "/render/shot010",
     "rtfx_preset": "night_rain_city",
     "rtfx_effects": "glare,dof",
-    "rtfx_set": "glare.strength=0.6  dof.f_stop=2",
+    "rtfx_set": "glare.strength=0.6  dof.use_camera=false dof.f_stop=2",
     "rtfx_module": "bl_ext.user_default.rtfx",
     "rtfx_scene": "Close-up",
     "blendfile": "/projects/shot010.blend",
@@ -106,7 +106,7 @@ def test_job_command_lines_parse_and_cover_the_frames_once(bpy):
         assert not parsed.skip_existing and parsed.output == FRESH
         assert parsed.scene_name == "Close-up"
         assert parsed.preset == "night_rain_city" and parsed.effects == "glare,dof"
-        assert parsed.overrides == ["glare.strength=0.6", "dof.f_stop=2"]
+        assert parsed.overrides == ["glare.strength=0.6", "dof.use_camera=false", "dof.f_stop=2"]
         assert parsed.afterimage_preroll == 20
         covered += frames.parse_frames(parsed.frames)
     assert covered == frames.parse_frames("1-23,40")  # every frame once, in order
