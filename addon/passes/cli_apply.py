@@ -99,8 +99,9 @@ def _check_inputs(args, needed):
 
     checked, errors = {}, []
     for path in args.inputs:
-        if not os.path.isfile(path):
-            errors.append(f"INPUT {path!r}: no such file")
+        if not os.path.isfile(path):  # a FIFO would block the first read: never open one
+            what = "not a regular file" if os.path.exists(path) else "no such file"
+            errors.append(f"INPUT {path!r}: {what}")
             continue
         try:
             if is_exr(path):

@@ -444,3 +444,19 @@ def test_blender_path_reads_what_numpy_reads(bpy, tmp_path, monkeypatch, layout)
     blender_read = read_exr(path, ["image", "depth"])[0]
     for name in ("image", "depth"):
         np.testing.assert_array_equal(blender_read[name], numpy_read[name])
+
+
+def test_inputs_that_are_not_files(bpy, tmp_path, capsys):
+    import os as _os
+
+    good = write_exr(tmp_path / "in.exr", Part(rgba(4, 4)))
+    odd = [str(tmp_path)]
+    if hasattr(_os, "mkfifo"):
+        _os.mkfifo(tmp_path / "pipe.exr")
+        odd.append(str(tmp_path / "pipe.exr"))
+    assert _apply([good, *odd, tmp_path / "gone.exr"], tmp_path / "out", "--effects", "glare",
+                  "--format", "exr") == 2
+    err = capsys.readouterr().err
+    for path in odd:
+        assert f"INPUT {path!r}: not a regular file" in err
+    assert "gone.exr': no such file" in err and not (tmp_path / "out").exists()
