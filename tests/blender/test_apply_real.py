@@ -201,13 +201,11 @@ def crop_glare_free(channels):
 @pytest.mark.parametrize("size", [(1, 1), (2, 2), (1, 4000), (4000, 1)])
 def test_tiny_and_thin_images_keep_their_size(bpy, tmp_path, capsys, size):
     h, w = size
-    path = write_exr(tmp_path / "in.exr", Part(rgba(h, w, seed=1)))
+    channels = {**rgba(h, w, seed=1), "Z": np.linspace(1, 50, h * w, dtype=np.float32).reshape(h, w)}
+    path = write_exr(tmp_path / "in.exr", Part(channels))
     out = tmp_path / "out.exr"
-    assert _apply([path], out, "--effects", "glare,dof,edges", "--set", "dof.use_camera=false") \
-        in (0, 2)
-    err = capsys.readouterr().err
-    if "depth" in err:  # dof needs a depth pass this file lacks: a clear refusal
-        assert _apply([path], out, "--effects", "glare,edges") == 0, capsys.readouterr().err
+    assert _apply([path], out, "--effects", "glare,dof,edges", "--set", "dof.use_camera=false",
+                  "--set", "dof.focus_distance=5") == 0, capsys.readouterr().err
     got = _load(out)
     assert got.shape == (h, w, 4) and np.isfinite(got).all()
 
