@@ -173,6 +173,21 @@ def test_world_renders_the_level_of_its_roughness_in_cycles(bpy, gloss_scene):
                                rtol=RENDER_TOL, atol=RENDER_TOL)
 
 
+@pytest.mark.slow
+def test_world_renders_the_level_of_its_roughness_in_eevee(bpy, gloss_scene):
+    # EEVEE compiles shaders on the CPU here: about a minute for the two renders.
+    scene, group, images, tmp = gloss_scene
+    engines = [e.identifier for e in
+               bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items]
+    scene.render.engine = "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines \
+        else "BLENDER_EEVEE"
+    _world(bpy, scene, image=images[2])
+    want = _render(bpy, scene, tmp / "eevee_plain.exr")
+    _world(bpy, scene, group, roughness=_roughness_for(2, SIZE[0]), max_level=5)
+    np.testing.assert_allclose(_render(bpy, scene, tmp / "eevee_group.exr"), want,
+                               rtol=RENDER_TOL, atol=RENDER_TOL)
+
+
 def test_material_reflects_the_blurred_environment_in_cycles(bpy, gloss_scene):
     from addon import compat
 
