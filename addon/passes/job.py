@@ -27,6 +27,11 @@ FRAME_PREFIX = "rtfx-frame-"
 EXR_PREFIX = "rtfx-exr-"
 
 
+#: Going to a frame is shown in the frame line from this many seconds on (frame
+#: handlers such as the water simulation can take minutes for a late frame).
+FRAME_CHANGE_SHOWN = 0.05
+
+
 @dataclass
 class FrameResult:
     frame: int
@@ -34,6 +39,7 @@ class FrameResult:
     render_seconds: float = 0.0
     passes_seconds: float | None = 0.0  # writing the passes EXR (None: within the render)
     read_seconds: float = 0.0  # reading it back
+    frame_change_seconds: float = 0.0  # going to the frame (handlers: the water simulation)
     post_seconds: float = 0.0
     write_seconds: float = 0.0
     error: str = ""
@@ -51,6 +57,8 @@ class FrameResult:
                   else f"passes file {self.passes_seconds:.3f} s")
         steps = (f"render {self.render_seconds:.2f} s, {passes}, "
                  f"read {self.read_seconds:.3f} s, post {self.post_seconds:.3f} s")
+        if self.frame_change_seconds >= FRAME_CHANGE_SHOWN:
+            steps += f", frame change {self.frame_change_seconds:.2f} s"
         if self.history:
             return f"frame {self.frame}: afterimage history only (not written), {steps}"
         return f"frame {self.frame}: {steps}, write {self.write_seconds:.3f} s -> {self.path}"
@@ -216,6 +224,7 @@ def _one(scene, chain, frame, path, names, view_layer, afterimage, extra, keep_p
                     scene, frame, names, folder, view_layer=view_layer, times=times
                 )
             result.passes_seconds, result.read_seconds = times["passes_file"], times["read"]
+            result.frame_change_seconds = times.get("frame_change", 0.0)
             started = time.perf_counter()
             lens_chain = chain_with_camera(chain, scene)  # at this frame: lenses animate
             image = pipeline.run(lens_chain, passes, afterimage=afterimage, extra=extra)

@@ -70,8 +70,9 @@ def render_frame(scene, frame, names, folder, *, view_layer=None, keep_composito
     steps (the Render Result saved with the same multilayer EXR settings writes
     the same file as ``write_still``), so each gets its figure: ``times`` (a dict),
     when given, receives ``render``, ``passes_file`` (writing the EXR; None when
-    the compositor runs, which writes it within the render) and ``read`` (reading
-    it back with numpy), in seconds."""
+    the compositor runs, which writes it within the render), ``read`` (reading
+    it back with numpy) and ``frame_change`` (going to the frame: handlers such as
+    the water simulation, which steps through every frame before it), in seconds."""
     import bpy
 
     view_layer = view_layer or bpy.context.view_layer
@@ -82,7 +83,9 @@ def render_frame(scene, frame, names, folder, *, view_layer=None, keep_composito
         render.use_compositing = keep_compositor
         render.use_sequencer = False
         render.filepath = path
-        scene.frame_set(frame)
+        started = time.perf_counter()
+        scene.frame_set(frame)  # runs the frame handlers: the water simulates up to it
+        frame_change = time.perf_counter() - started
         started = time.perf_counter()
         bpy.ops.render.render(write_still=keep_compositor, scene=scene.name,
                               layer=view_layer.name)
@@ -106,7 +109,8 @@ def render_frame(scene, frame, names, folder, *, view_layer=None, keep_composito
         if rest:
             passes.update(split_exr(path, rest, layer=view_layer.name, header=exr))
     if times is not None:
-        times.update(render=seconds, passes_file=saved, read=time.perf_counter() - started)
+        times.update(render=seconds, passes_file=saved, read=time.perf_counter() - started,
+                     frame_change=frame_change)
     return passes, path, seconds
 
 

@@ -3,6 +3,7 @@ output, the scene's own compositor tree, output folders that cannot be written, 
 disk that fills during the passes render, and what killed runs leave behind."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -449,3 +450,17 @@ def test_a_written_file_cut_short_is_found(bpy, tmp_path, ext):
         (tmp_path / "cut").write_bytes(data[:size])
         with pytest.raises(OSError, match="failed"):
             check_complete(str(tmp_path / "cut"), fmt, name="frame")
+
+
+WATER = os.path.join(ROOT, "example_blends", "water_pool.blend")
+
+
+@pytest.mark.skipif(not os.path.isfile(WATER), reason="example scene not generated")
+def test_the_frame_line_shows_the_water_simulating_up_to_the_frame(bpy, tmp_path):
+    proc = run("render", WATER, "--frame", 40, "--samples", 1, "--resolution", "16x16",
+               "--effects", "", "-o", tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (line,) = frame_lines(proc.stdout)
+    # 39 steps of the 256x256 pool and its colliders: well above the line's threshold.
+    seconds = float(re.search(r"frame change ([\d.]+) s", line).group(1))
+    assert seconds >= 0.1
