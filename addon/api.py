@@ -20,6 +20,7 @@ from .core.params import GLARE_WEIGHT_AOV
 from .nodes import builder
 from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
 from .nodes.specs import dof as dof_spec
+from .nodes.specs import gloss as gloss_spec
 from .nodes.specs import haze as haze_spec
 
 GLARE_AOV = GLARE_WEIGHT_AOV
@@ -47,6 +48,12 @@ def ensure_node_group(name, **settings):
     structure, e.g. ``streaks=0`` builds no streak branch; others are ignored).
     Idempotent: a current group is returned as is, a stale one rebuilt in place."""
     _check_name(name)
+    if name == gloss_spec.NAME and not settings.get("images"):
+        existing = builder.find(name)
+        if existing is not None and builder.meta(existing).get("images"):
+            # Built for level images (gloss-mips, the Image editor operator): adding it
+            # from a menu must not empty it; building it for new levels replaces them.
+            return existing
     variant = VARIANTS[name](**settings)
     return builder.ensure(SPECS[name](**variant), variant=variant)
 

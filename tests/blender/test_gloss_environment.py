@@ -229,6 +229,16 @@ def test_material_reflects_the_blurred_environment_in_cycles(bpy, gloss_scene):
                                rtol=RENDER_TOL, atol=RENDER_TOL)
 
 
+def test_adding_the_group_again_keeps_its_levels(bpy, gloss_scene):
+    from addon import api
+
+    scene, group, images, tmp = gloss_scene
+    again = api.ensure_node_group("RTFX Gloss Environment")
+    assert again == group
+    textures = [n.image for n in again.nodes if n.bl_idname == "ShaderNodeTexEnvironment"]
+    assert textures == images
+
+
 def test_a_hand_made_world_is_not_replaced(bpy, gloss_scene):
     from addon import compat
     from addon.gloss import files
