@@ -86,7 +86,7 @@ class RTFX_OT_render_passes(bpy.types.Operator):
                         "buffer (it is blended into the raw render)")
             return False
         for note in (job.compositor_note(scene, self.keep_compositor, "Keep Compositor"),
-                     job.format_note(scene)):
+                     job.sequencer_note(scene), job.format_note(scene)):
             if note:
                 self.report({"INFO"}, note.replace("rtfx: ", "RTFX: ", 1))
         for line in missing_files():

@@ -218,7 +218,8 @@ def _run(args):
         raise UsageError(str(exc)) from None
     for path in job.remove_leftovers(folders):
         print(f"rtfx: removed {path} (left by a run that ended)")
-    for note in (job.compositor_note(scene, args.keep_compositor), job.format_note(scene)):
+    for note in (job.compositor_note(scene, args.keep_compositor), job.sequencer_note(scene),
+                 job.format_note(scene)):
         if note:
             print(note)
     for layer in layers:

@@ -143,6 +143,17 @@ def compositor_note(scene, keep, option="--keep-compositor"):
             f"the raw render passes); {option} runs it first")
 
 
+def sequencer_note(scene):
+    """A line saying the scene's sequencer strips are not run ("" when it has none
+    or does not use them): the render path writes the rendered frame."""
+    editor = scene.sequence_editor
+    count = len(editor.strips_all) if editor is not None else 0
+    if not count or not scene.render.use_sequencer:
+        return ""
+    strips = "1 sequencer strip is" if count == 1 else f"{count} sequencer strips are"
+    return f"rtfx: the scene's {strips} not run (the frames are the rendered scene with the effects)"
+
+
 def format_note(scene):
     """What the output format changes, for the log ("" if nothing): a multilayer
     output's codec that RTFX writes as another."""

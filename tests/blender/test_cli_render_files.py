@@ -58,6 +58,11 @@ exposure = tree.nodes.new("CompositorNodeExposure")
 exposure.inputs["Exposure"].default_value = -1.0  # the scene's tree halves the image
 tree.links.new(layers.outputs["Image"], exposure.inputs["Image"])
 tree.links.new(exposure.outputs["Image"], compat.output_socket(tree))
+strips = sc.sequence_editor_create().strips
+try:  # 5.x: length; 4.5: frame_end
+    strips.new_effect(name="Title", type="COLOR", channel=1, frame_start=1, length=10)
+except TypeError:
+    strips.new_effect(name="Title", type="COLOR", channel=1, frame_start=1, frame_end=11)
 bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
 """
 
@@ -202,6 +207,7 @@ def test_keep_compositor_runs_the_scene_tree_before_the_effects(bpy, tiny, tmp_p
                "-o", tmp_path / "kept")
     assert raw.returncode == 0 and kept.returncode == 0, kept.stderr[-2000:]
     assert "is not run" in raw.stdout and "runs first" in kept.stdout
+    assert "the scene's 1 sequencer strip is not run" in raw.stdout
     from addon.passes.read import load_pixels
 
     a = load_pixels(str(tmp_path / "raw" / "comp_0002.exr"))[..., :3]
