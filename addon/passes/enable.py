@@ -97,8 +97,9 @@ def only_passes(scene, view_layer, names, *, keep_user=False):
             layer.use = layer == view_layer
         for owner, switch, _ in saved:
             setattr(owner, switch, switch in wanted)
-        for name, _ in [] if keep_user else saved_aovs:
-            compat.remove_aov(view_layer, name)
+        if not keep_user:
+            for name, _ in saved_aovs:
+                compat.remove_aov(view_layer, name)
         for n in names:
             if PASSES[n].aov:
                 compat.ensure_aov(view_layer, PASSES[n].aov, "VALUE")
