@@ -52,6 +52,7 @@ import math
 import numpy as np
 
 from . import dof as _dof
+from . import threads
 
 #: Highlight threshold floor (linear luminance) and its ratio to the median luminance.
 HIGHLIGHT_MIN = 1.0
@@ -307,17 +308,21 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur):
 
 
 def _layers(premult, signed, aperture, near_blur, acc, levels):
-    """Add every bin's blurred pair into the octave accumulators ``acc``."""
+    """Add every bin's blurred pair into the octave accumulators ``acc``. Bins are
+    blurred on the thread pool a few at a time and added in bin order, so the sums
+    (and the result) do not depend on the number of threads."""
     h, w = signed.shape
     bins = bin_radii(float(np.abs(signed).max()))
     # Fractional bin position of every pixel: bin i's hat weight is 1 - |u - i|.
     u = np.interp(signed, bins, np.arange(bins.size, dtype=np.float64)).astype(np.float32)
     spans = [(u.min(axis=1), u.max(axis=1)), (u.min(axis=0), u.max(axis=0))]
-    for i, s_b in enumerate(bins):
+
+    def one(i):
         rows, cols = (np.flatnonzero((lo < i + 1) & (hi > i - 1)) for lo, hi in spans)
         if not rows.size or not cols.size:
-            continue
-        big = abs(float(s_b))
+            return None
+        s_b = float(bins[i])
+        big = abs(s_b)
         o = min(_octave(big, LAYER_TEXELS), levels)
         box = _aligned_box(rows, cols, int(math.ceil(big)) + 2 * (1 << o) + 2, 1 << o, (h, w))
         wt = u[box] - np.float32(i)
@@ -331,11 +336,25 @@ def _layers(premult, signed, aperture, near_blur, acc, levels):
             rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / (1 << o)
             low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
         inner = abs(bins[i - 1 if s_b > 0 else i + 1]) if big > 0 else 0.0
-        vis = _visible(float(s_b), inner, _down(signed[box], o), near_blur)
+        vis = _visible(s_b, inner, _down(signed[box], o), near_blur)
         if vis is not None:
             low *= vis[..., None]
-        ob = tuple(slice(sl.start >> o, sl.stop >> o) for sl in box)
-        acc[o][ob] += low
+        return o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low
+
+    step = threads.thread_count()
+    done = {}
+
+    def keep(i):
+        done[i] = one(i)
+
+    for first in range(0, bins.size, step):
+        chunk = list(range(first, min(bins.size, first + step)))
+        done.clear()
+        threads.run_bands(keep, chunk)
+        for i in chunk:
+            if done[i] is not None:
+                o, ob, low = done[i]
+                acc[o][ob] += low
 
 
 def _sprites(excess, signed, mask, aperture, acc, levels):

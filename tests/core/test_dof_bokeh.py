@@ -181,3 +181,15 @@ def test_shipped_looks_carry_no_lens_values_the_scene_camera_replaces():
             settings = item.get("settings", {})
             if item["effect"] == "dof" and settings.get("use_camera", True):
                 assert not lens & set(settings), name
+
+
+def test_the_result_does_not_depend_on_the_thread_count(monkeypatch):
+    from addon.core import threads
+
+    image, depth = bench.scene(90, 160)
+    got = []
+    for count in ("1", "3"):
+        monkeypatch.setenv(threads.ENV, count)
+        got.append(dof.apply(image, {"depth": depth}, quality="bokeh", near_blur=1.0,
+                             aperture_blades=6, **bench.SETTINGS))
+    np.testing.assert_array_equal(got[0], got[1])
