@@ -187,18 +187,22 @@ def timing_rows(*, folder=CACHE, repeats=3, log=print):
     h, w = image.shape[:2]
     lens = truth_scenes.lens(t["name"])
     blur_px = math.ceil(largest_radius(depth, lens, w)) + 1
-    rows, secs = [], {}
+    rows, secs, cpu = [], {}, {}
     for key, extra in (("fast", {}), ("bokeh", {"quality": "bokeh", "near_blur": 1.0})):
         s = settings_of(lens, blur_px, w, **extra)
+        started = time.process_time()
         secs[key] = timed(lambda s=s: dof.apply(image, {"depth": depth},
                                                 sensor_fit="HORIZONTAL", **s), repeats,
                           warmup=True)[0]
+        cpu[key] = (time.process_time() - started) / (repeats + 1)
     for key in secs:
+        note = (f"{t['name']} scene, max blur {blur_px} px; CPU {cpu[key]:.2f} s per run "
+                "(all threads)")
+        if key == "bokeh":
+            note += (f"; bokeh / fast {secs['bokeh'] / secs['fast']:.2f}x wall, "
+                     f"{cpu['bokeh'] / cpu['fast']:.2f}x CPU")
         rows.append({"effect": "dof 1080p timing", "path": f"RTFX {key} (core)",
-                     "size": f"{w}x{h}", "seconds": secs[key], "error": {},
-                     "note": f"{t['name']} scene, max blur {blur_px} px; bokeh / fast "
-                     f"{secs['bokeh'] / secs['fast']:.2f}x" if key == "bokeh" else
-                     f"{t['name']} scene, max blur {blur_px} px",
+                     "size": f"{w}x{h}", "seconds": secs[key], "error": {}, "note": note,
                      "method": key})
     return rows
 
@@ -255,9 +259,10 @@ def scene_picture(pics, path, scale=2):
     gap = np.ones((top[0].shape[0], 4, 3))
     rows = [np.concatenate([p for q in row for p in (q, gap)][:-1], axis=1)
             for row in (top, bottom)]
-    grid = np.concatenate([rows[0], np.ones((4, rows[0].shape[1], 3)), rows[1]], axis=0)
+    # Arrays hold row 0 at the bottom (Blender's order): the top panels go last.
+    grid = np.concatenate([rows[1], np.ones((4, rows[0].shape[1], 3)), rows[0]], axis=0)
     with atomic_path(path, suffix=".png") as tmp:
-        plt.imsave(tmp, grid[::-1], format="png")  # row 0 is the bottom of the picture
+        plt.imsave(tmp, grid[::-1], format="png")
     return path
 
 
@@ -333,9 +338,9 @@ DOC_TEMPLATE = """# Depth of field against Cycles' thin lens
 
 Each scene is rendered by Cycles twice with the same samples and seed: through a
 pinhole (image and Z, what every method below gets) and through the camera's own
-thin lens (the truth). PSNR is measured after the ``x / (1 + x)`` tone map; seconds
-are medians of 3 runs (Defocus and the node group include loading the pinhole EXR;
-the reference runs once). Made by `python -m addon.bench.thin_lens -o docs`
+thin lens (the truth). PSNR is measured after the ``x / (1 + x)`` tone map; RTFX's
+seconds are medians of 3 runs after a warm-up; Defocus runs once per scene (its time
+includes loading the pinhole EXR into the compositor), as does the reference. Made by `python -m addon.bench.thin_lens -o docs`
 (renders cached in `.cache/dof_truth`). Measured on {machine}, a machine whose 2
 cores were shared with other work: timings are noisy.
 
