@@ -131,20 +131,22 @@ def aperture_gauge(x, y, aperture):
     return g, max(math.hypot(gx, gy), 1e-6)
 
 
-@functools.lru_cache(maxsize=512)
-def aperture_kernel(radius, blades=0, rotation=0.0, ratio=1.0, flip=False):
+@functools.lru_cache(maxsize=2048)
+def aperture_kernel(radius, blades=0, rotation=0.0, ratio=1.0, flip=False, offset=(0.0, 0.0)):
     """Normalised anti-aliased aperture of ``radius`` texels (the circle's radius; a
     polygon is inscribed in it), as a ``(2k + 1, 2k + 1)`` float32 array indexed
-    ``[k + dy, k + dx]`` with dy up; ``flip`` turns it by 180 degrees (near field).
+    ``[k + dy, k + dx]`` with dy up, centred ``offset`` (x, y texels, within half a
+    texel) off the middle texel; ``flip`` turns it by 180 degrees (near field).
     Coverage is integrated with SUPERSAMPLE x SUPERSAMPLE points per texel."""
     r = max(float(radius), 0.0)
-    k = int(math.ceil(r / min(1.0, 1.0 / ratio) + 0.5)) if ratio < 1 else int(math.ceil(r + 0.5))
+    ox, oy = (float(v) for v in offset)
+    k = int(math.ceil(r * max(1.0, 1.0 / ratio) + 0.5 + max(abs(ox), abs(oy))))
     sub = (np.arange(SUPERSAMPLE) + 0.5) / SUPERSAMPLE - 0.5
     grid = np.arange(-k, k + 1, dtype=np.float64)
-    ys = (grid[:, None] + sub[None, :]).ravel()
-    xs = ys.copy()
+    ys = (grid[:, None] + sub[None, :]).ravel() - oy
+    xs = (grid[:, None] + sub[None, :]).ravel() - ox
     if r < 0.5:  # below half a texel the shape does not matter: a unit pixel footprint
-        inside = (np.abs(xs[None, :]) <= max(r, 0.5)) & (np.abs(ys[:, None]) <= max(r, 0.5))
+        inside = (np.abs(xs[None, :]) <= 0.5) & (np.abs(ys[:, None]) <= 0.5)
     else:
         sign = -1.0 if flip else 1.0
         inside = inside_aperture(sign * xs[None, :] / r, sign * ys[:, None] / r,
@@ -377,6 +379,11 @@ def _sprites(excess, signed, mask, aperture, acc, levels):
         np.add.at(e, (ty, tx), excess[ys[sel], xs[sel]] / np.float32(n * n))
         np.add.at(wr, (ty, tx), lum)
         np.add.at(ws, (ty, tx), lum * signed[ys[sel], xs[sel]])
+        # Where in its texel the excess lies (texel units from the texel's centre):
+        # the sprite is centred there, not on the texel.
+        cx, cy = np.zeros_like(wr), np.zeros_like(wr)
+        np.add.at(cx, (ty, tx), lum * ((xs[sel] + 0.5) / n - 0.5 - tx))
+        np.add.at(cy, (ty, tx), lum * ((ys[sel] + 0.5) / n - 0.5 - ty))
         recv = _down(signed, o)
         target = acc[o]
         th, tw = recv.shape
@@ -384,7 +391,8 @@ def _sprites(excess, signed, mask, aperture, acc, levels):
             s_q = ws[y, x] / wr[y, x]
             r_q = abs(s_q)
             rho = math.sqrt(max(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
-            kern = aperture_kernel(round(rho, 2), *aperture, s_q < 0)
+            at = (round(cx[y, x] / wr[y, x] * 4) / 4, round(cy[y, x] / wr[y, x] * 4) / 4)
+            kern = aperture_kernel(round(rho, 2), *aperture, s_q < 0, at)
             k = kern.shape[0] // 2
             y0, y1, x0, x1 = max(0, y - k), min(th, y + k + 1), max(0, x - k), min(tw, x + k + 1)
             kk = kern[y0 - y + k : y1 - y + k, x0 - x + k : x1 - x + k]
