@@ -12,7 +12,7 @@ talk:
 - depth of field: the camera focuses on a figure ("Focus", 5 m away) with a lit sign on
   a pole 1.5 m from the lens ("NearSign") and buildings and lamps out to 75 m, at f/1.4 on
   a 50 mm lens: the near sign blurs by about 15 px and the far lamps by about 6 px at
-  640x360 (circle of confusion A*f*|z - zf| / (z*(zf - f)) on a 36 mm sensor);
+  640x360 (circle of confusion A*f*|1/zf - 1/z|, as Cycles renders it, on a 36 mm sensor);
 - afterimages: a car ("Car") whose headlights (emission 40) drive towards the camera
   over frames 1-48, so the bright pass moves from frame to frame;
 - water: a dark glossy plane named "Water" on the road (a puddle the lamps reflect in);
