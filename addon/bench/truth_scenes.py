@@ -34,10 +34,11 @@ SCENES = {
                   doc="close focus: 0.5 m at 50 mm, lights and cubes behind"),
     "sky": dict(f_stop=1.0, focus=2.0, build="_sky",
                 doc="objects at 1.5-3 m against a checkered sky at Blender's 1e10 depth"),
-    "blades": dict(f_stop=0.5, focus=5.0, blades=6, rotation=15.0, build="_lights",
-                   doc="the lights scene through six blades rotated 15 degrees"),
-    "anamorphic": dict(f_stop=0.5, focus=5.0, ratio=2.0, build="_lights",
-                       doc="the lights scene through an anamorphic aperture, ratio 2"),
+    "blades": dict(f_stop=0.5, focus=5.0, blades=6, rotation=15.0, build="_points",
+                   doc="point-like lights (a quarter of the lights scene's size) through "
+                   "six blades rotated 15 degrees"),
+    "anamorphic": dict(f_stop=0.5, focus=5.0, ratio=2.0, build="_points",
+                       doc="point-like lights through an anamorphic aperture, ratio 2"),
 }
 
 #: The 1920x1080 frame used for timing only (pinhole render, no lens truth).
@@ -87,17 +88,17 @@ def _add(kind, location, size, mat, **kw):
     return ob
 
 
-def _lights_at(points, strength=25.0):
+def _lights_at(points, strength=25.0, size=1.0):
     glow = _material((1.0, 0.85, 0.6), emit=strength)
     for x, y, z in points:
-        _add("sphere", (x, y, z), 0.02 * y**0.7 + 0.01, glow)
+        _add("sphere", (x, y, z), size * (0.02 * y**0.7 + 0.01), glow)
 
 
 def _ground():
     _add("plane", (0, 50, 0), 100, _material((0.8, 0.7, 0.5), 400))
 
 
-def _lights():
+def _lights(size=1.0, strength=25.0):
     _ground()
     for loc, size, color in (((-0.35, 2, 0.25), 0.12, (0.9, 0.2, 0.2)),
                              ((0.25, 5, 0.4), 0.3, (0.2, 0.8, 0.3)),
@@ -105,7 +106,14 @@ def _lights():
                              ((-4, 30, 2), 2.0, (0.9, 0.8, 0.2))):
         _add("cube", loc, size, _material(color))
     _lights_at(((-0.6, 3, 0.5), (0.9, 4, 0.3), (-1.5, 8, 1), (3, 15, 2), (-6, 25, 3.5),
-                (8, 40, 5), (-0.1, 6, 0.9), (0.5, 2.5, 0.6)))
+                (8, 40, 5), (-0.1, 6, 0.9), (0.5, 2.5, 0.6)), strength, size)
+
+
+def _points():
+    """The lights scene with lights a quarter the size (and 8 times the radiance):
+    their blur discs are several times their own size, so the aperture's shape
+    shows."""
+    _lights(size=0.25, strength=200.0)
 
 
 def _occluder():
