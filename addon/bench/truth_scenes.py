@@ -42,7 +42,7 @@ SCENES = {
 }
 
 #: The 1920x1080 frame used for timing only (pinhole render, no lens truth).
-TIMING = dict(name="lights", width=1920, height=1080, samples=8)
+TIMING = dict(name="lights", width=1920, height=1080, samples=2)
 
 
 def lens(name):
