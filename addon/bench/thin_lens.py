@@ -12,6 +12,7 @@ the rows for the main report.
 """
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -321,7 +322,36 @@ def page(rows, timing, machine):
     t = "\n".join(f"| {r['path']} | {r['size']} | {r['seconds']:.3f} s | {r['note']} |"
                   for r in timing)
     return DOC_TEMPLATE.format(machine=machine, scenes=docs, table="\n".join(lines),
-                               pictures=pics, timing=t)
+                               pictures=pics, timing=t, targets=targets(rows, timing))
+
+
+def targets(rows, timing):
+    """The targets as Markdown lines: bokeh (core, node group) at least Defocus + 2 dB
+    on every scene, the group at 1/30 of Defocus's time or less, the core's bokeh at
+    1920x1080 within 4x of the fast path."""
+    cell = {(r["scene"], r["method"]): r for r in rows}
+    out = []
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        d = cell.get((name, "defocus"))
+        bits = []
+        for key in ("bokeh", "group"):
+            r = cell.get((name, key))
+            if r is None or d is None:
+                bits.append(f"{key}: not measured")
+                continue
+            gain = r["error"]["psnr_db"] - d["error"]["psnr_db"]
+            bits.append(f"{key} {gain:+.2f} dB ({'met' if gain >= 2.0 else 'missed'})")
+            if key == "group":
+                ratio = r["seconds"] / d["seconds"]
+                bits.append(f"group time 1/{1 / ratio:.0f} of Defocus "
+                            f"({'met' if ratio <= 1 / 30 else 'missed'})")
+        out.append(f"- {name}: against Defocus, " + ", ".join(bits))
+    speed = {r["method"]: r for r in timing}
+    if "fast" in speed and "bokeh" in speed:
+        ratio = speed["bokeh"]["seconds"] / speed["fast"]["seconds"]
+        out.append(f"- 1920x1080: bokeh {ratio:.1f}x the fast path's wall time "
+                   f"({'met' if ratio <= 4 else 'missed'}: within 4x)")
+    return "\n".join(out)
 
 
 def _camera_line(lens):
@@ -351,6 +381,10 @@ cores were shared with other work: timings are noisy.
 {table}
 
 ![speed against error](images/dof_truth_speed_error.png)
+
+## Targets
+
+{targets}
 
 ## 1920x1080 timing (core, same run)
 
@@ -391,6 +425,8 @@ def main(argv=None):
         plot(scene_rows, os.path.join(images, "dof_truth_speed_error.png"))
         write_text(os.path.join(args.output, "dof_truth.md"),
                    page(scene_rows, timing, machine()))
+        write_text(os.path.join(args.output, "dof_truth.json"),
+                   json.dumps({"machine": machine(), "rows": rows}, indent=1, default=float))
     return 0
 
 
