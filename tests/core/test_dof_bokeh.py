@@ -193,3 +193,24 @@ def test_the_result_does_not_depend_on_the_thread_count(monkeypatch):
         got.append(dof.apply(image, {"depth": depth}, quality="bokeh", near_blur=1.0,
                              aperture_blades=6, **bench.SETTINGS))
     np.testing.assert_array_equal(got[0], got[1])
+
+
+def test_thin_lens_page_states_each_target_from_the_rows():
+    from addon.bench import thin_lens
+
+    def row(scene, method, db, seconds):
+        return {"scene": scene, "method": method, "error": {"psnr_db": db},
+                "seconds": seconds, "path": method, "size": "640x360", "note": ""}
+
+    rows = [row("lights", "defocus", 31.0, 6.0), row("lights", "bokeh", 33.5, 0.5),
+            row("lights", "group", 32.0, 0.1), row("close", "defocus", 37.0, 9.0),
+            row("close", "bokeh", 38.99, 0.4)]
+    timing = [{"method": "fast", "seconds": 0.25, "path": "fast", "size": "", "note": ""},
+              {"method": "bokeh", "seconds": 1.25, "path": "bokeh", "size": "", "note": ""}]
+    lines = thin_lens.targets(rows, timing).splitlines()
+    assert "bokeh +2.50 dB (met)" in lines[0] and "group +1.00 dB (missed)" in lines[0]
+    assert "group time 1/60 of Defocus (met)" in lines[0]
+    assert "bokeh +1.99 dB (missed)" in lines[1] and "group: not measured" in lines[1]
+    assert "5.0x" in lines[2] and "missed" in lines[2]
+    page = thin_lens.page(rows, timing, "test machine")
+    assert "| close | - | 37.00 dB, 9 s | - | 38.99 dB, 0.4 s | - | - |" in page
