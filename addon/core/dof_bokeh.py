@@ -30,11 +30,12 @@ way back blur by ``(4**o - 1) / 4`` px^2 per axis by themselves). Sums are carri
 coarse to fine (bilinear x2 per octave) and the result is ``sum colour / sum weight``
 (each pixel scatters unit energy; the frame border loses nothing).
 
-Occlusion. A receiver ``p`` sharper than bin ``b`` and in front of it
-(``s_b > s_p``) sees the fraction ``1 - clamp((R_lo - r_p + 1/2) / R, 0, 1)**2`` of
-it, ``R_lo`` the lower edge of the bin's support: the share of a disc of radius
-``R`` that the reference's rule leaves visible, so that a sharp foreground is not
-overdrawn by the blurred background behind it. Bins in front of a sharper receiver
+Occlusion. A receiver ``p`` in front of bin ``b`` (``s_b > s_p``) and sharper than
+the lower edge ``R_lo`` of the bin's support (so that none of its own blur is in the
+bin) sees the fraction ``1 - clamp((R - r_p + 1/2) / R, 0, 1)**2`` of it: the share
+of a disc of radius ``R`` that the reference's rule (hidden where the jump in blur
+``R - r_p`` exceeds the distance less 1/2) leaves visible, so that a sharp foreground
+is not overdrawn by the blurred background behind it. Bins in front of a sharper receiver
 (the near field over what lies behind it) are weakened the same way by
 ``1 - near_blur``: ``near_blur`` 1 is the thin lens's own spread.
 
@@ -296,7 +297,7 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur):
     if big <= 0:
         return None
     r_p = np.abs(recv_signed)
-    jump = np.float32(bin_lo + 0.5) - r_p
+    jump = np.float32(big + 0.5) - r_p
     hidden = np.clip(jump * np.float32(1.0 / big), 0.0, 1.0)
     hidden *= hidden
     hidden[r_p >= np.float32(bin_lo)] = 0.0
