@@ -163,9 +163,11 @@ def _pad(arr, before, after, axis, edge):
     return np.pad(arr, widths, mode="edge" if edge == "clamp" else "wrap")
 
 
-#: Bytes of one band of rows of :func:`kawase_pass` (a band and its temporaries stay
-#: in a 1 MiB L2 cache).
-KAWASE_BAND_BYTES = 256 * 1024
+#: Bytes of one band of rows of :func:`kawase_pass`. Per-band call overhead makes
+#: L2-sized bands (256 KiB) slower than whole-image passes here; 1-4 MiB bands
+#: measured as fast as one pass over the image, and still give the thread pool
+#: several bands of a large level.
+KAWASE_BAND_BYTES = 2 * 1024 * 1024
 
 
 def _kawase_taps(p, k, axis, out=None):
