@@ -280,6 +280,10 @@ class RTFX_OT_export_assets(bpy.types.Operator):
         name="Folder", description="Asset library folder to write the node groups into",
         subtype="DIR_PATH",
     )
+    overwrite: bpy.props.BoolProperty(
+        name="Overwrite", default=False,
+        description="Replace an RTFX asset library already in the folder",
+    )
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -289,8 +293,13 @@ class RTFX_OT_export_assets(bpy.types.Operator):
         if not self.directory:
             self.report({"ERROR"}, "Choose a folder for the asset library")
             return {"CANCELLED"}
+        folder = bpy.path.abspath(self.directory)
+        if os.path.lexists(os.path.join(folder, LIBRARY_FILE)) and not self.overwrite:
+            self.report({"ERROR"}, f"{folder} already holds an RTFX asset library "
+                        f"({LIBRARY_FILE}); tick Overwrite to replace it")
+            return {"CANCELLED"}
         try:
-            result = export_library(bpy.path.abspath(self.directory))
+            result = export_library(folder)
         except (ValueError, RuntimeError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -197,7 +197,15 @@ def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, m
         assert in_export_menu()
         target = tmp_path / "lib"
         assert bpy.ops.rtfx.export_assets(directory=str(target)) == {"FINISHED"}
-        assert (target / assets.LIBRARY_FILE).is_file()
+        library = target / assets.LIBRARY_FILE
+        assert library.is_file()
+        written = library.stat().st_mtime_ns
+        # An existing library is kept unless Overwrite is ticked.
+        with pytest.raises(RuntimeError, match="already holds an RTFX asset library"):
+            bpy.ops.rtfx.export_assets(directory=str(target))
+        assert library.stat().st_mtime_ns == written
+        assert bpy.ops.rtfx.export_assets(directory=str(target), overwrite=True) == {"FINISHED"}
+        assert library.stat().st_mtime_ns != written
         blocker = tmp_path / "a file"
         blocker.write_text("x")
         # Errors are reported, never raised (bpy turns an ERROR report into RuntimeError).
