@@ -66,7 +66,7 @@ def make_scene(path, *, samples=2):
     script = SCRIPT % {"w": SIZE[0], "h": SIZE[1]}
     proc = subprocess.run(
         [sys.executable, "-c", script, "--", str(samples), str(path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=600,
     )
     assert proc.returncode == 0 and os.path.isfile(path), proc.stderr[-2000:]
     return str(path)

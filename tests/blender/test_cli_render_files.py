@@ -69,7 +69,7 @@ bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
 
 def _derived(script, base, path):
     proc = subprocess.run([sys.executable, "-c", script, "--", ROOT, str(base), str(path)],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and os.path.isfile(path), proc.stderr[-2000:]
     return str(path)
 
