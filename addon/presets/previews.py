@@ -17,7 +17,7 @@ import tempfile
 import numpy as np
 
 from .. import compat
-from ..core import hdr_alpha
+from ..core import gloss, hdr_alpha
 
 #: Preview size in pixels (Blender's large ID previews are 128 x 128).
 SIZE = 128
@@ -148,6 +148,52 @@ def _swatch_material(group):
     return mat
 
 
+def preview_sky(height):
+    """A small HDR sky for the swatch of an environment group: ``(height, 2 height, 4)``,
+    equirectangular, row 0 at the bottom: a blue gradient above a dark ground, a band
+    of warm windows on the horizon and a sun, so that blur is visible at every level."""
+    lat = ((np.arange(height) + 0.5) / height - 0.5) * np.pi
+    lon = (np.arange(2 * height) + 0.5) / (2 * height) * 2.0 * np.pi
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    sky = np.where(la > 0, 0.2 + 0.8 * np.sin(la), 0.05)[..., None] * np.array([0.4, 0.6, 1.0])
+    windows = (np.floor(lo / (2 * np.pi) * 24) % 2 == 0) & (la > 0.0) & (la < 0.1)
+    sun = np.cos(la) * np.cos(lo - 2.0) * np.cos(0.6) + np.sin(la) * np.sin(0.6) > np.cos(0.06)
+    rgb = sky + windows[..., None] * np.array([3.0, 2.2, 1.0]) + sun[..., None] * 40.0
+    return np.concatenate([rgb, np.ones_like(rgb[..., :1])], axis=-1).astype(np.float32)
+
+
+def _fill_empty_levels(group):
+    """Give an environment group's empty level slots (its asset form, built before any
+    levels exist) temporary gloss levels of :func:`preview_sky`, so that its swatch
+    shows a gloss reflection instead of missing textures. Returns the nodes filled and
+    the images made, for :func:`_empty_levels_again`."""
+    import bpy
+
+    from ..nodes.specs import gloss as gloss_spec
+
+    slots = [n for n in group.nodes if n.bl_idname == "ShaderNodeTexEnvironment" and n.image is None]
+    if not slots:
+        return [], []
+    levels = gloss.gloss_mips(preview_sky(gloss_spec.EMPTY_HEIGHT), len(slots), environment=True)
+    images = []
+    for node, level in zip(slots, levels, strict=False):
+        h, w = level.shape[:2]
+        image = bpy.data.images.new(".rtfx-swatch-level", w, h, alpha=True, float_buffer=True)
+        image.pixels.foreach_set(np.ascontiguousarray(level, np.float32).ravel())
+        node.image = image
+        images.append(image)
+    return slots, images
+
+
+def _empty_levels_again(slots, images):
+    import bpy
+
+    for node in slots:
+        node.image = None
+    for image in images:
+        bpy.data.images.remove(image)
+
+
 def shader_preview(group, size=SIZE, samples=SWATCH_SAMPLES):
     """The shader group on a sphere under a sky gradient, rendered by Cycles:
     ``(size, size, 4)`` display values."""
@@ -161,6 +207,7 @@ def shader_preview(group, size=SIZE, samples=SWATCH_SAMPLES):
             "cam": bpy.data.cameras.new(".rtfx-swatch"), "world": bpy.data.worlds.new(".rtfx-swatch"),
             "light": bpy.data.lights.new(".rtfx-swatch", "SUN")}
     objects = []
+    slots, level_images = _fill_empty_levels(group)
     folder = tempfile.mkdtemp(prefix="rtfx-swatch-")
     path = os.path.join(folder, "swatch.exr")
     try:
@@ -213,6 +260,7 @@ def shader_preview(group, size=SIZE, samples=SWATCH_SAMPLES):
         bpy.data.lights.remove(made["light"])
         bpy.data.worlds.remove(made["world"])
         bpy.data.materials.remove(made["mat"])
+        _empty_levels_again(slots, level_images)
         if os.path.exists(path):
             os.remove(path)
         os.rmdir(folder)

@@ -242,3 +242,24 @@ def test_the_command_line_keeps_an_existing_library_unless_asked(bpy, empty_scen
     assert cli.main(["presets", "assets", "-o", str(target), "--overwrite"]) == 0
     assert blend.read_bytes() != before + b"user edits"
     assert [p.name for p in target.iterdir() if p.name.startswith(".rtfx-tmp-")] == []
+
+
+def test_the_gloss_environment_swatch_shows_levels_and_leaves_its_slots_empty(bpy, empty_scene):
+    """The asset form of RTFX Gloss Environment has empty level slots; its swatch fills
+    them with levels of a preview sky for the render (a missing texture would render
+    magenta: R = B = 1, G = 0) and empties them again."""
+    import numpy as np
+
+    from addon import api
+    from addon.presets import previews
+
+    group = api.ensure_node_group("RTFX Gloss Environment")
+    slots = [n for n in group.nodes if n.bl_idname == "ShaderNodeTexEnvironment"]
+    assert slots and all(n.image is None for n in slots)
+    pixels = previews.shader_preview(group, size=32, samples=2)
+    rgb = pixels[..., :3].reshape(-1, 3)
+    red, green, blue = rgb.mean(axis=0)
+    assert green > 0.5 * min(red, blue), (red, green, blue)  # not the missing-texture magenta
+    assert float(np.std(rgb)) > 0.02
+    assert all(n.image is None for n in slots)
+    assert not [i.name for i in bpy.data.images if i.name.startswith(".rtfx-swatch")]
