@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from addon import cli
+from tests import realfiles
 from tests.exr_files import Part, exr_bytes, rgba, write_exr
 
 pytestmark = pytest.mark.blender
 
-REAL = "/work/shared/realfiles/exr"
+REAL = realfiles.EXR
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 REFUSED = {  # real files refused up front, and what the message says
     "oex_comp_early_eof_piz.exr": "truncated OpenEXR header",

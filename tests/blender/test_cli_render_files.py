@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from tests import realfiles
 from tests.blender._cli_scene import ROOT, frame_lines, make_scene
 
 pytestmark = pytest.mark.blender
@@ -405,7 +406,7 @@ def test_the_operator_renders_the_active_layer_into_the_multilayer_output(operat
         bpy.ops.rtfx.render_passes()
 
 
-REALBLEND = "/work/shared/realfiles/blend"
+REALBLEND = realfiles.BLEND
 
 
 @pytest.mark.skipif(not os.path.isdir(REALBLEND), reason="third-party scenes not present")

@@ -10,6 +10,7 @@ import pytest
 
 from addon import cli
 from addon.core import gloss
+from tests import realfiles
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -252,8 +253,7 @@ def test_a_hand_made_world_is_not_replaced(bpy, gloss_scene):
     assert not os.path.exists(tmp / "again")
 
 
-REAL = os.environ.get("RTFX_REALFILES", "/work/shared/realfiles") + \
-    "/exr/oei_TestImages_BrightRingsNanInf.exr"
+REAL = os.path.join(realfiles.EXR, "oei_TestImages_BrightRingsNanInf.exr")
 
 
 @pytest.mark.skipif(not os.path.exists(REAL), reason="third-party test files not present")

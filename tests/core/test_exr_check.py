@@ -12,10 +12,12 @@ import pytest
 
 from addon.passes import exr_check, exr_read
 from addon.passes.exr_check import ExrError
+from tests import realfiles
 from tests.exr_files import Part, exr_bytes, rgba, write_exr
 
-REAL = "/work/shared/realfiles/exr"
+REAL = realfiles.EXR
 REAL_FILES = sorted(os.listdir(REAL)) if os.path.isdir(REAL) else []
+needs_real = pytest.mark.skipif(not REAL_FILES, reason="third-party test files not present")
 
 #: file -> (parts, compression of part 0, data window size of part 0, tiled)
 EXPECTED = {
@@ -58,6 +60,7 @@ def test_real_files_pass_or_name_what_is_wrong(name):
     assert len(p.offsets) == p.chunk_count()
 
 
+@needs_real
 def test_real_file_details():
     beach = exr_check.check(os.path.join(REAL, "oei_Beachball_multipart.0001.exr"))
     assert [(p.name, p.view) for p in beach.parts[:2]] == [("rgba_right", "right"),
@@ -74,6 +77,7 @@ def test_real_file_details():
     assert bonita.tiles == (128, 128, 1, 0) and bonita.chunk_count() == 58
 
 
+@needs_real
 def test_header_attributes_decode_values():
     attrs = exr_check.header_attributes(os.path.join(REAL, "cmapi_karma_cpu_solaris_one_crypto.exr"))
     assert attrs["dataWindow"] == (0, 0, 139, 78)
