@@ -15,7 +15,8 @@ import platform
 import sys
 import time
 
-from ..atomic import atomic_path, write_text
+from ..atomic import write_text
+from .measure import save_figure
 
 # group -> modules of this package, in print order. "core" needs only numpy.
 GROUPS = {
@@ -187,13 +188,7 @@ def plot_speed_error(rows, path):
                                                else "the exact reference"))
         ax.set_title(effect, fontsize=10)
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp)
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def run(args):

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from ..core import gloss
-from .measure import psnr, timed
+from .measure import psnr, save_figure, timed
 
 #: The level whose rows carry a tone-mapped PSNR for the speed-against-error plot.
 HEADLINE_LEVEL = 3
@@ -130,7 +130,6 @@ def plot_flicker(path, *, level=4, frames=24):
         import matplotlib.pyplot as plt
     except ImportError:
         return ""
-    from ..atomic import atomic_path
 
     figures, seen = flicker_frames(level, frames=frames)
     lum = {k: v @ np.array([0.2126, 0.7152, 0.0722]) for k, v in seen.items()}
@@ -149,13 +148,7 @@ def plot_flicker(path, *, level=4, frames=24):
     ax.set_title(f"Blurry reflection from mip level {level} while the environment turns")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp)
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(argv=None):

@@ -39,3 +39,19 @@ def psnr(a, b):
 def max_abs(a, b):
     """Largest absolute difference after :func:`tone_map`."""
     return float(np.abs(tone_map(a) - tone_map(b)).max())
+
+
+def save_figure(fig, path):
+    """Write the matplotlib figure ``fig`` to the PNG ``path`` whole (a temporary name,
+    then a rename) and close it, even when writing fails; returns ``path``."""
+    import matplotlib.pyplot as plt
+
+    from ..atomic import atomic_path
+
+    try:
+        fig.tight_layout()
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, format="png")
+    finally:
+        plt.close(fig)
+    return path

@@ -33,7 +33,7 @@ from ..core import dof, glare
 from .dof import SETTINGS as DOF_SETTINGS
 from .dof import scene
 from .glare import errors as glare_errors
-from .measure import max_abs, psnr, timed
+from .measure import max_abs, psnr, save_figure, timed
 
 BUFFER_SIZES = (0.125, 0.1875, 0.25, 0.375, 0.5)
 GLOW_PASSES = (3, 5, 8)
@@ -228,7 +228,6 @@ def plot(rows, folder):
         return []
     import os
 
-    from ..atomic import atomic_path
 
     panels = _panels(rows)
     written = []
@@ -265,14 +264,7 @@ def plot(rows, folder):
             ax.set_title(f"{name} (reference: {took})" if took else name, fontsize=9)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = os.path.join(folder, f"sweep_{effect}.png")
-        try:
-            with atomic_path(path) as tmp:
-                fig.savefig(tmp)
-        finally:
-            plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, os.path.join(folder, f"sweep_{effect}.png")))
     return written
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..core import dof
 from . import truth_scenes
-from .measure import psnr, timed, tone_map
+from .measure import psnr, save_figure, timed, tone_map
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CACHE = os.path.join(ROOT, ".cache", "dof_truth")
@@ -274,8 +274,6 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_path
-
     scenes = list(dict.fromkeys(r["scene"] for r in rows if "scene" in r))
     markers = "osD^vP*X"
     fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
@@ -295,11 +293,7 @@ def plot(rows, path):
     ax.set_title("Depth of field against Cycles' thin lens")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def page(rows, timing, machine):
