@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from addon import cli
+from tests.blender import _images
 from tests.blender._cli_scene import make_scene, rtfx
 
 pytestmark = pytest.mark.blender
@@ -16,21 +17,7 @@ pytestmark = pytest.mark.blender
 SAME_TOL = 1e-5
 
 
-def _write(path, pixels):
-    from addon.passes.write import output_scene, remove_scene, write_image
-
-    scene = output_scene(str(path))
-    try:
-        write_image(pixels, str(path), scene)
-    finally:
-        remove_scene(scene)
-    return str(path)
-
-
-def _read(path):
-    from addon.passes.read import load_pixels
-
-    return load_pixels(str(path))
+_write, _read = _images.write, _images.read
 
 
 @pytest.fixture(scope="module")

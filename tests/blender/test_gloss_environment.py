@@ -11,6 +11,7 @@ import pytest
 from addon import cli
 from addon.core import gloss
 from tests import realfiles
+from tests.blender import _images
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -29,21 +30,7 @@ def _env():
     return environment(*SIZE)
 
 
-def _write(path, pixels):
-    from addon.passes.write import output_scene, remove_scene, write_image
-
-    scene = output_scene(str(path))
-    try:
-        write_image(pixels, str(path), scene)
-    finally:
-        remove_scene(scene)
-    return str(path)
-
-
-def _read(path):
-    from addon.passes.read import load_pixels
-
-    return load_pixels(str(path))
+_write, _read = _images.write, _images.read
 
 
 def test_cli_writes_every_level_of_the_core(bpy, tmp_path, capsys):
