@@ -79,7 +79,7 @@ import math
 
 import numpy as np
 
-from .image import area_downsample, check_image, sanitize
+from .image import area_downsample, check_image, sample_bilinear, sanitize
 
 #: Largest magnitude kept (NaN and -Inf to 0, +Inf to this): far above any real
 #: radiance, far below float32's limit so sums of a few taps cannot overflow.
@@ -344,22 +344,8 @@ def lookup(level, u, v, *, environment=False):
         arr = arr[..., None]
     h, w = arr.shape[:2]
     x = np.asarray(u, np.float64) * w - 0.5
-    y = np.clip(np.asarray(v, np.float64) * h - 0.5, 0.0, h - 1)
-    x0, y0 = np.floor(x), np.floor(y)
-    fx = (x - x0)[..., None].astype(np.float32)
-    fy = (y - y0)[..., None].astype(np.float32)
-    y0 = y0.astype(np.intp)
-    y1 = np.minimum(y0 + 1, h - 1)
-    if environment:
-        x0 = x0.astype(np.intp) % w
-        x1 = (x0 + 1) % w
-    else:
-        x0 = np.clip(x0, 0, w - 1).astype(np.intp)
-        x1 = np.minimum(x0 + 1, w - 1)
-        fx = np.where((x < 0)[..., None] | (x > w - 1)[..., None], 0.0, fx).astype(np.float32)
-    top = arr[y1, x0] + (arr[y1, x1] - arr[y1, x0]) * fx
-    bottom = arr[y0, x0] + (arr[y0, x1] - arr[y0, x0]) * fx
-    return bottom + (top - bottom) * fy
+    y = np.asarray(v, np.float64) * h - 0.5
+    return sample_bilinear(arr, x, y, wrap_x=environment).astype(np.float32)
 
 
 def roughness_level(roughness, base_height, *, max_level, spread=1.0):

@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from .image import check_image, kawase_pass, sanitize
+from .image import check_image, kawase_pass, sample_bilinear, sanitize
 from .params import Effect, Param
 
 #: Wave lengths of the three waves, in units of ``scale``.
@@ -118,24 +118,9 @@ def shift_px(height, width, *, offset, scale, speed, time):
 def _gather(image, dx, dy):
     """Bilinear lookup of ``image`` at each pixel shifted by ``(dx, dy)`` pixels,
     positions clamped to the texel centres (weights in the dtype of ``dx``)."""
-    h, w, c = image.shape
-    px = np.clip(np.arange(w, dtype=dx.dtype)[None, :] + dx, 0.0, w - 1)
-    py = np.clip(np.arange(h, dtype=dy.dtype)[:, None] + dy, 0.0, h - 1)
-    x0 = np.minimum(px.astype(np.intp), max(w - 2, 0))  # floor: px >= 0
-    y0 = np.minimum(py.astype(np.intp), max(h - 2, 0))
-    fx = (px - x0)[..., None]
-    fy = (py - y0)[..., None]
-    step_x = 1 if w > 1 else 0
-    step_y = w if h > 1 else 0
-    flat = image.reshape(-1, c)
-    i00 = y0 * w + x0
-
-    def at(index):
-        return np.take(flat, index, axis=0)
-
-    bottom = at(i00) * (1 - fx) + at(i00 + step_x) * fx
-    top = at(i00 + step_y) * (1 - fx) + at(i00 + step_y + step_x) * fx
-    return bottom * (1 - fy) + top * fy
+    h, w = image.shape[:2]
+    return sample_bilinear(image, np.arange(w, dtype=dx.dtype)[None, :] + dx,
+                           np.arange(h, dtype=dy.dtype)[:, None] + dy)
 
 
 def _mask(mask, shape):

@@ -116,6 +116,39 @@ def bilinear_taps(n_in, n_out):
     return i0, np.minimum(i0 + 1, n_in - 1), pos - i0
 
 
+def sample_bilinear(image, x, y, *, wrap_x=False):
+    """``image`` (``(H, W, C)``) looked up at fractional texel positions ``x`` (columns)
+    and ``y`` (rows), arrays that broadcast to one shape, where texel ``(i, j)``'s centre
+    is at ``x = j``, ``y = i``: bilinear weights in the dtype of the positions, positions
+    clamped to the edge texels' centres (``x`` wrapped around the width instead with
+    ``wrap_x``, as for an equirectangular environment's longitude). Returns
+    ``broadcast shape + (C,)``."""
+    h, w, c = image.shape
+    x, y = np.broadcast_arrays(np.asarray(x), np.asarray(y))
+    y = np.clip(y, 0.0, h - 1)
+    y0 = np.floor(y).astype(np.intp)
+    y1 = np.minimum(y0 + 1, h - 1)
+    if wrap_x:
+        x_floor = np.floor(x)
+        fx = (x - x_floor)[..., None]
+        x0 = x_floor.astype(np.intp) % w
+        x1 = (x0 + 1) % w
+    else:
+        x = np.clip(x, 0.0, w - 1)
+        x0 = np.floor(x).astype(np.intp)
+        x1 = np.minimum(x0 + 1, w - 1)
+        fx = (x - x0)[..., None]
+    fy = (y - y0)[..., None]
+    flat = image.reshape(-1, c)
+
+    def at(row, col):
+        return np.take(flat, row * w + col, axis=0)
+
+    bottom = at(y0, x0) * (1 - fx) + at(y0, x1) * fx
+    top = at(y1, x0) * (1 - fx) + at(y1, x1) * fx
+    return bottom * (1 - fy) + top * fy
+
+
 def _bilinear_axis(arr, n_out, axis):
     n_in = arr.shape[axis]
     if n_out == n_in:

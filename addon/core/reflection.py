@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from . import fresnel
-from .image import CEILING, check_image, sanitize
+from .image import CEILING, check_image, sample_bilinear, sanitize
 from .params import Effect, Param
 
 #: Fresnel defaults for water from air: b = F0 = ((1.33 - 1) / (1.33 + 1))^2 = 0.02 and
@@ -118,21 +118,6 @@ def plane_axes(right):
     return r, np.array([-r[1], r[0], 0.0])
 
 
-def sample_bilinear(image, u, v):
-    """``image`` sampled at fractional coordinates (u across the width, v up the
-    height, pixel centres at (i + 0.5) / n) with bilinear weights, clamped edges."""
-    h, w = image.shape[:2]
-    x = np.clip(u * w - 0.5, 0.0, w - 1)
-    y = np.clip(v * h - 0.5, 0.0, h - 1)
-    x0 = np.floor(x).astype(np.intp)
-    y0 = np.floor(y).astype(np.intp)
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
-    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
-    return top * (1 - fy) + bottom * fy
-
-
 def offset_reflection(image, reflection, normal, mask, *, strength, fresnel_strength,
                       fresnel_bias, horizon=0.5, right=(1, 0, 0), up=(0, 0, 1),
                       back=(0, -1, 0), tan_x=0.5, tan_y=0.28125, ior=None):
@@ -170,7 +155,8 @@ def offset_reflection(image, reflection, normal, mask, *, strength, fresnel_stre
     u, v = pixel_uv(h, w)
     su = u + k * (n @ r_axis)
     sv = 2.0 * settings["horizon"] - v + k * (n @ f_axis) * (w / h)
-    reflected = sample_bilinear(refl[..., :3].astype(np.float64), su, sv)
+    rh, rw = refl.shape[:2]  # (u, v) in [0, 1], pixel centres at (i + 0.5) / n
+    reflected = sample_bilinear(refl[..., :3].astype(np.float64), su * rw - 0.5, sv * rh - 0.5)
     eye = view_vectors(h, w, right=right, up=up, back=back, tan_x=tan_x, tan_y=tan_y)
     facing = np.einsum("hwc,hwc->hw", n, eye)
     if ior is None:

@@ -239,3 +239,17 @@ def test_kawase_pass_is_the_same_for_any_band_of_rows(monkeypatch, edge):
         v = sum(image[index(rows, 23, d)] for d in taps) * np.float32(0.25)
         expected = sum(v[:, index(cols, 31, d)] for d in taps) * np.float32(0.25)
         assert np.allclose(whole, expected, atol=1e-6), k
+
+
+def test_sample_bilinear_hits_texel_centres_mixes_between_and_clamps_or_wraps():
+    img = np.arange(12, dtype=np.float32).reshape(3, 4, 1)  # value = 4 * row + column
+    ys, xs = np.mgrid[0:3, 0:4]
+    assert np.array_equal(im.sample_bilinear(img, xs, ys)[..., 0], img[..., 0])
+    # Linear inside: the value at (x, y) is 4 y + x wherever both are inside the centres.
+    x, y = np.array([0.25, 1.5, 2.75]), np.array([0.5, 1.25, 2.0])
+    assert np.allclose(im.sample_bilinear(img, x, y)[..., 0], 4 * y + x, atol=1e-6)
+    # Clamped to the edge texels' centres; wrapped across the width when asked.
+    assert np.allclose(im.sample_bilinear(img, np.array([-3.0, 9.0]), np.array([-1.0, 7.0]))[..., 0],
+                       [0.0, 11.0])
+    wrapped = im.sample_bilinear(img, np.array([3.5, -0.5]), np.array([0.0, 0.0]), wrap_x=True)
+    assert np.allclose(wrapped[..., 0], [1.5, 1.5])  # halfway between columns 3 and 0
