@@ -9,8 +9,8 @@ import contextlib
 import importlib
 
 # Submodules with register()/unregister(), in registration order.
-_MODULES = ("preferences", "chain", "chain_ui", "reduced_ui", "water", "operators", "presets.assets", "nodes.ops",
-            "nodes.water_ops", "nodes.panel", "gloss")
+_MODULES = ("preferences", "scene.chain", "scene.panel", "passes.reduced_panel", "water",
+            "passes.operator", "nodes.assets", "nodes.ops", "nodes.water_ops", "nodes.panel", "gloss")
 
 
 def _modules():

@@ -15,12 +15,12 @@ from .version import VERSION
 
 # subcommand -> (module relative to this package, one-line help)
 SUBCOMMANDS = {
-    "build": ("build", "build and validate the extension zip in dist/"),
-    "demo": ("demo", "render the example scene with effects and write the report under out/"),
+    "build": ("dev.build", "build and validate the extension zip in dist/"),
+    "demo": ("dev.demo", "render the example scene with effects and write the report under out/"),
     "render": ("passes.cli_render", "render a .blend with only the needed passes and apply effects"),
     "apply": ("passes.cli_apply", "apply effects to existing renders (EXR or plain images)"),
     "passes": ("passes.cli_passes", "print which render passes an effect chain needs and why"),
-    "bench": ("bench", "print speed and error figures"),
+    "bench": ("dev.bench", "print speed and error figures"),
     "presets": ("presets.cli_presets", "list, check, show, import and export look presets"),
     "gloss-mips": ("gloss.cli", "write the gloss-filtered mip levels of an environment as EXRs"),
 }
@@ -79,7 +79,13 @@ def build_parser(only=None):
         p = sub.add_parser(name, help=help_text, description=help_text)
         if only is not None and name != only:
             continue
-        module = importlib.import_module(f"{__package__}.{module_name}")
+        try:
+            module = importlib.import_module(f"{__package__}.{module_name}")
+        except ModuleNotFoundError as exc:
+            if module_name.startswith("dev.") and exc.name == f"{__package__}.dev":
+                raise UsageError(f"{name!r} is a developer tool: run it from a checkout of "
+                                 "RTFX (the installed extension leaves it out)") from exc
+            raise
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser

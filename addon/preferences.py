@@ -7,6 +7,7 @@ The panel list is read from the registered panel classes, so it cannot go stale.
 
 import bpy
 
+from .util.registration import registrar
 from .version import VERSION
 
 # The extension's module name (``bl_ext.<repository>.rtfx``) is the key Blender files
@@ -45,9 +46,4 @@ class RTFXPreferences(bpy.types.AddonPreferences):
             col.label(text=f"{label}: {where}")
 
 
-def register():
-    bpy.utils.register_class(RTFXPreferences)
-
-
-def unregister():
-    bpy.utils.unregister_class(RTFXPreferences)
+register, unregister = registrar((RTFXPreferences,))

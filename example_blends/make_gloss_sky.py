@@ -1,5 +1,5 @@
 """Write example_blends/gloss_sky.exr: the procedural HDR sky of the gloss mip
-benchmark (:func:`addon.bench.gloss.environment`: a sky gradient, a sharp horizon
+benchmark (:func:`addon.dev.bench.gloss.environment`: a sky gradient, a sharp horizon
 with a band of window stripes, four small bright lights up to 2000), as a 512x256
 equirectangular float EXR (run with the pip bpy module)::
 
@@ -25,7 +25,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output-dir", default=str(Path(__file__).resolve().parent))
     args = parser.parse_args(argv)
-    from addon.bench.gloss import environment
+    from addon.dev.bench.gloss import environment
     from addon.passes.write import output_scene, remove_scene, write_image
 
     path = os.path.join(args.output_dir, "gloss_sky.exr")

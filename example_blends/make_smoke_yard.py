@@ -200,7 +200,7 @@ def compare(blend, png, *, scale, resolution, samples):
     import numpy as np
 
     from addon.core import reduced
-    from addon.demo import side_by_side
+    from addon.dev.demo import side_by_side
     from addon.passes.reduced import _changed, collection_objects, render_layer
     from addon.passes.render import render_frame
     from addon.passes.write import set_format, write_image
@@ -229,8 +229,8 @@ def water(png):
     """Cycles' reflection | mirror camera + offset | flipped frame + offset, to ``png``."""
     import numpy as np
 
-    from addon.bench import reflection
-    from addon.demo import side_by_side
+    from addon.dev.bench import reflection
+    from addon.dev.demo import side_by_side
     from addon.passes.write import set_format, write_image
 
     frames = {}

@@ -22,7 +22,7 @@ import zlib
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..util.atomic import atomic_path
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: PNG colour type -> channels (8-bit samples).

@@ -6,6 +6,8 @@ unless asked."""
 
 import bpy
 
+from ..util.registration import registrar
+
 KINDS = [("AUTO", "Auto", "Equirectangular when twice as wide as high, flat otherwise"),
          ("ENVIRONMENT", "Environment", "Equirectangular: wrap in longitude, solid-angle weights"),
          ("FLAT", "Flat", "A flat texture with mirrored borders")]
@@ -73,11 +75,4 @@ def _menu(self, context):
     self.layout.operator(RTFX_OT_gloss_mips.bl_idname, icon="WORLD")
 
 
-def register():
-    bpy.utils.register_class(RTFX_OT_gloss_mips)
-    bpy.types.IMAGE_MT_image.append(_menu)
-
-
-def unregister():
-    bpy.types.IMAGE_MT_image.remove(_menu)
-    bpy.utils.unregister_class(RTFX_OT_gloss_mips)
+register, unregister = registrar((RTFX_OT_gloss_mips,), menus={"IMAGE_MT_image": _menu})

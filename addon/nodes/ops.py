@@ -4,7 +4,9 @@ from the scene camera. Thin: the work is :mod:`addon.api`; errors are reported."
 
 import bpy
 
-from .. import api, camera, compat
+from .. import api, compat
+from ..scene import camera
+from ..util.registration import registrar
 from .specs import dof as dof_spec
 
 EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
@@ -42,7 +44,7 @@ CAMERA_DRIVERS = {
 }
 
 #: With a focus object: its depth along the camera's view axis (-Z of the camera's
-#: world rotation, XYZ Euler a, b, c), as :func:`addon.camera.focus_distance`
+#: world rotation, XYZ Euler a, b, c), as :func:`addon.scene.camera.focus_distance`
 #: measures it, from world-space transform channels.
 FOCUS_OBJECT_DEPTH = (
     "-((tx - cx) * (cos(c) * sin(b) * cos(a) + sin(c) * sin(a))"
@@ -202,11 +204,4 @@ class RTFX_OT_sync_camera(bpy.types.Operator):
 CLASSES = (RTFX_OT_add_effect, RTFX_OT_add_group_node, RTFX_OT_sync_camera)
 
 
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = registrar(CLASSES)

@@ -5,6 +5,7 @@ camera, and see which passes are enabled and why."""
 import bpy
 
 from .. import api, compat
+from ..util.registration import registrar
 from . import ops
 
 
@@ -71,13 +72,4 @@ def draw_add_menu(self, context):
 CLASSES = (RTFX_PT_nodes, NODE_MT_rtfx_add)
 
 
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.NODE_MT_add.append(draw_add_menu)
-
-
-def unregister():
-    bpy.types.NODE_MT_add.remove(draw_add_menu)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = registrar(CLASSES, menus={"NODE_MT_add": draw_add_menu})

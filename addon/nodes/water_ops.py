@@ -8,8 +8,10 @@ hidden) into the Reflection input and set Horizon to 0.5. Thin: errors reported.
 
 import bpy
 
-from .. import api, camera, compat
+from .. import api, compat
 from ..core import reflection
+from ..scene import camera
+from ..util.registration import registrar
 from .specs import water_reflection as spec
 
 NAME = spec.NAME
@@ -87,9 +89,4 @@ class RTFX_OT_water_reflection(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def register():
-    bpy.utils.register_class(RTFX_OT_water_reflection)
-
-
-def unregister():
-    bpy.utils.unregister_class(RTFX_OT_water_reflection)
+register, unregister = registrar((RTFX_OT_water_reflection,))

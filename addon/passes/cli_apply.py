@@ -147,7 +147,7 @@ def _camera_from(spec):
     """The camera record of ``--camera-from`` (None when not given); exit 2 if bad."""
     if not spec:
         return None
-    from ..camera import record_from_blend
+    from ..scene.camera import record_from_blend
 
     try:
         return record_from_blend(spec)
@@ -159,7 +159,7 @@ def _with_camera(chain, given, source):
     """The chain with the camera of ``--camera-from`` or of the input's header applied
     to its DOF items (Use Scene Camera on), and the camera's extra arguments; the
     chain unchanged when neither has one."""
-    from ..camera import LENS_KEYS, chain_with_lens, ignored_lens, record_from_exr
+    from ..scene.camera import LENS_KEYS, chain_with_lens, ignored_lens, record_from_exr
     from .read import is_exr
 
     record = given or (record_from_exr(source) if is_exr(source) else None)

@@ -6,7 +6,7 @@ line saying that ``render`` does not run it (``compositor: ...``). SCENE may be
 command-line chain is used."""
 
 from ..cli import UsageError
-from ..session import registered
+from ..util.session import registered
 from . import chain_args
 from .enable import PASSES
 

@@ -29,7 +29,7 @@ import re
 import sys
 
 from ..cli import UsageError
-from ..session import registered
+from ..util.session import registered
 from . import chain_args, frames, reduced
 from .write import FORMAT_NAMES, set_format
 
@@ -228,7 +228,7 @@ def _run(args):
                   "all the same (--view-layer picks another)")
     for line in missing_files():
         print(f"rtfx: warning: {line}; the frames render without them", file=sys.stderr)
-    from ..camera import ignored_lens, lens_settings
+    from ..scene.camera import ignored_lens, lens_settings
 
     for line in ignored_lens(chain, lens_settings(scene)):
         print(f"rtfx: warning: {line}", file=sys.stderr)

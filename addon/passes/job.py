@@ -16,9 +16,9 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from ..atomic import TMP_PREFIX, atomic_path, owned_prefix, remove_stale, temp_folder
-from ..camera import chain_with_camera, own_dof_off, stamped_camera
 from ..core import pipeline
+from ..scene.camera import chain_with_camera, own_dof_off, stamped_camera
+from ..util.atomic import TMP_PREFIX, atomic_path, owned_prefix, remove_stale, temp_folder
 from .render import render_frame
 from .write import write_frame
 
@@ -76,7 +76,7 @@ def new_afterimage(chain):
 def camera_extra(scene, chain):
     """Scene data the effects take besides their settings: for DOF, the scene
     camera's sensor fit and whether it is orthographic (no depth blur)."""
-    from ..camera import lens_extra
+    from ..scene.camera import lens_extra
 
     given = lens_extra(scene)
     if not given or not any(n == "dof" for n, _ in pipeline.active(chain)):
@@ -285,7 +285,7 @@ def check_writable(folders):
 def remove_leftovers(folders):
     """Remove what killed runs left: temporary outputs in ``folders`` and frame
     folders in the temporary directory, each only when its run has ended
-    (:func:`addon.atomic.is_stale`). Returns the paths removed."""
+    (:func:`addon.util.atomic.is_stale`). Returns the paths removed."""
     removed = []
     for folder in folders:
         removed += remove_stale(folder, TMP_PREFIX)
@@ -298,7 +298,7 @@ def scene_chain(scene):
     """The effect chain stored in ``scene`` ([] when the scene has none or the
     chain module is not part of this build, or RTFX is not registered)."""
     try:
-        from ..chain import CHAIN, chain_from_scene
+        from ..scene.chain import CHAIN, chain_from_scene
     except ImportError:
         return []
     if not hasattr(scene, CHAIN):  # the add-on is not registered in this Blender

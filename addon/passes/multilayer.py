@@ -98,7 +98,7 @@ def write_multilayer(path, layer, passes, *, codec="ZIP", half=False):
     (H, W, 4) array), "Depth": ("Z", (H, W) array)}``; arrays in Blender's pixel
     order (row 0 at the bottom), linear float. ``codec``: a key of
     :data:`CODECS`. ``half``: the Combined pass as 16-bit floats.
-    The caller makes the write atomic (:func:`addon.atomic.atomic_path`)."""
+    The caller makes the write atomic (:func:`addon.util.atomic.atomic_path`)."""
     if codec not in CODECS:
         raise ValueError(f"multilayer: codec {codec!r} not written here (use {', '.join(CODECS)})")
     if not layer:

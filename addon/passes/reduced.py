@@ -184,6 +184,6 @@ def scene_spec(scene):
         return None
     if group.collection is None:
         raise ValueError("reduced: the scene's reduced buffer is on but names no collection")
-    from ..reduced_ui import settings
+    from .reduced_panel import settings
 
     return Spec(group.collection.name, settings(group))

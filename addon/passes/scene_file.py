@@ -23,9 +23,10 @@ def check_blend(path):
         raise ValueError(f"SCENE {path!r}: not a .blend file")
 
 
-def open_scene(path, name=""):
+def open_scene(path, name="", *, option="--scene"):
     """Open ``path`` (unless ``-``) and return its scene ``name`` (default its
-    active scene); ValueError naming the file's scenes when there is no such one."""
+    active scene); ValueError naming ``option`` and the file's scenes when there is
+    no such one."""
     import bpy
 
     check_blend(path)
@@ -39,8 +40,21 @@ def open_scene(path, name=""):
     scene = bpy.data.scenes.get(name)
     if scene is None:
         known = ", ".join(repr(s.name) for s in bpy.data.scenes)
-        raise ValueError(f"--scene: {path!r} has no scene {name!r} (scenes: {known})")
+        raise ValueError(f"{option}: {path!r} has no scene {name!r} (scenes: {known})")
     return scene
+
+
+def save_copy(path):
+    """Save the open file as a copy at ``path``, whole or not at all (temporary name,
+    then rename); RuntimeError or OSError when Blender or the disk refuses."""
+    import bpy
+
+    from ..util.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        # Blender keeps a file it saves over as a .blend1 backup: start from none.
+        os.remove(tmp)
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
 
 
 

@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from .. import compat
-from ..atomic import atomic_path
+from ..util.atomic import atomic_path
 from .enable import PASSES
 from .multilayer import codec_for, write_multilayer
 

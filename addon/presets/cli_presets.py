@@ -24,7 +24,7 @@ import os
 import sys
 
 from ..cli import UsageError
-from ..session import registered
+from ..util.session import registered
 
 ACTIONS = ("list", "check", "show", "export", "apply-to", "assets")
 
@@ -201,21 +201,13 @@ def _output(path, args, *, suffix):
 
 
 def _open(args):
-    """Open SCENE (RTFX must be registered, see :mod:`addon.session`); returns the scene."""
-    import bpy
-
+    """Open SCENE (RTFX must be registered, see :mod:`addon.util.session`); returns the scene."""
     from ..passes.scene_file import open_scene
 
     try:
-        scene = open_scene(args.scene)
-        if args.scene_name:
-            if args.scene_name not in bpy.data.scenes:
-                known = ", ".join(s.name for s in bpy.data.scenes)
-                raise ValueError(f"--scene-name {args.scene_name!r}: no such scene (scenes: {known})")
-            scene = bpy.data.scenes[args.scene_name]
+        return open_scene(args.scene, args.scene_name, option="--scene-name")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    return scene
 
 
 def _default_name(path):
@@ -230,7 +222,7 @@ def _export(args):
     name = args.name or _default_name(out)
     _check_scene(args.scene)
 
-    from .. import chain
+    from ..scene import chain
 
     with registered():
         scene = _open(args)
@@ -274,7 +266,6 @@ def _blend_output(args):
 
 
 def _apply_to(args):
-    from ..atomic import atomic_path
     from ..core import pipeline
     from . import schema
 
@@ -282,9 +273,8 @@ def _apply_to(args):
     preset = _load(args.file)  # checked before Blender opens anything
     items = schema.to_chain(preset, include_disabled=True)
 
-    import bpy
-
-    from .. import chain
+    from ..passes.scene_file import save_copy
+    from ..scene import chain
 
     with registered():
         scene = _open(args)
@@ -293,10 +283,7 @@ def _apply_to(args):
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         try:
-            with atomic_path(out) as tmp:
-                # Blender keeps a file it saves over as a .blend1 backup: start from none.
-                os.remove(tmp)
-                bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True)
+            save_copy(out)
         except (RuntimeError, OSError) as exc:
             print(f"rtfx: {out}: cannot save the scene ({exc})", file=sys.stderr)
             return 1
@@ -307,7 +294,7 @@ def _apply_to(args):
 
 
 def _assets(args):
-    from . import assets
+    from ..nodes import assets
 
     existing = os.path.join(args.output, assets.LIBRARY_FILE)
     if os.path.lexists(existing) and not args.overwrite:

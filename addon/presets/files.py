@@ -13,7 +13,7 @@ import json
 import os
 import stat
 
-from ..atomic import write_text
+from ..util.atomic import write_text
 from . import schema
 
 #: Largest preset file read or written, in bytes (a full chain is a few kilobytes).

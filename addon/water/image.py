@@ -14,8 +14,8 @@ import zlib
 import bpy
 import numpy as np
 
-from ..atomic import atomic_path
 from ..core import water as core
+from ..util.atomic import atomic_path
 
 SCRATCH = "RTFX Water scratch"
 

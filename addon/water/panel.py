@@ -2,6 +2,7 @@
 
 import bpy
 
+from ..util.registration import registrar
 from . import sim
 
 
@@ -71,9 +72,4 @@ def _wrap(text, width):
     return lines + ([line] if line else [])
 
 
-def register():
-    bpy.utils.register_class(RTFX_PT_water)
-
-
-def unregister():
-    bpy.utils.unregister_class(RTFX_PT_water)
+register, unregister = registrar((RTFX_PT_water,))

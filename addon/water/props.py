@@ -14,6 +14,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..util.registration import registrar
+
 #: Largest stable wave speed of the two-frame recurrence on a square grid.
 K_LIMIT = 0.5
 
@@ -127,11 +129,6 @@ class RTFXWaterSettings(bpy.types.PropertyGroup):
     )
 
 
-def register():
-    bpy.utils.register_class(RTFXWaterSettings)
-    bpy.types.Object.rtfx_water = PointerProperty(type=RTFXWaterSettings)
-
-
-def unregister():
-    del bpy.types.Object.rtfx_water
-    bpy.utils.unregister_class(RTFXWaterSettings)
+register, unregister = registrar(
+    (RTFXWaterSettings,),
+    properties=lambda: {("Object", "rtfx_water"): PointerProperty(type=RTFXWaterSettings)})

@@ -52,7 +52,7 @@ print("RESULT " + json.dumps({"listed": listed, "groups": groups, "used": used})
 @pytest.fixture(scope="module")
 def library(bpy, tmp_path_factory):
     """The library exported once from an empty file, and what a fresh Blender sees in it."""
-    from addon.presets import assets
+    from addon.nodes import assets
 
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     folder = tmp_path_factory.mktemp("assets")
@@ -69,7 +69,7 @@ def library(bpy, tmp_path_factory):
 
 def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
     from addon import api
-    from addon.presets import assets
+    from addon.nodes import assets
 
     folder, result, fresh, left = library
     assert left == []  # the groups built for the export, nested ones too, are gone again
@@ -102,7 +102,7 @@ def test_every_group_is_an_asset_in_the_rtfx_catalog(library):
 
 
 def test_the_catalog_file_is_valid_and_defines_the_rtfx_catalog(library):
-    from addon.presets import assets
+    from addon.nodes import assets
 
     folder, result, _, _ = library
     assert result["catalogs"] == str(folder / "blender_assets.cats.txt")
@@ -115,7 +115,7 @@ def test_the_catalog_file_is_valid_and_defines_the_rtfx_catalog(library):
 
 def test_the_open_file_is_left_as_it_was(bpy, empty_scene, tmp_path):
     from addon import api
-    from addon.presets import assets
+    from addon.nodes import assets
 
     mine = bpy.data.node_groups.new("My Grade", "CompositorNodeTree")
     decode = api.ensure_node_group(SMALL[1])  # the artist's own asset already
@@ -139,7 +139,7 @@ def test_the_open_file_is_left_as_it_was(bpy, empty_scene, tmp_path):
 
 def test_an_existing_catalog_file_is_extended_and_its_rtfx_catalog_reused(bpy, empty_scene,
                                                                           tmp_path):
-    from addon.presets import assets
+    from addon.nodes import assets
 
     theirs = "3e7f2d3c-9a4b-4c1e-8f60-0d5b2a7e9c11"
     cats = tmp_path / "blender_assets.cats.txt"
@@ -171,7 +171,7 @@ def test_an_existing_catalog_file_is_extended_and_its_rtfx_catalog_reused(bpy, e
 )
 def test_a_bad_catalog_file_is_refused_before_anything_is_written(bpy, empty_scene, tmp_path,
                                                                   text, named):
-    from addon.presets import assets
+    from addon.nodes import assets
 
     cats = tmp_path / "blender_assets.cats.txt"
     cats.write_text(text, encoding="utf-8")
@@ -185,7 +185,7 @@ def test_a_bad_catalog_file_is_refused_before_anything_is_written(bpy, empty_sce
 
 def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, monkeypatch):
     from addon import cli
-    from addon.presets import assets
+    from addon.nodes import assets
 
     monkeypatch.setattr(assets.api, "group_names", lambda: SMALL)
 
@@ -228,7 +228,7 @@ def test_the_operator_and_the_command_line(bpy, empty_scene, tmp_path, capsys, m
 def test_the_command_line_keeps_an_existing_library_unless_asked(bpy, empty_scene, tmp_path,
                                                                  capsys, monkeypatch):
     from addon import cli
-    from addon.presets import assets
+    from addon.nodes import assets
 
     monkeypatch.setattr(assets.api, "group_names", lambda: SMALL)
     target = tmp_path / "lib"
@@ -251,7 +251,7 @@ def test_the_gloss_environment_swatch_shows_levels_and_leaves_its_slots_empty(bp
     import numpy as np
 
     from addon import api
-    from addon.presets import previews
+    from addon.nodes import previews
 
     group = api.ensure_node_group("RTFX Gloss Environment")
     slots = [n for n in group.nodes if n.bl_idname == "ShaderNodeTexEnvironment"]

@@ -14,7 +14,7 @@ FIXED_PART_ENERGY_REL = 0.02
 
 @pytest.fixture
 def bench(bpy, empty_scene):
-    from addon.bench import nodes
+    from addon.dev.bench import nodes
 
     return nodes
 

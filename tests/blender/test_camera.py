@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from addon import camera
+from addon.scene import camera
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 

@@ -37,7 +37,8 @@ BLUR = Effect(
 @pytest.fixture
 def registered(bpy, monkeypatch, empty_scene):
     """chain and chain_ui registered over a small fake effect table."""
-    from addon import chain, chain_ui
+    from addon.scene import chain
+    from addon.scene import panel as chain_ui
 
     monkeypatch.setattr(params, "_EFFECTS", {"spark": SPARK, "blur": BLUR})
     chain.register()
@@ -48,7 +49,7 @@ def registered(bpy, monkeypatch, empty_scene):
 
 
 def test_settings_properties_follow_the_table(registered, bpy):
-    from addon import chain
+    from addon.scene import chain
 
     item = chain.add_effect(registered, "spark")
     group = chain.settings_group(item)
@@ -72,7 +73,7 @@ def test_settings_properties_follow_the_table(registered, bpy):
 
 
 def test_round_trip_to_the_plain_chain(registered):
-    from addon import chain
+    from addon.scene import chain
 
     given = [
         ("spark", {"strength": 0.6, "count": 8, "wrap": True, "source": "aov", "passes": 2}),
@@ -96,7 +97,7 @@ def test_round_trip_to_the_plain_chain(registered):
 
 
 def test_bad_chain_leaves_the_scene_alone(registered):
-    from addon import chain
+    from addon.scene import chain
 
     chain.chain_to_scene(registered, [("blur", {"radius": 0.2})])
     for bad, message in [
@@ -110,7 +111,7 @@ def test_bad_chain_leaves_the_scene_alone(registered):
 
 
 def test_operators_add_move_remove(registered, bpy):
-    from addon import chain
+    from addon.scene import chain
 
     assert bpy.ops.rtfx.chain_add(effect="spark") == {"FINISHED"}
     assert bpy.ops.rtfx.chain_add(effect="blur") == {"FINISHED"}
@@ -126,7 +127,7 @@ def test_operators_add_move_remove(registered, bpy):
 
 
 def test_preset_export_and_import_operators(registered, bpy, tmp_path):
-    from addon import chain
+    from addon.scene import chain
 
     given = [("blur", {"radius": 0.05}), ("spark", {"count": 2}, False)]
     chain.chain_to_scene(registered, given)
@@ -156,7 +157,8 @@ def test_preset_export_and_import_operators(registered, bpy, tmp_path):
 
 
 def test_register_twice_leaves_nothing_behind(bpy, monkeypatch):
-    from addon import chain, chain_ui
+    from addon.scene import chain
+    from addon.scene import panel as chain_ui
 
     monkeypatch.setattr(params, "_EFFECTS", {"spark": SPARK, "blur": BLUR})
     for _ in range(2):
@@ -216,7 +218,8 @@ class FakeLayout:
 def test_panel_draws_the_active_effects_settings(registered, bpy):
     from types import SimpleNamespace
 
-    from addon import chain, chain_ui
+    from addon.scene import chain
+    from addon.scene import panel as chain_ui
 
     chain.chain_to_scene(registered, [("blur", {}), ("spark", {"count": 2})])
     registered.rtfx_chain_index = 1
@@ -236,7 +239,9 @@ def test_panel_draws_the_active_effects_settings(registered, bpy):
 
 
 def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene, monkeypatch):
-    from addon import chain, chain_ui, presets
+    from addon import presets
+    from addon.scene import chain
+    from addon.scene import panel as chain_ui
 
     monkeypatch.setattr(params, "_EFFECTS", None)  # the real table
     chain.register()
@@ -260,7 +265,7 @@ def test_import_preset_reports_hostile_files(registered, bpy, tmp_path):
     scene's chain stays as it was."""
     import os
 
-    from addon import chain
+    from addon.scene import chain
 
     chain.chain_to_scene(registered, [("blur", {"radius": 0.05})])
     before = chain.chain_from_scene(registered, include_disabled=True)

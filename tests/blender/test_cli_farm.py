@@ -145,7 +145,7 @@ def test_job_without_optional_settings(bpy):
 
 INSTALLED = r"""
 import sys, bpy
-from addon import build
+from addon.dev import build
 zip_path = build.build(sys.argv[-2])
 assert bpy.ops.extensions.package_install_files(
     filepath=str(zip_path), repo="user_default", enable_on_install=True) == {"FINISHED"}

@@ -16,7 +16,8 @@ SAME_TOL = 1e-5
 
 @pytest.fixture
 def registered(bpy):
-    from addon import chain, operators
+    from addon.passes import operator as operators
+    from addon.scene import chain
 
     chain.register()
     operators.register()
@@ -27,7 +28,8 @@ def registered(bpy):
 
 def test_operator_renders_the_range_and_matches_apply(registered, tmp_path, capsys):
     bpy = registered
-    from addon import chain, cli
+    from addon import cli
+    from addon.scene import chain
 
     blend = make_scene(tmp_path / "op.blend")
     bpy.ops.wm.open_mainfile(filepath=blend)
@@ -81,9 +83,10 @@ POINT_LAMP_MEAN_REL = 0.1
 
 def test_operator_matches_the_compositor_node_group(registered, tmp_path):
     bpy = registered
-    from addon import api, chain
+    from addon import api
     from addon.nodes import run
     from addon.passes.read import load_pixels, read_inputs
+    from addon.scene import chain
 
     blend = make_scene(tmp_path / "nodes.blend")
     bpy.ops.wm.open_mainfile(filepath=blend)

@@ -313,7 +313,7 @@ def _dead_pid():
 
 
 def test_leftovers_of_ended_runs_are_removed_and_those_of_live_ones_kept(bpy, tiny, tmp_path):
-    from addon.atomic import STALE_AGE, TMP_PREFIX, owned_prefix
+    from addon.util.atomic import STALE_AGE, TMP_PREFIX, owned_prefix
 
     out, temp = tmp_path / "out", tmp_path / "temp"
     out.mkdir()
@@ -370,7 +370,8 @@ def test_a_killed_run_leaves_what_the_next_run_removes(bpy, tiny, tmp_path):
 
 @pytest.fixture
 def operator(bpy):
-    from addon import chain, operators
+    from addon.passes import operator as operators
+    from addon.scene import chain
 
     chain.register()
     operators.register()
@@ -382,7 +383,7 @@ def operator(bpy):
 def test_the_operator_renders_the_active_layer_into_the_multilayer_output(operator, layered,
                                                                           tmp_path):
     bpy = operator
-    from addon import chain
+    from addon.scene import chain
 
     bpy.ops.wm.open_mainfile(filepath=layered)
     scene = bpy.context.scene

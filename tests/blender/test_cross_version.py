@@ -31,7 +31,7 @@ SIZE = 128
 
 
 def _frame(size=SIZE, *, calm_border=True):
-    from addon.presets import previews
+    from addon.nodes import previews
 
     img, depth = previews.reference_frame(size)
     if calm_border:  # nothing above white within 16 px of the border (see above)

@@ -64,6 +64,6 @@ def test_the_job_ends_saying_where_everything_is(demo):
     assert any("python -m addon bench all" in line for line in tail)
     data = json.loads((demo / "report" / "report.json").read_text())
     # The demo's report is the core's alone; the node groups are `bench all`'s.
-    from addon import bench
+    from addon.dev import bench
 
     assert {r["module"] for r in data["rows"]} == set(bench.GROUPS["core"])

@@ -8,14 +8,15 @@ pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 @pytest.fixture
 def registered(bpy, empty_scene):
-    from addon.session import registered as session
+    from addon.util.session import registered as session
 
     with session():
         yield empty_scene
 
 
 def test_the_chain_offers_the_table_and_states_its_error(bpy, registered):
-    from addon import chain, chain_ui
+    from addon.scene import chain
+    from addon.scene import panel as chain_ui
 
     scene = registered
     scene.render.resolution_x, scene.render.resolution_y = 1920, 1080

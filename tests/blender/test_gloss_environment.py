@@ -25,7 +25,7 @@ SIZE = (16, 32)
 
 
 def _env():
-    from addon.bench.gloss import environment
+    from addon.dev.bench.gloss import environment
 
     return environment(*SIZE)
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from addon import build, cli
+from addon import cli
+from addon.dev import build
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -49,9 +50,11 @@ def test_zip_holds_exactly_the_package_sources(built_zip):
     sources = {
         p.relative_to(build.PACKAGE_DIR).as_posix()
         for p in build.PACKAGE_DIR.rglob("*.py")
-        if "__pycache__" not in p.parts
+        if "__pycache__" not in p.parts and p.parts[len(build.PACKAGE_DIR.parts)] != "dev"
     }
+    # Everything but the developer tools, which nothing at runtime imports.
     assert {n for n in names if n.endswith(".py")} == sources
+    assert not any(n.startswith("dev/") for n in names)
     assert "blender_manifest.toml" in names
     manifest = tomllib.loads(zipfile.ZipFile(built_zip).read("blender_manifest.toml").decode())
     assert manifest["id"] == "rtfx" and manifest["version"] == build.VERSION
@@ -158,3 +161,13 @@ def test_enable_registers_and_cycles_leave_nothing(bpy, installed, blender_state
         state = blender_state()
         for key in baseline:
             assert state[key] == baseline[key], (cycle, key)
+
+
+def test_installed_cli_says_the_developer_tools_are_left_out(bpy, installed, capsys):
+    import importlib
+
+    cli = importlib.import_module(MODULE + ".cli")
+    for command in (["bench", "core"], ["demo"], ["build"]):
+        assert cli.main(command) == 2, command
+        assert "developer tool" in capsys.readouterr().err, command
+    assert cli.main(["presets", "list"]) == 0  # the artist's subcommands are there

@@ -399,9 +399,9 @@ DOF_RESOLUTION_SLACK_DB = 0.5
 
 
 def test_defocus_is_as_resolution_independent_as_the_core(nodes):
-    from addon.bench import dof as scenes
     from addon.core import dof
     from addon.core.image import area_downsample
+    from addon.dev.bench import dof as scenes
 
     api, _, run = nodes
     sockets = {"Focal Length": 50.0, "Sensor Width": 36.0, "F-Stop": 1.0,

@@ -42,7 +42,8 @@ def test_sync_camera_fills_and_drives_inputs(bpy, registered):
 
 
 def test_sync_camera_follows_sensor_fit_and_off_axis_focus_object(bpy, registered):
-    from addon import camera, compat
+    from addon import compat
+    from addon.scene import camera
 
     scene = bpy.context.scene
     cam = _camera(bpy, scene)

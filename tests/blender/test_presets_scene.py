@@ -44,7 +44,7 @@ def full(chain):
 
 def scene_chain(bpy, path):
     """The chain stored in the .blend at ``path``, read with the chain registered."""
-    from addon import chain
+    from addon.scene import chain
 
     chain.register()
     try:
@@ -118,7 +118,7 @@ def test_refusals_leave_files_as_they_were(bpy, capsys, shot, tmp_path):
     cases = [
         (["apply-to", shot, "soft_dream", "-o", taken], 2, "exists; add --overwrite"),
         (["apply-to", shot, "soft_dream", "-o", tmp_path / "x.blend", "--scene-name", "Nope"],
-         2, "--scene-name 'Nope': no such scene"),
+         2, "has no scene 'Nope'"),
         (["export", shot, "-o", tmp_path / "empty.json"], 2, "has no RTFX effects"),
         (["export", shot, "-o", preset], 2, "exists; add --overwrite"),
         (["apply-to", shot, "soft_dream", "-o", tmp_path / "taken.json" / "x.blend"],

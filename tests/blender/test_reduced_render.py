@@ -167,9 +167,9 @@ def test_scene_setting_drives_the_render_path(bpy, smoke_scene, tmp_path):
     """The panel's setting (``scene.rtfx_reduced``) reaches the operator's and the
     command line's render path as the same spec, its ranges are the table's, and
     unregistering removes it."""
-    from addon import session
     from addon.core import reduced
     from addon.passes.reduced import scene_spec
+    from addon.util import session
 
     with session.registered():
         group = smoke_scene.rtfx_reduced

@@ -84,7 +84,7 @@ def test_group_is_resolution_independent(bpy, group):
 
 
 def test_view_settings_of_the_scene_camera(bpy, empty_scene):
-    from addon.camera import view_settings
+    from addon.scene.camera import view_settings
 
     sc = empty_scene
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
@@ -106,8 +106,9 @@ def test_view_settings_of_the_scene_camera(bpy, empty_scene):
 def test_operator_wires_the_group_for_the_water(bpy, empty_scene):
     """Add RTFX Water Reflection: the frame into Image and Reflection, the Normal pass,
     a cryptomatte matte of the water, the camera and its horizon filled in."""
-    from addon import compat, session
-    from addon.camera import view_settings
+    from addon import compat
+    from addon.scene.camera import view_settings
+    from addon.util import session
 
     sc = empty_scene
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from addon import bench
+from addon.dev import bench
 
 CORE_ROWS = bench.run_modules(bench.GROUPS["core"], quick=True, log=lambda *_: None)
 
@@ -49,7 +49,7 @@ def test_a_failing_module_is_a_row_not_a_crash():
 
 
 def test_pareto_front_keeps_only_unbeaten_points():
-    from addon.bench import sweeps
+    from addon.dev.bench import sweeps
 
     points = [(1.0, 30.0), (2.0, 29.0), (2.0, 35.0), (0.5, 20.0), (3.0, 35.0), (4.0, 40.0)]
     # (2, 29) loses to (1, 30); (3, 35) to (2, 35); the rest trade time for error.
@@ -58,8 +58,8 @@ def test_pareto_front_keeps_only_unbeaten_points():
 
 
 def test_sweep_rows_plots_and_budget_table(tmp_path):
-    from addon.bench import sweeps
-    from addon.bench.dof import scene
+    from addon.dev.bench import sweeps
+    from addon.dev.bench.dof import scene
 
     image, depth = scene(36, 64)
     rows = sweeps.glare_rows(image, 1)

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from addon.bench import dof as bench
 from addon.core import dof
 from addon.core.image import area_downsample, bilinear_upsample
+from addon.dev.bench import dof as bench
 
 CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", image_width=1920,
               image_height=1080, f_stop=2.0, focus_distance_m=5.0)

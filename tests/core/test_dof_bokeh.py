@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from addon.bench import dof as bench
-from addon.bench.measure import psnr
 from addon.core import dof, dof_bokeh
+from addon.dev.bench import dof as bench
+from addon.dev.bench.measure import psnr
 
 #: A kernel's weights sum to one to float32 rounding.
 SUM_TOL = 1e-5
@@ -196,7 +196,7 @@ def test_the_result_does_not_depend_on_the_thread_count(monkeypatch):
 
 
 def test_thin_lens_page_states_each_target_from_the_rows():
-    from addon.bench import thin_lens
+    from addon.dev.bench import thin_lens
 
     def row(scene, method, db, seconds):
         return {"scene": scene, "method": method, "error": {"psnr_db": db},

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from addon.bench import gloss as bench
 from addon.core import gloss
 from addon.core.image import area_downsample
+from addon.dev.bench import gloss as bench
 
 #: float32 sums over a level against float64 (relative to the image's mean).
 ENERGY_RTOL = 1e-5

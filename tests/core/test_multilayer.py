@@ -10,10 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from addon import atomic
 from addon.passes.exr_check import check
 from addon.passes.exr_read import read_channels
 from addon.passes.multilayer import HALF_MAX, codec_for, write_multilayer
+from addon.util import atomic
 
 
 def _decode(path):

@@ -4,8 +4,8 @@ error for a bad RTFX_THREADS."""
 import numpy as np
 import pytest
 
-from addon.bench.dof import SETTINGS, scene
 from addon.core import dof, filters, glare, image, threads, water
+from addon.dev.bench.dof import SETTINGS, scene
 
 
 def _results():

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..core import water
+from ...core import water
 from .measure import median_seconds
 
 

@@ -46,7 +46,7 @@ def save_figure(fig, path):
     then a rename) and close it, even when writing fails; returns ``path``."""
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_path
+    from ...util.atomic import atomic_path
 
     try:
         fig.tight_layout()

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ..core import gloss
+from ...core import gloss
 from .measure import psnr, save_figure, timed
 
 #: The level whose rows carry a tone-mapped PSNR for the speed-against-error plot.
@@ -152,11 +152,11 @@ def plot_flicker(path, *, level=4, frames=24):
 
 
 def main(argv=None):
-    """``python -m addon.bench.gloss -o FOLDER``: write ``gloss_flicker.png`` there."""
+    """``python -m addon.dev.bench.gloss -o FOLDER``: write ``gloss_flicker.png`` there."""
     import argparse
     import os
 
-    parser = argparse.ArgumentParser(prog="python -m addon.bench.gloss",
+    parser = argparse.ArgumentParser(prog="python -m addon.dev.bench.gloss",
                                      description=main.__doc__)
     parser.add_argument("-o", "--output", required=True, help="folder for the figure")
     args = parser.parse_args(argv)

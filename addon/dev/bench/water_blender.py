@@ -15,7 +15,7 @@ import time
 import bpy
 import numpy as np
 
-from ..core import water as core
+from ...core import water as core
 
 SIZES = (512, 1024)
 QUICK_SIZES = (64,)
@@ -51,8 +51,8 @@ def _fresh():
 
 
 def _rtfx_handler(n, frames):
-    from .. import water
-    from ..water import ops, sim
+    from ... import water
+    from ...water import ops, sim
 
     registered = hasattr(bpy.types.Object, "rtfx_water")
     if not registered:

@@ -16,7 +16,7 @@ import tracemalloc
 
 import numpy as np
 
-from ..core import dof, filters, glare, threads, water
+from ...core import dof, filters, glare, threads, water
 from .dof import SETTINGS as DOF_SETTINGS
 from .dof import scene
 

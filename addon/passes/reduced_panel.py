@@ -6,12 +6,13 @@ operator and ``render`` (when no ``--reduced`` is given) read it with
 
 import bpy
 
-from .chain import _from_blender, _property
-from .core import reduced
+from ..core import reduced
+from ..scene.chain import _from_blender, _property
+from ..util.registration import registrar
 
 PROP = "rtfx_reduced"
 
-_classes = []
+_made = {}  # the property group class made at register time
 
 
 def _group_class():
@@ -66,17 +67,13 @@ class RTFX_PT_reduced(bpy.types.Panel):
                 row.active = group.upsample == "depth"
 
 
-def register():
-    _classes[:] = [_group_class(), RTFX_PT_reduced]
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-    setattr(bpy.types.Scene, PROP, bpy.props.PointerProperty(type=_classes[0]))
+def _classes():
+    _made["group"] = _group_class()
+    return (_made["group"], RTFX_PT_reduced)
 
 
-def unregister():
-    if hasattr(bpy.types.Scene, PROP):
-        delattr(bpy.types.Scene, PROP)
-    for cls in reversed(_classes):
-        if getattr(cls, "is_registered", False):
-            bpy.utils.unregister_class(cls)
-    _classes.clear()
+def _properties():
+    return {("Scene", PROP): bpy.props.PointerProperty(type=_made["group"])}
+
+
+register, unregister = registrar(_classes, properties=_properties)

@@ -96,7 +96,7 @@ def to_display(linear):
 
 def compositor_preview(group, size=SIZE):
     """The group applied to the reference frame: ``(size, size, 4)`` display values."""
-    from ..nodes import run
+    from . import run
 
     return to_display(run.run_group(group, _inputs(group.name, size), size=(size, size)))
 
@@ -169,7 +169,7 @@ def _fill_empty_levels(group):
     the images made, for :func:`_empty_levels_again`."""
     import bpy
 
-    from ..nodes.specs import gloss as gloss_spec
+    from .specs import gloss as gloss_spec
 
     slots = [n for n in group.nodes if n.bl_idname == "ShaderNodeTexEnvironment" and n.image is None]
     if not slots:

@@ -19,8 +19,8 @@ Panels (one reference each; a plot never mixes references on one axis):
 Streak count and the streak pass count change the look (the star's arms and their
 length), not its quality, so they are not swept against one reference; nor are the
 filters (exact as specified: thickness sets the look) and the water grid (the scheme
-is exact against its own dispersion relation at any size): :mod:`addon.bench.filters`
-and :mod:`addon.bench.water` time them.
+is exact against its own dispersion relation at any size): :mod:`addon.dev.bench.filters`
+and :mod:`addon.dev.bench.water` time them.
 
 Blender points need the bpy module; without it only the RTFX points are measured.
 Each row carries ``panel`` (the plot panel), ``family`` ("rtfx" or "blender") and
@@ -29,7 +29,7 @@ Each row carries ``panel`` (the plot panel), ``family`` ("rtfx" or "blender") an
 
 import numpy as np
 
-from ..core import dof, glare
+from ...core import dof, glare
 from .dof import SETTINGS as DOF_SETTINGS
 from .dof import scene
 from .glare import errors as glare_errors
@@ -94,7 +94,7 @@ def dof_rows(image, depth, repeats, blurs=DEFOCUS_BLURS):
 
 
 def _blender_glare_rows(image, repeats):
-    from .. import compat
+    from ... import compat
     from .nodes import _builtin, _nudge_socket, _Rounds
 
     size = f"{image.shape[1]}x{image.shape[0]}"

@@ -17,15 +17,16 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from .version import VERSION
+from ..version import VERSION
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
 REPO_ROOT = PACKAGE_DIR.parent
 MANIFEST_NAME = "blender_manifest.toml"
 
-# Left out of the zip: byte code, tool caches, tests and example scenes.
+# Left out of the zip: byte code, tool caches, tests, example scenes and the developer
+# tools (addon/dev: this builder, the demo, the benchmarks), which nothing at runtime uses.
 EXCLUDE = shutil.ignore_patterns(
-    "__pycache__", "*.pyc", "*.pyo", ".*", "tests", "test_*.py", "example_blends",
+    "__pycache__", "*.pyc", "*.pyo", ".*", "tests", "test_*.py", "example_blends", "dev",
     "*.blend", "*.blend[0-9]", "*.zip",
 )
 

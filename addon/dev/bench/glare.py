@@ -1,7 +1,7 @@
 """Glare: the fast path (bright pass into a quarter-size buffer, three-level Kawase
 glow, star streaks, one bilinear upsample and add) against the exact reference
 (FFT convolution of the full-resolution bright pass with the ideal kernels), on the
-benchmark scene of :mod:`addon.bench.dof` (HDR highlights up to 20 on a textured
+benchmark scene of :mod:`addon.dev.bench.dof` (HDR highlights up to 20 on a textured
 ground and sky).
 
 Error is measured on the glare alone (what the effect adds): PSNR with the
@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..core import glare
+from ...core import glare
 from .dof import scene
 from .measure import psnr as psnr_tone_mapped
 from .measure import timed

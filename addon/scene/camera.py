@@ -50,7 +50,7 @@ def lens_settings(scene, camera_object=None):
 
 
 def _clamped(name, value):
-    from .core.dof import EFFECT
+    from ..core.dof import EFFECT
 
     p = EFFECT.param(name)
     return min(max(value, p.min), p.max)
@@ -68,8 +68,8 @@ def chain_with_camera(chain, scene):
 def chain_with_lens(chain, lens):
     """``chain`` with each DOF item whose Use Scene Camera is on given ``lens`` (the
     settings of :func:`lens_settings`, clamped to their ranges)."""
-    from .core import pipeline
-    from .core.dof import EFFECT
+    from ..core import pipeline
+    from ..core.dof import EFFECT
 
     lens = {k: _clamped(k, v) for k, v in lens.items()}
     out = []
@@ -120,8 +120,8 @@ def ignored_lens(chain, lens):
     """What Use Scene Camera replaces: for each DOF item with it on, the lens values
     it holds that are not the defaults and differ from the camera's, as lines of text
     (empty when nothing is ignored or there is no camera)."""
-    from .core import pipeline
-    from .core.dof import EFFECT
+    from ..core import pipeline
+    from ..core.dof import EFFECT
 
     if not lens:
         return []
@@ -169,7 +169,7 @@ def stamped_camera(scene):
 
 def record_from_exr(path):
     """The camera record a kept passes EXR carries in its header, or None."""
-    from .passes.exr_check import header_attributes
+    from ..passes.exr_check import header_attributes
 
     try:
         note = header_attributes(path).get("Note")
@@ -183,7 +183,7 @@ def record_from_exr(path):
 def check_record(record, where):
     """``record`` validated (numbers in range, a known sensor fit); ValueError naming
     ``where`` and the field otherwise."""
-    from .core.dof import EFFECT, SENSOR_FITS
+    from ..core.dof import EFFECT, SENSOR_FITS
 
     if not isinstance(record, dict):
         raise ValueError(f"{where}: expected an object, got {record!r}")
@@ -237,7 +237,7 @@ def own_dof_off(scene, chain):
     """While rendering the passes for a chain that applies RTFX depth of field: the
     camera's own depth of field off (else the frame is blurred twice, by the lens and
     by RTFX); restored afterwards."""
-    from .core import pipeline
+    from ..core import pipeline
 
     cam = scene.camera
     blur = cam is not None and cam.type == "CAMERA" and cam.data.dof.use_dof and any(

@@ -1,6 +1,6 @@
 """The RTFX Effects panel (Properties > Output) and its operators: add, remove and
 reorder the scene's effects, switch them on and off, edit their settings, and read
-or write the chain as a preset file. Thin glue over :mod:`addon.chain` and
+or write the chain as a preset file. Thin glue over :mod:`addon.scene.chain` and
 :mod:`addon.presets`; errors are reported, never raised."""
 
 import os
@@ -8,8 +8,10 @@ import os
 import bpy
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import camera, chain, presets
-from .core import params
+from .. import presets
+from ..core import params
+from ..util.registration import registrar
+from . import camera, chain
 
 # Enum item lists must outlive the callbacks that return them (Blender keeps
 # pointers to their strings).
@@ -295,13 +297,10 @@ _CLASSES = (
 )
 
 
-def register():
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
+_register, _unregister = registrar(_CLASSES)
+register = _register
 
 
 def unregister():
-    for cls in reversed(_CLASSES):
-        if cls.is_registered:
-            bpy.utils.unregister_class(cls)
+    _unregister()
     _enum_cache.clear()

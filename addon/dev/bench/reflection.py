@@ -27,9 +27,9 @@ import tempfile
 
 import numpy as np
 
+from .. import REPO as ROOT
 from .measure import psnr, timed
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "smoke_yard.blend")
 STRENGTHS = (0.0, 0.01, 0.03, 0.06, 0.12)  # 0.03: the default
 RIPPLE = 0.03  # metres: amplitude of the swells
@@ -78,7 +78,7 @@ def _specular(bsdf, on):
 def _water_mask(depth, view, camera_location, height=0.0, tolerance=0.02):
     """Pixels whose surface lies on the water plane, from the Z pass (distance along
     the view axis) and the camera."""
-    from ..core.reflection import pixel_uv
+    from ...core.reflection import pixel_uv
 
     h, w = depth.shape
     u, v = pixel_uv(h, w)
@@ -95,9 +95,9 @@ def run(quick=False, *, pictures=None, repeats=None):
     ``repeats`` overrides the number of timed runs."""
     import bpy
 
-    from ..camera import view_settings
-    from ..core import reflection
-    from ..passes.render import render_frame
+    from ...core import reflection
+    from ...passes.render import render_frame
+    from ...scene.camera import view_settings
 
     if not os.path.isfile(SCENE):
         raise FileNotFoundError(f"{SCENE}: run example_blends/make_smoke_yard.py first")

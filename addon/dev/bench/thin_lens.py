@@ -1,11 +1,11 @@
 """Depth of field against the truth a renderer gives: each scene of
-:mod:`addon.bench.truth_scenes` rendered by Cycles through a pinhole (image + Z) and
+:mod:`addon.dev.bench.truth_scenes` rendered by Cycles through a pinhole (image + Z) and
 through the camera's own thin lens; the pinhole frame goes through Blender's Defocus
 node, RTFX's fast and bokeh qualities (numpy core and the RTFX Z Defocus node group)
 and the exact reference, each compared with the thin-lens frame (PSNR after the
 ``x / (1 + x)`` tone map) and timed in the same run. Needs bpy.
 
-``python -m addon.bench.thin_lens [--quick] [-o DOCS]`` also writes the comparison
+``python -m addon.dev.bench.thin_lens [--quick] [-o DOCS]`` also writes the comparison
 page (``dof_truth.md``), its pictures and plot into DOCS; the renders are kept in
 ``.cache/dof_truth`` (made once, reused). ``python -m addon bench thin-lens`` gives
 the rows for the main report.
@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from ..core import dof
+from ...core import dof
+from .. import REPO as ROOT
 from . import truth_scenes
 from .measure import psnr, save_figure, timed, tone_map
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CACHE = os.path.join(ROOT, ".cache", "dof_truth")
 
 #: Methods in table order: (key, label).
@@ -64,8 +64,8 @@ def _composite(scene, exr_path, size, folder, add_node):
     including the EXR's load."""
     import bpy
 
-    from .. import compat
-    from ..passes.read import load_pixels
+    from ... import compat
+    from ...passes.read import load_pixels
 
     temp = bpy.data.scenes.new(".rtfx-defocus")
     image = bpy.data.images.load(exr_path, check_existing=False)
@@ -108,7 +108,7 @@ def _defocus_node(lens, blur_max):
 def _group_node(settings, width, quality):
     """The RTFX Z Defocus group of ``quality`` with the scene's camera values."""
     def add(tree, temp):
-        from .. import api, compat
+        from ... import api, compat
 
         group = api.ensure_node_group("RTFX Z Defocus", width=width, quality=quality,
                                       max_blur=settings["max_blur"],
@@ -125,7 +125,7 @@ def _group_node(settings, width, quality):
 
 
 def _load(pin_exr, lens_exr):
-    from ..passes.read import split_exr
+    from ...passes.read import split_exr
 
     pin = split_exr(pin_exr, ["image", "depth"])
     truth = split_exr(lens_exr, ["image"])["image"][..., :3] if lens_exr else None
@@ -251,7 +251,7 @@ def scene_picture(pics, path, scale=2):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_path
+    from ...util.atomic import atomic_path
 
     truth = pics["truth"]
     top = [_panel(pics[k], scale) for k in ("truth", "defocus", "bokeh")]
@@ -364,7 +364,7 @@ Each scene is rendered by Cycles twice with the same samples and seed: through a
 pinhole (image and Z, what every method below gets) and through the camera's own
 thin lens (the truth). PSNR is measured after the ``x / (1 + x)`` tone map; RTFX's
 seconds are medians of 3 runs after a warm-up; Defocus runs once per scene (its time
-includes loading the pinhole EXR into the compositor), as does the reference. Made by `python -m addon.bench.thin_lens -o docs`
+includes loading the pinhole EXR into the compositor), as does the reference. Made by `python -m addon.dev.bench.thin_lens -o docs`
 (renders cached in `.cache/dof_truth`). Measured on {machine}, a machine whose 2
 cores were shared with other work: timings are noisy.
 
@@ -396,12 +396,12 @@ errors of Defocus and of RTFX bokeh (tone-mapped absolute difference x4). Half s
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m addon.bench.thin_lens",
+    parser = argparse.ArgumentParser(prog="python -m addon.dev.bench.thin_lens",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="160x90 renders, few samples")
     parser.add_argument("-o", "--output", default="", help="docs folder for the page")
     args = parser.parse_args(argv)
-    from ..atomic import write_text
+    from ...util.atomic import write_text
     from . import machine
 
     pictures = {}

@@ -56,7 +56,7 @@ def lens(name):
 def _material(color, scale=6.0, emit=0.0):
     import bpy
 
-    from .. import compat
+    from ... import compat
 
     m = bpy.data.materials.new("m")
     tree = compat.shader_tree(m)
@@ -140,7 +140,7 @@ def _close():
 def _sky(scene):
     import bpy
 
-    from .. import compat
+    from ... import compat
 
     tree = compat.shader_tree(scene.world)
     coords = tree.nodes.new("ShaderNodeTexCoord")
@@ -162,7 +162,7 @@ def build(name, width=WIDTH, height=HEIGHT):
     the scene (its camera's depth of field off: the pinhole)."""
     import bpy
 
-    from .. import compat
+    from ... import compat
 
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
@@ -214,8 +214,8 @@ def render_truth(folder, name, *, width=WIDTH, height=HEIGHT, pinhole_samples=No
         lens_samples = SCENES[name].get("lens_samples", LENS_SAMPLES)
     import shutil
 
-    from ..atomic import write_text
-    from ..passes.render import render_frame
+    from ...passes.render import render_frame
+    from ...util.atomic import write_text
 
     os.makedirs(folder, exist_ok=True)
     tag = f"{name}_{width}x{height}"

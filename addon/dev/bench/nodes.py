@@ -24,13 +24,13 @@ import statistics
 
 import numpy as np
 
-from .. import api, compat
-from ..core import dof, filters, glare, image
-from ..nodes import builder
-from ..nodes import run as runner
-from ..nodes.graph import Graph, socket
-from ..nodes.specs import common
-from ..nodes.specs import glare as glare_spec
+from ... import api, compat
+from ...core import dof, filters, glare, image
+from ...nodes import builder
+from ...nodes import run as runner
+from ...nodes.graph import Graph, socket
+from ...nodes.specs import common
+from ...nodes.specs import glare as glare_spec
 from .filters import scene
 
 #: Largest defocus blur of the comparison, in pixels (the headline case).

@@ -14,7 +14,7 @@ groups that were not assets are unmarked, and existing assets get their metadata
 back. Both files are written whole (temporary name, then rename); a catalog file
 that cannot be read is refused before anything is written.
 
-Each asset gets a preview of what it does (:mod:`addon.presets.previews`: the group
+Each asset gets a preview of what it does (:mod:`addon.nodes.previews`: the group
 applied to a small reference frame, a Cycles swatch for shader groups), stored as
 its ID preview, which the library file keeps and the Asset Browser shows.
 
@@ -33,9 +33,9 @@ import bpy
 import numpy as np
 
 from .. import api
-from ..atomic import atomic_path, write_text
-from ..nodes import builder
-from . import previews
+from ..util.atomic import atomic_path, write_text
+from ..util.registration import registrar
+from . import builder, previews
 
 LIBRARY_FILE = "rtfx_node_groups.blend"
 CATALOG_FILE = "blender_assets.cats.txt"
@@ -311,11 +311,4 @@ def _menu(self, context):
     self.layout.operator(RTFX_OT_export_assets.bl_idname, text="RTFX Node Group Assets")
 
 
-def register():
-    bpy.utils.register_class(RTFX_OT_export_assets)
-    bpy.types.TOPBAR_MT_file_export.append(_menu)
-
-
-def unregister():
-    bpy.types.TOPBAR_MT_file_export.remove(_menu)
-    bpy.utils.unregister_class(RTFX_OT_export_assets)
+register, unregister = registrar((RTFX_OT_export_assets,), menus={"TOPBAR_MT_file_export": _menu})

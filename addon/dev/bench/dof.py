@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from ..core import dof
+from ...core import dof
 from .measure import max_abs, psnr, timed
 
 #: Camera of the benchmark scene: a fast lens focused at 5 m, blur capped at 1/60 of

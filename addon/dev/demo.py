@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from .core import pipeline
+from ..core import pipeline
+from . import REPO
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(REPO, "example_blends", "night_street.blend")
 POOL = os.path.join(REPO, "example_blends", "water_pool.blend")
 DOCS = os.path.join(REPO, "docs")
@@ -82,9 +82,9 @@ def render_and_apply(scene, output, *, log=print):
     """Render the scene's current frame with every pass the showcase needs, write
     the plain render, the look, the before/after and one image per effect. Returns
     {name: path} of the pictures and {name: post seconds}."""
-    from .camera import chain_with_camera, lens_extra, own_dof_off
-    from .passes.render import render_frame
-    from .passes.write import set_format, write_image
+    from ..passes.render import render_frame
+    from ..passes.write import set_format, write_image
+    from ..scene.camera import chain_with_camera, lens_extra, own_dof_off
 
     look = chain_with_camera(LOOK, scene)
     showcase = [(stem, chain_with_camera(chain, scene)) for stem, chain in SHOWCASE]
@@ -136,9 +136,9 @@ def render_settings(scene, args):
 def render_pool(output, args, *, log=print):
     """Render the water pool example at its saved frame (rings from falling balls;
     the simulation replays the frames before it) and return the PNG's path."""
-    from .passes.render import render_frame
-    from .passes.scene_file import open_scene
-    from .passes.write import set_format, write_image
+    from ..passes.render import render_frame
+    from ..passes.scene_file import open_scene
+    from ..passes.write import set_format, write_image
 
     scene = open_scene(POOL)
     render_settings(scene, args)
@@ -162,7 +162,7 @@ def copy_to_docs(pictures):
 
 
 def run(args):
-    from .session import registered
+    from ..util.session import registered
 
     # The example's water runs from RTFX's frame handlers.
     with registered():
@@ -170,9 +170,9 @@ def run(args):
 
 
 def _run(args):
+    from ..cli import UsageError
+    from ..passes.scene_file import open_scene
     from . import bench
-    from .cli import UsageError
-    from .passes.scene_file import open_scene
 
     output = os.path.abspath(args.output)
     if os.path.abspath(args.scene) == output:

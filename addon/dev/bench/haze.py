@@ -1,9 +1,9 @@
 """Heat haze: the float32 fast path against the float64 recipe (:mod:`addon.core.haze`)
-on the benchmark scene of :mod:`addon.bench.dof`, hazed everywhere."""
+on the benchmark scene of :mod:`addon.dev.bench.dof`, hazed everywhere."""
 
 import numpy as np
 
-from ..core import haze
+from ...core import haze
 from .dof import scene
 from .measure import psnr, timed
 

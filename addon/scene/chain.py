@@ -18,7 +18,8 @@ import math
 import bpy
 import numpy as np
 
-from .core import params, pipeline
+from ..core import params, pipeline
+from ..util.registration import registrar
 
 CHAIN = "rtfx_chain"
 INDEX = "rtfx_chain_index"
@@ -27,7 +28,7 @@ INDEX = "rtfx_chain_index"
 _RESERVED = {"name", "rna_type", "effect", "enabled"}
 _ACRONYMS = {"aov": "AOV", "rgb": "RGB", "rgba": "RGBA", "hdr": "HDR"}
 
-_classes = []
+_made = []  # the classes made at register time (settings groups, then the item)
 
 
 def _settings_attr(effect_name):
@@ -180,29 +181,18 @@ def add_effect(scene, name, settings=None):
 # --------------------------------------------------------------------------- register
 
 
-def register():
+def _classes():
     table = params.effects()
     settings_classes = {name: _settings_class(e) for name, e in table.items()}
-    _classes[:] = [*settings_classes.values(), _item_class(table, settings_classes)]
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-    setattr(
-        bpy.types.Scene,
-        CHAIN,
-        bpy.props.CollectionProperty(type=_classes[-1], name="RTFX Effects"),
-    )
-    setattr(
-        bpy.types.Scene,
-        INDEX,
-        bpy.props.IntProperty(name="Active Effect", default=0, min=0),
-    )
+    _made[:] = [*settings_classes.values(), _item_class(table, settings_classes)]
+    return tuple(_made)
 
 
-def unregister():
-    for attr in (INDEX, CHAIN):
-        if hasattr(bpy.types.Scene, attr):
-            delattr(bpy.types.Scene, attr)
-    for cls in reversed(_classes):
-        if getattr(cls, "is_registered", False):
-            bpy.utils.unregister_class(cls)
-    _classes.clear()
+def _properties():
+    return {
+        ("Scene", CHAIN): bpy.props.CollectionProperty(type=_made[-1], name="RTFX Effects"),
+        ("Scene", INDEX): bpy.props.IntProperty(name="Active Effect", default=0, min=0),
+    }
+
+
+register, unregister = registrar(_classes, properties=_properties)

@@ -17,10 +17,11 @@ import os
 
 import bpy
 
-from . import compat
-from .core import pipeline
-from .passes import job, reduced
-from .passes.scene_file import missing_files
+from .. import compat
+from ..core import pipeline
+from ..util.registration import registrar
+from . import job, reduced
+from .scene_file import missing_files
 
 
 def _plan(scene, animation, keep_passes=False):
@@ -172,11 +173,4 @@ def _menu(self, context):
     op.animation = True
 
 
-def register():
-    bpy.utils.register_class(RTFX_OT_render_passes)
-    bpy.types.TOPBAR_MT_render.append(_menu)
-
-
-def unregister():
-    bpy.types.TOPBAR_MT_render.remove(_menu)
-    bpy.utils.unregister_class(RTFX_OT_render_passes)
+register, unregister = registrar((RTFX_OT_render_passes,), menus={"TOPBAR_MT_render": _menu})

@@ -19,9 +19,9 @@ Full run: 640x360, 16 samples (reference 64), times the median of 3 renders. Qui
 import os
 import tempfile
 
+from .. import REPO as ROOT
 from .measure import psnr, timed
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "smoke_yard.blend")
 COLLECTION = "Smoke"
 SCALES = (0.5, 0.25, 0.125)
@@ -37,7 +37,7 @@ VARIANTS = (
 
 
 def _blend(main, layer, settings):
-    from ..core import reduced
+    from ...core import reduced
 
     s = reduced.SETTINGS.settings(settings)
     return reduced.composite(main["image"], layer, blend=s["blend"],
@@ -70,9 +70,9 @@ def silhouettes(depth, *, jump=0.1, radius=3):
 def run(quick=False):
     import bpy
 
-    from ..core import reduced
-    from ..passes.reduced import _changed, collection_objects, render_layer
-    from ..passes.render import render_frame
+    from ...core import reduced
+    from ...passes.reduced import _changed, collection_objects, render_layer
+    from ...passes.render import render_frame
 
     if not os.path.isfile(SCENE):
         raise FileNotFoundError(f"{SCENE}: run example_blends/make_smoke_yard.py first")

@@ -10,7 +10,7 @@ much of an equal-luminance green/magenta boundary each detector sees.
 
 import numpy as np
 
-from ..core import filters, fresnel
+from ...core import filters, fresnel
 from .measure import median_seconds
 
 

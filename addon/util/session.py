@@ -13,7 +13,7 @@ def is_registered():
     """True when RTFX's scene properties exist in this Blender."""
     import bpy
 
-    from .chain import CHAIN
+    from ..scene.chain import CHAIN
 
     return hasattr(bpy.types.Scene, CHAIN)
 
@@ -23,7 +23,7 @@ def registered():
     """Register RTFX for the ``with`` block unless it is registered already (the
     enabled extension inside Blender); unregister afterwards only what was
     registered here."""
-    from . import register, unregister
+    from .. import register, unregister
 
     if is_registered():
         yield

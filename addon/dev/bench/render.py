@@ -11,9 +11,9 @@ post step is the median of 3. Quick run: 160x90, 2 samples.
 import os
 import tempfile
 
+from .. import REPO as ROOT
 from .measure import timed
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "example_blends", "night_street.blend")
 
 #: The chains measured: (label, chain).
@@ -27,10 +27,10 @@ SIZES = ((640, 360, 16), (1920, 1080, 16), (3840, 2160, 4))
 
 
 def _size_rows(scene, width, height, samples, repeats):
-    from ..core import pipeline
-    from ..passes.read import split_exr
-    from ..passes.render import render_frame
-    from ..passes.write import write_image
+    from ...core import pipeline
+    from ...passes.read import split_exr
+    from ...passes.render import render_frame
+    from ...passes.write import write_image
 
     scene.cycles.samples = samples
     scene.render.resolution_x, scene.render.resolution_y = width, height

@@ -15,7 +15,7 @@ import platform
 import sys
 import time
 
-from ..atomic import write_text
+from ...util.atomic import write_text
 from .measure import save_figure
 
 # group -> modules of this package, in print order. "core" needs only numpy.
@@ -46,7 +46,7 @@ def add_arguments(parser):
 
 
 def _modules(groups):
-    from ..cli import UsageError
+    from ...cli import UsageError
 
     names = list(GROUPS) if "all" in groups else groups
     for g in names:
@@ -115,7 +115,7 @@ def commit():
     ``unknown`` outside a git checkout."""
     import subprocess
 
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from .. import REPO as root
     try:
         rev = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"],
                              capture_output=True, text=True, timeout=10, check=True).stdout
@@ -128,7 +128,7 @@ def commit():
 
 def write_report(rows, folder, *, title="RTFX speed and error"):
     """Write report.json, report.md and speed_vs_error.png into ``folder``; with
-    sweep rows (:mod:`addon.bench.sweeps`) also ``sweep_<effect>.png`` and
+    sweep rows (:mod:`addon.dev.bench.sweeps`) also ``sweep_<effect>.png`` and
     ``budget.md``."""
     from . import sweeps
 

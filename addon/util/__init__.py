@@ -1,0 +1,1 @@
+"""Small utilities the other packages share: atomic writes and Blender session facts."""
