@@ -576,9 +576,9 @@ def _pyramid(image, octaves):
     return sizes, scaled
 
 
-def _passes(image, passes):
+def _passes(image, passes, scale=True):
     for k in passes:
-        image = kawase_pass(image, k)
+        image = kawase_pass(image, k, scale=scale)
     return image
 
 
@@ -608,9 +608,10 @@ def _weighted(image, weight):
     return out, weight
 
 
-def _blur_pair(pair, passes):
+def _blur_pair(pair, passes, scale=True):
     colour, weight = pair
-    return _passes(colour, passes), (None if weight is None else _passes(weight, passes))
+    return (_passes(colour, passes, scale),
+            None if weight is None else _passes(weight, passes, scale))
 
 
 def _normalised(pair):
@@ -626,7 +627,8 @@ def _normalised(pair):
 class _Levels:
     """Blur level images, each built once from its octave's buffer and radius map:
     ``blur(octave * w) / blur(w)``. An odd level ``2m + 1`` continues the blurred sums of
-    level ``2m`` (same weight) with two more passes."""
+    level ``2m`` (same weight) with two more passes. The sums are kept unscaled (16
+    times the mean per pass, exactly): the ratio does not need the scale."""
 
     def __init__(self, scaled, radii):
         self.scaled, self.radii, self.sums, self.cache = scaled, radii, {}, {}
@@ -636,11 +638,27 @@ class _Levels:
             octave, passes = level_spec(i)
             if i > 1 and i % 2 == 1:
                 done = level_spec(i - 1)[1]
-                self.sums[i] = _blur_pair(self._sums(i - 1), passes[len(done):])
+                self.sums[i] = _blur_pair(self._sums(i - 1), passes[len(done):], False)
             else:
                 weight = level_weight(self.radii[octave], i)
-                self.sums[i] = _blur_pair(_weighted(self.scaled[octave], weight), passes)
+                self.sums[i] = _blur_pair(_weighted(self.scaled[octave], weight), passes,
+                                          False)
         return self.sums[i]
+
+    def prepare(self, i):
+        """Build what :meth:`rows` of level ``i`` reads (before bands run on threads)."""
+        if i == 1:
+            self[1]
+        else:
+            self._sums(i)
+
+    def rows(self, i, r0, r1):
+        """Rows ``r0 .. r1 - 1`` of level ``i`` (prepared): level 1's own, or the ratio
+        of the blurred sums' rows (a level above 1 is never stored whole)."""
+        if i == 1:
+            return self[1][r0:r1]
+        colour, weight = self.sums[i]
+        return _normalised((colour[r0:r1], None if weight is None else weight[r0:r1]))
 
     def __getitem__(self, i):
         if i not in self.cache:
@@ -669,6 +687,26 @@ def _mix_into(b, a, t):
     return b
 
 
+def _blend_down(levels, radii, sizes, n, last):
+    """Mix levels ``n - 1 .. 1`` into level ``n``, coarse to fine, as long as a level's
+    octave is at least ``last``; returns the blend at the octave it reached."""
+    blend, octave = levels[n].copy(), level_spec(n)[0]
+    for j in range(n - 1, 0, -1):
+        if level_spec(j)[0] < last:
+            break
+        while octave > level_spec(j)[0]:
+            octave -= 1
+            blend = _upsample(blend, *sizes[octave])
+        blend = _mix_into(blend, levels[j], _mix_t(radii[octave], j))
+    return blend
+
+
+def _mix_t(radius, j):
+    """Factor of the mix of level ``j + 1``'s blend into level ``j``."""
+    lo, hi = level_radius(j), level_radius(j + 1)
+    return np.clip((radius - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
+
+
 def blend_levels(sharp, radius, pyramid=None):
     """The fast path's blend (module docstring): ``sharp`` (H, W, C) float32 finite,
     ``radius`` (H, W) blur radius in pixels, >= 0. Builds only the levels the largest
@@ -681,15 +719,11 @@ def blend_levels(sharp, radius, pyramid=None):
     sizes, scaled = pyramid or _pyramid(sharp, top)
     _, radii = _pyramid(radius, top)
     levels = _Levels(scaled, _min_pyramid(radius, top))
-    blend, octave = levels[n].copy(), top
-    for j in range(n - 1, 0, -1):
-        while octave > level_spec(j)[0]:
-            octave -= 1
-            blend = _upsample(blend, *sizes[octave])
-        lo, hi = level_radius(j), level_radius(j + 1)
-        t = np.clip((radii[octave] - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
-        blend = _mix_into(blend, levels[j], t)
-    return _sharp_mix(blend, sharp, radius)
+    halves = [sizes[o] == (2 * sizes[o + 1][0], 2 * sizes[o + 1][1]) for o in range(top)]
+    if halves[0] and sizes[1][0] >= 2 and (top == 1 or halves[1]):
+        coarse = None if top == 1 else _blend_down(levels, radii, sizes, n, 2)
+        return _fine_tail(levels, radii[1], coarse, sharp, radius, n)
+    return _sharp_mix(_blend_down(levels, radii, sizes, n, 1), sharp, radius)
 
 
 #: Output rows per band of the full-resolution tail (two per row of octave 1).
@@ -701,44 +735,73 @@ def _sharp_t(radius):
     return np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
 
 
-def _sharp_mix(blend, sharp, radius):
-    """The full-resolution tail: ``blend`` (octave 1) doubled to the frame's size and
-    mixed with the sharp frame by ``t = (1 - SHARP_FLOOR) * min(radius / R_1, 1)``.
-    Where the frame halves exactly the doubling along rows is fused with the mix,
-    band by band into the output (the same sums as :func:`_double_axis` and
-    :func:`_mix_into`, so the same result), one channel at a time for the weight."""
-    height, width = sharp.shape[:2]
-    h, w = blend.shape[:2]
-    if (2 * h, 2 * w) != (height, width) or h < 2:
-        return _mix_into(_upsample(blend, height, width), sharp, _sharp_t(radius))
-    a = _double_axis(blend, 1)
-    step = a[1:] - a[:-1]
+def _double_rows(a, i0, i1, out):
+    """Rows ``2 i0 .. 2 i1 - 1`` of the x2 bilinear doubling of ``a`` along its rows into
+    ``out``, from the rows of ``a`` they read: output row 2i samples
+    ``a[i] - (a[i] - a[i-1]) / 4``, row 2i+1 ``a[i] + (a[i+1] - a[i]) / 4`` (edges clamp;
+    the sums of :func:`_double_axis`)."""
+    h = a.shape[0]
+    s0, s1 = max(i0 - 1, 0), min(i1, h - 1)
+    step = a[s0 + 1 : s1 + 1] - a[s0:s1]  # step[i - s0] = (a[i+1] - a[i]) / 4
     step *= np.float32(0.25)
+    even, odd = out[0::2], out[1::2]
+    lo = max(i0, 1)
+    np.subtract(a[lo:i1], step[lo - 1 - s0 : i1 - 1 - s0], out=even[lo - i0 :])
+    if i0 == 0:
+        even[0] = a[0]
+    hi = max(min(i1, h - 1), i0)
+    np.add(a[i0:hi], step[i0 - s0 : hi - s0], out=odd[: hi - i0])
+    if i1 == h:
+        odd[-1] = a[h - 1]
+    return out
+
+
+def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
+    """Octave 1 and the full-resolution tail, band by band of rows, where the frame
+    and octave 1 halve exactly: the blend at octave 1 (``coarse``, the blend at octave
+    2, doubled, or level ``n`` when it is at octave 1, mixed with the levels of octave
+    1) is made for the band's rows and the row each side, doubled to the frame's size
+    and mixed with the sharp frame (:func:`_sharp_mix`), so octave 1's levels and
+    blend are never stored whole. The same sums as :func:`_blend_down` and
+    :func:`_sharp_mix`, so the same result."""
+    h, w = radius_1.shape
+    fine = [j for j in range(min(n - 1, 3), 0, -1)]
+    for j in set(fine) | ({n} if coarse is None else set()):
+        levels.prepare(j)
+    wide = None if coarse is None else _double_axis(coarse, 1)
     out = np.empty(sharp.shape, np.float32)
+    rows = max(1, TAIL_BAND // 2)
 
     def work(i0):
-        i1 = min(h, i0 + max(1, TAIL_BAND // 2))
-        band = out[2 * i0 : 2 * i1]
-        even, odd = band[0::2], band[1::2]
-        # Output row 2i samples a[i] - step[i-1], row 2i+1 a[i] + step[i] (edges clamp).
-        lo = max(i0, 1)
-        np.subtract(a[lo:i1], step[lo - 1 : i1 - 1], out=even[lo - i0 :])
-        if i0 == 0:
-            even[0] = a[0]
-        hi = min(i1, h - 1)
-        np.add(a[i0:hi], step[i0:hi], out=odd[: hi - i0])
-        if i1 == h:
-            odd[-1] = a[h - 1]
-        rows = slice(2 * i0, 2 * i1)
-        base = sharp[rows]
+        i1 = min(h, i0 + rows)
+        lo, hi = max(i0 - 1, 0), min(i1 + 1, h)  # octave-1 rows the doubling reads
+        if wide is None:
+            blend = np.array(levels.rows(n, lo, hi))
+        else:
+            j0 = lo // 2
+            blend = _double_rows(wide, j0, (hi + 1) // 2,
+                                 np.empty((2 * ((hi + 1) // 2 - j0),) + wide.shape[1:],
+                                          np.float32))[lo - 2 * j0 : hi - 2 * j0]
+        for j in fine:
+            _mix_into(blend, levels.rows(j, lo, hi), _mix_t(radius_1[lo:hi], j))
+        band = _double_rows(_double_axis(blend, 1), i0 - lo, i1 - lo,
+                            out[2 * i0 : 2 * i1])
+        base = sharp[2 * i0 : 2 * i1]
         band -= base
-        t = _sharp_t(radius[rows])
+        t = _sharp_t(radius[2 * i0 : 2 * i1])
         for c in range(band.shape[2]):
             band[..., c] *= t
         band += base
 
-    run_bands(work, range(0, h, max(1, TAIL_BAND // 2)))
+    run_bands(work, range(0, h, rows))
     return out
+
+
+def _sharp_mix(blend, sharp, radius):
+    """The full-resolution tail: ``blend`` (octave 1) doubled to the frame's size and
+    mixed with the sharp frame by ``t = (1 - SHARP_FLOOR) * min(radius / R_1, 1)``."""
+    height, width = sharp.shape[:2]
+    return _mix_into(_upsample(blend, height, width), sharp, _sharp_t(radius))
 
 
 def hat_weight(radius, j, n):

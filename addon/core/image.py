@@ -190,69 +190,43 @@ def resample(image, height, width):
 EDGES = ("clamp", "wrap")
 
 
-def _pad(arr, before, after, axis, edge):
-    widths = [(0, 0)] * arr.ndim
-    widths[axis] = (before, after)
-    return np.pad(arr, widths, mode="edge" if edge == "clamp" else "wrap")
+#: Bytes of one band of rows of :func:`kawase_pass`: 1 MiB bands measured fastest
+#: (smaller ones lose to per-band call overhead, larger ones fall out of cache), and
+#: give the thread pool several bands of a large level.
+KAWASE_BAND_BYTES = 1024 * 1024
 
 
-#: Bytes of one band of rows of :func:`kawase_pass`. Per-band call overhead makes
-#: L2-sized bands (256 KiB) slower than whole-image passes here; 1-4 MiB bands
-#: measured as fast as one pass over the image, and still give the thread pool
-#: several bands of a large level.
-KAWASE_BAND_BYTES = 2 * 1024 * 1024
+def _edge_index(n, m, edge):
+    """Indices into an axis of ``n`` texels of that axis extended by ``m`` at both ends."""
+    index = np.arange(-m, n + m)
+    return np.clip(index, 0, n - 1) if edge == "clamp" else index % n
 
 
-def _kawase_taps(p, k, axis, out=None):
-    # The 1-D factor of the 4-tap pass on ``p``, already extended by m = k + 1
-    # texels at both ends: bilinear taps at +-(k + 0.5) average texel pairs, so
-    # output j (texel j + m of p) sums the taps -m, -k, k, m with weight 1/4 each.
-    m = k + 1
-    count = p.shape[axis] - 2 * m
+def _kawase_taps(p, k, axis, out):
+    # The 1-D factor of the 4-tap pass on ``p``, extended by m = k + 1 texels at both
+    # ends: bilinear taps at +-(k + 0.5) average texel pairs, so output j (texel j + m
+    # of p) sums the taps -m, -k, k, m: (p[j] + p[j + 1]) + (p[j + 2k + 1] + p[j + 2k + 2])
+    # in p's indices, two sums of neighbouring pairs (the factor 1/4 is left out).
+    count = p.shape[axis] - 2 * (k + 1)
 
-    def tap(start):
-        return p[(slice(None),) * axis + (slice(start, start + count),)]
+    def part(start, length):
+        return p[(slice(None),) * axis + (slice(start, start + length),)]
 
-    out = np.add(tap(0), tap(1), out=out)
-    out += tap(m + k)
-    out += tap(2 * m)
-    out *= np.float32(0.25)
-    return out
+    pairs = np.add(part(0, count + 2 * k + 1), part(1, count + 2 * k + 1))
+    shifted = pairs[(slice(None),) * axis + (slice(2 * k + 1, None),)]
+    return np.add(pairs[(slice(None),) * axis + (slice(0, count),)], shifted, out=out)
 
 
-def _kawase_axis(arr, k, axis, edge, out=None):
-    n = arr.shape[axis]
-    m = k + 1
-    if n <= 2 * m:  # a short axis: extend the whole of it
-        return _kawase_taps(_pad(arr, m, m, axis, edge), k, axis, out=out)
-
-    def part(lo, hi):
-        return arr[(slice(None),) * axis + (slice(lo, hi),)]
-
-    # The inner texels read the array itself (no extended copy); only the m
-    # texels at each end take their taps from a short extended piece.
-    if out is None:
-        out = np.empty(arr.shape, np.float32)
-    inner = (slice(None),) * axis
-    _kawase_taps(arr, k, axis, out=out[inner + (slice(m, n - m),)])
-    clamp = edge == "clamp"
-    head = np.concatenate([np.repeat(part(0, 1), m, axis) if clamp else part(n - m, n),
-                           part(0, 2 * m)], axis=axis)
-    tail = np.concatenate([part(n - 2 * m, n),
-                           np.repeat(part(n - 1, n), m, axis) if clamp else part(0, m)], axis=axis)
-    _kawase_taps(head, k, axis, out=out[inner + (slice(0, m),)])
-    _kawase_taps(tail, k, axis, out=out[inner + (slice(n - m, n),)])
-    return out
-
-
-def kawase_pass(image, k, *, edge="clamp"):
+def kawase_pass(image, k, *, edge="clamp", scale=True):
     """One pass of the 4-tap jittered filter (talk: "Kawase blur").
 
     Each output texel is the mean of four bilinear taps at (+-(k+0.5), +-(k+0.5))
     texels, i.e. a separable 4-tap kernel per axis with variance ``k^2 + k + 1/2``.
 
     k: whole number >= 0, the pass index in texels. edge: ``"clamp"`` (repeat the
-    border texel) or ``"wrap"`` (tile).
+    border texel) or ``"wrap"`` (tile). scale: False leaves out the factor 1/16 (the
+    result is 16 times the mean, exactly, barring overflow and subnormals): a ratio of
+    two images blurred alike needs no scale.
     """
     arr = check_image(image, allow_2d=True)
     if int(k) != k or k < 0:
@@ -262,23 +236,34 @@ def kawase_pass(image, k, *, edge="clamp"):
     if arr.size == 0:
         return arr.copy()
     k = int(k)
-    if arr.ndim < 2 or arr.shape[1] < 2:
-        return _kawase_axis(_kawase_axis(arr, k, 0, edge), k, 1, edge)
     # Band by band of rows (with the m = k + 1 rows each side that the vertical taps
-    # read), so that both axes of a band run in cache: the same sums per texel as
-    # whole-image passes.
-    n, m = arr.shape[0], k + 1
+    # read), so that both axes of a band run in cache; a band's columns are extended
+    # by m texels at both ends in its own buffer. The sums per texel do not depend on
+    # the band.
+    (n, w), m = arr.shape[:2], k + 1
     rows = max(2 * m, KAWASE_BAND_BYTES // (arr[0].size * 4))
+    row_index, col_index = _edge_index(n, m, edge), _edge_index(w, m, edge)
     out = np.empty(arr.shape, np.float32)
 
-    def work(r0):
-        r1 = min(n, r0 + rows)
-        index = np.arange(r0 - m, r1 + m)
-        index = np.clip(index, 0, n - 1) if edge == "clamp" else index % n
-        vertical = _kawase_taps(np.take(arr, index, axis=0), k, 0)
-        _kawase_axis(vertical, k, 1, edge, out=out[r0:r1])
+    def work(band):
+        r0, r1 = band
+        if r0 >= m and r1 + m <= n:  # reads rows of the image itself
+            p = arr[r0 - m : r1 + m]
+        else:
+            p = np.take(arr, row_index[r0 : r1 + 2 * m], axis=0)
+        wide = np.empty((r1 - r0, w + 2 * m) + arr.shape[2:], np.float32)
+        _kawase_taps(p, k, 0, wide[:, m : m + w])
+        wide[:, :m] = wide[:, col_index[:m] + m]
+        wide[:, m + w :] = wide[:, col_index[m + w :] + m]
+        band = _kawase_taps(wide, k, 1, out[r0:r1])
+        if scale:
+            band *= np.float32(1.0 / 16.0)
 
-    run_bands(work, range(0, n, rows))
+    if n > 2 * m:  # the m rows at each end read a short extended copy, the rest the image
+        bands = [(0, m), *((r, min(r + rows, n - m)) for r in range(m, n - m, rows)), (n - m, n)]
+    else:
+        bands = [(0, n)]
+    run_bands(work, bands)
     return out
 
 

@@ -424,9 +424,8 @@ def test_benchmark_rows_quick():
     assert {"effect", "path", "seconds", "size", "error", "note"} <= set(fast)
 
 
-def test_full_resolution_tail_is_the_same_for_any_band(monkeypatch):
-    # The fused doubling + sharp mix against the plain bilinear doubling and mix, bit
-    # for bit, for bands of 2 rows and one band of the whole frame.
+def test_full_resolution_tail_is_the_plain_doubling_and_mix(monkeypatch):
+    # The unfused tail against the bilinear doubling and mix written out.
     rng = np.random.default_rng(13)
     sharp = rng.uniform(0.0, 4.0, (22, 30, 4)).astype(np.float32)
     blend = rng.uniform(0.0, 4.0, (11, 15, 4)).astype(np.float32)
@@ -435,14 +434,34 @@ def test_full_resolution_tail_is_the_same_for_any_band(monkeypatch):
                 0.0, 1.0 - dof.SHARP_FLOOR)
     up = dof._upsample(blend, 22, 30)
     expected = sharp + (up - sharp) * t[..., None]
-    for band in (2, 1 << 20):
-        monkeypatch.setattr(dof, "TAIL_BAND", band)
-        got = dof._sharp_mix(blend, sharp, radius)
-        assert np.allclose(got, expected, rtol=1e-6, atol=1e-6), band
-        if band == 2:
-            first = got
-    assert np.array_equal(first, got)
+    assert np.allclose(dof._sharp_mix(blend, sharp, radius), expected, rtol=1e-6, atol=1e-6)
     assert np.allclose(up, bilinear_upsample(blend, 22, 30), atol=1e-6)
+    for rows in (1, 2, 3, 11):
+        for i0 in range(0, 11 - rows + 1):
+            got = dof._double_rows(blend, i0, i0 + rows, np.empty((2 * rows, 15, 4), np.float32))
+            assert np.array_equal(got, dof._double_axis(blend, 0)[2 * i0 : 2 * i0 + 2 * rows])
+
+
+@pytest.mark.parametrize(("shape", "largest"), [
+    ((48, 64, 4), 3.0), ((48, 64, 3), 9.0), ((48, 64, 4), 30.0), ((40, 56, 1), 13.0),
+    ((4, 6, 4), 20.0), ((45, 61, 4), 30.0), ((46, 62, 3), 9.0)])
+def test_octave_one_and_the_tail_in_bands_are_the_stored_blend_bit_for_bit(
+        monkeypatch, shape, largest):
+    # Octave 1 and the tail made band by band (levels never stored whole) against the
+    # blend built level by level and doubled whole, for any band size.
+    rng = np.random.default_rng(5)
+    image = rng.uniform(0.0, 8.0, shape).astype(np.float32)
+    radius = rng.uniform(0.0, largest, shape[:2]).astype(np.float32)
+    radius[0, 0] = largest
+    n = dof.levels_needed(largest)
+    top = dof.level_spec(n)[0]
+    sizes, scaled = dof._pyramid(image, top)
+    _, radii = dof._pyramid(radius, top)
+    levels = dof._Levels(scaled, dof._min_pyramid(radius, top))
+    expected = dof._sharp_mix(dof._blend_down(levels, radii, sizes, n, 1), image, radius)
+    for band in (2, 4, 6, 1 << 20):
+        monkeypatch.setattr(dof, "TAIL_BAND", band)
+        assert np.array_equal(dof.blend_levels(image, radius), expected), band
 
 
 def test_blur_lookup_is_a_set_option_and_a_preset_setting(tmp_path):

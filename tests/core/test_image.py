@@ -230,6 +230,8 @@ def test_kawase_pass_is_the_same_for_any_band_of_rows(monkeypatch, edge):
         whole = im.kawase_pass(image, k, edge=edge)
         monkeypatch.setattr(im, "KAWASE_BAND_BYTES", 1)
         assert np.array_equal(im.kawase_pass(image, k, edge=edge), whole), k
+        unscaled = im.kawase_pass(image, k, edge=edge, scale=False)
+        assert np.array_equal(unscaled * np.float32(1.0 / 16.0), whole), k  # exactly 16x
         taps = (-k - 1, -k, k, k + 1)
         rows, cols = np.arange(23), np.arange(31)
 
@@ -238,7 +240,8 @@ def test_kawase_pass_is_the_same_for_any_band_of_rows(monkeypatch, edge):
 
         v = sum(image[index(rows, 23, d)] for d in taps) * np.float32(0.25)
         expected = sum(v[:, index(cols, 31, d)] for d in taps) * np.float32(0.25)
-        assert np.allclose(whole, expected, atol=1e-6), k
+        # Pairs of taps summed in another order than the definition's: within 2 ulp.
+        assert np.allclose(whole, expected, rtol=3e-7, atol=1e-6), k
 
 
 def test_sample_bilinear_hits_texel_centres_mixes_between_and_clamps_or_wraps():
