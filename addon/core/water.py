@@ -142,6 +142,14 @@ def _neighbour_sum_reference(h, edge, scale):
     return (((h * scale + left) + right) + up) + down
 
 
+def _flush(arr, t, keep):
+    """Set heights smaller than :data:`FLUSH_BELOW` in magnitude to 0, in place (``t``
+    and ``keep``: float32 and bool temporaries of ``arr``'s shape)."""
+    np.abs(arr, out=t)
+    np.greater_equal(t, np.float32(FLUSH_BELOW), out=keep)
+    np.multiply(arr, keep, out=arr)
+
+
 class Water:
     """A damped 2-D wave heightfield (see the module docstring for the scheme).
 
@@ -212,27 +220,21 @@ class Water:
         height, width = self.shape
         fast = height >= 3 and width >= 3
         for _ in range(int(n)):
+            flush = (self.frame + 1) % FLUSH_EVERY == 0
             if fast:
-                self._step_banded()
+                self._step_banded(flush)
             else:
                 self._t[...] = _neighbour_sum_reference(self._h, self.edge, self._scale())
                 self._finish()
-            if self.frame % FLUSH_EVERY == 0:
-                self._flush()
+                if flush:
+                    _flush(self._h, self._t, self._keep)
+                    _flush(self._p, self._t, self._keep)
         return self
-
-    def _flush(self):
-        t = self._t
-        keep = self._keep
-        for arr in (self._h, self._p):
-            np.abs(arr, out=t)
-            np.greater_equal(t, np.float32(FLUSH_BELOW), out=keep)
-            np.multiply(arr, keep, out=arr)
 
     def _scale(self):
         return np.float32((2.0 - 4.0 * self.k) / self.k)
 
-    def _step_banded(self):
+    def _step_banded(self, flush=False):
         # One step in bands of rows small enough to stay in the CPU cache: the grid
         # no longer fits there from about 512x512 on, and a step streams h and h_prev
         # through memory once instead of once per operation. Per band,
@@ -240,7 +242,11 @@ class Water:
         # numpy loops), the edge columns (which the flat shifts get wrong) recomputed
         # with the same summation order, then h' = d (k t - h_prev) over h_prev. The
         # result is bit-identical to the reference, and a wrapped field is exactly
-        # translation invariant.
+        # translation invariant. With ``flush`` (every FLUSH_EVERY steps) each band
+        # flushes its new heights and the rows of the old ones that no other band
+        # reads; the two rows at each band's ends are flushed once every band is done.
+        # Bands write only their own rows and read only h: they run on the thread pool,
+        # each with its own temporaries, and give the same result for any count.
         h2, p2 = self._h, self._p
         height, width = h2.shape
         scale = self._scale()
@@ -248,10 +254,11 @@ class Water:
         d = self.damping
         dk, d32 = np.float32(d * self.k), np.float32(d)
         rows = max(1, BAND_BYTES // (4 * width))
-        for r0 in range(0, height, rows):
+
+        def work(r0):
             r1 = min(height, r0 + rows)
             n = r1 - r0
-            hb, tb = h2[r0:r1], self._t[:n]
+            hb, tb = h2[r0:r1], np.empty((n, width), np.float32)
             h, t = hb.reshape(-1), tb.reshape(-1)
             np.multiply(h, scale, out=t)
             np.add(t[1:-1], h[:-2], out=t[1:-1])
@@ -272,6 +279,18 @@ class Water:
             if d != 1.0:
                 np.multiply(pb, d32, out=pb)
             np.subtract(tb, pb, out=pb)
+            if flush:
+                keep = np.empty((n, width), np.bool_)
+                _flush(pb, tb, keep)
+                _flush(hb[1:-1], tb[1:-1], keep[1:-1])
+
+        starts = range(0, height, rows)
+        run_bands(work, starts)
+        if flush:
+            ends = sorted({r for r0 in starts for r in (r0, min(height, r0 + rows) - 1)})
+            edge_rows = h2[ends]
+            _flush(edge_rows, self._t[: len(ends)], self._keep[: len(ends)])
+            h2[ends] = edge_rows
         self._h, self._p = self._p, self._h
         self.frame += 1
 

@@ -17,6 +17,8 @@ def _results():
         "edges": filters.apply_edges(rgba, {}, thickness=0.02),
         "kawase": image.kawase_pass(rgba, 2, edge="wrap"),
         "normals": water.normals(rgb[..., 0] * 3.0, strength=2.0),
+        "water step": water.Water(90, 160, seed=4).rain(40.0, size=3.0, amount=1.0)
+        .step(water.FLUSH_EVERY + 1).h,
     }
 
 
@@ -28,6 +30,7 @@ def test_any_thread_count_gives_the_same_result_bit_for_bit(monkeypatch):
     monkeypatch.setattr(glare, "UP_BAND", 5)
     monkeypatch.setattr(dof, "TAIL_BAND", 2)
     monkeypatch.setattr(water, "NORMAL_BAND_BYTES", 1)
+    monkeypatch.setattr(water, "BAND_BYTES", 1)
     monkeypatch.setenv(threads.ENV, "1")
     one = _results()
     for count in ("2", "5"):

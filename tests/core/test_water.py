@@ -220,6 +220,38 @@ def test_fast_path_matches_the_roll_reference_bit_for_bit(monkeypatch):
             assert np.array_equal(w.h, expected), (edge, shape)
 
 
+@pytest.mark.parametrize("threads", ["1", "3"])
+def test_flush_within_the_banded_step_is_the_flush_after_it(monkeypatch, threads):
+    # Eight steps (the eighth flushes) in bands of 1, 3 and many rows, on 1 and 3
+    # threads, against the reference steps and a flush of the whole field after the
+    # eighth, bit for bit; the field holds heights on both sides of FLUSH_BELOW.
+    monkeypatch.setenv("RTFX_THREADS", threads)
+    rng = np.random.default_rng(8)
+    for edge in ("wrap", "clamp"):
+        for shape in [(30, 3), (33, 17), (64, 40)]:
+            # Heights of order 1 in the first rows, 1e-24 elsewhere: the rows more
+            # than eight steps away from the first ones stay below FLUSH_BELOW.
+            h0, p0 = rng.standard_normal((2,) + shape) * 1e-24
+            h0[:3], p0[:3] = rng.standard_normal((2, 3, shape[1]))
+            h0, p0 = h0.astype(np.float32), p0.astype(np.float32)
+            h, p = h0.copy(), p0.copy()
+            w0 = Water(*shape, k=0.3, half_life=9.0, edge=edge)
+            scale = w0._scale()
+            for _ in range(water.FLUSH_EVERY):
+                t = water._neighbour_sum_reference(h, edge, scale)
+                h, p = t * np.float32(w0.damping * 0.3) - p * np.float32(w0.damping), h
+            tiny = (np.abs(h) < water.FLUSH_BELOW) & (h != 0)
+            assert tiny.sum() > 5 * shape[1] and (np.abs(h) >= water.FLUSH_BELOW).sum() > 5
+            h[np.abs(h) < water.FLUSH_BELOW] = 0.0
+            p[np.abs(p) < water.FLUSH_BELOW] = 0.0
+            for band_rows in (1, 3, 1 << 20):
+                monkeypatch.setattr(water, "BAND_BYTES", 4 * shape[1] * band_rows)
+                w = Water(*shape, k=0.3, half_life=9.0, edge=edge)
+                w.h, w.h_prev = h0, p0
+                w.step(water.FLUSH_EVERY)
+                assert np.array_equal(w.h, h) and np.array_equal(w.h_prev, p), (edge, shape)
+
+
 # -- drops, state -----------------------------------------------------------------
 
 
