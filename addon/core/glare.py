@@ -1,109 +1,12 @@
 """HDR-alpha glare: bright pass, circular glow, star streaks, composite and
-afterimages (talk: "グレア", "ポストプロセスによる生成", "グレア形状の生成").
+afterimages (the talk's slides "グレア", "ポストプロセスによる生成", "グレア形状の生成").
 
-The talk's recipe: (1) extract brightness from the frame as RGB times the alpha
-weight, (2) shape it with repeated multi-tap passes in a small buffer (about
-200x150 of 640x480, since at least ten full-buffer passes are needed), (3) add the
-result to the frame; the extracted brightness also feeds afterimages.
-
-Conventions
------------
-Images are ``(H, W, C)`` float32, C = 3 or 4, linear; row 0 is the bottom row
-(Blender's pixel order), so angles are counter-clockwise on screen. The glare never
-touches alpha (a 4-channel image keeps its alpha). ``H`` is the frame height in
-pixels; every size that sets the look is a fraction of the frame, so 960x540 and
-1920x1080 renders look the same.
-
-Step by step (what the ``RTFX Glare`` node group rebuilds; one line per node group
-part; ``lum`` is Rec. 709 luminance, 0.2126 R + 0.7152 G + 0.0722 B)
--------------------------------------------------------------------------------
-1. Bright pass, full resolution (:func:`addon.core.hdr_alpha.bright_pass`)::
-
-       A      = Glare Weight if connected, else max(1 - 1/max(lum(RGB), 1e-6), 0)
-       b      = RGB * max(Alpha Scale * A + Alpha Bias, 0)
-       bright = b * max(lum(b) - Threshold, 0) / max(lum(b), 1e-6)
-
-2. Glare buffer: ``bright`` scaled down (area average; a Scale node, relative, by
-   ``Buffer Size``) to ``h0 x w0 = round(H * Buffer Size) x round(W * Buffer Size)``
-   texels, negative channels clamped to 0. All later steps run at this size or
-   smaller.
-
-3. Glow (circular component), ``GLOW_LEVELS`` = 3 levels summed with weights
-   ``GLOW_WEIGHTS`` = (0.5, 0.3, 0.2) (a heavy-tailed sum of Gaussians of radius
-   1x, 2x and 4x). The levels form a cascade: level 0 blurs the glare buffer;
-   level r (r = 1, 2) takes level r-1's *blurred result*, scales it down to
-   ``h_r x w_r = max(1, round(h0 / 2^r)) x max(1, round(w0 / 2^r))`` and blurs it
-   further, so that its tail is the convolution of every earlier pass (round; a
-   single short series of 4-tap passes has a square-edged tail). Each level
-   applies ``Glow Passes`` = N passes of the 4-tap jittered filter, pass i using
-   k = ``GLOW_SERIES[i]`` (0, 1, 2, 2, 3, 3, 4, 4; the classic 0, 1, 2, 2, 3 for
-   N = 5). A pass averages four bilinear taps (Translate nodes with bilinear
-   filtering, Mix Add, Multiply by 0.25; outside the buffer repeats its edge
-   texels) at offsets::
-
-       (+-d, +-d) level-r texels,   d = (k + 0.5) * u_r
-       u_r = sqrt(max(S_r^2 - S_{r-1}^2 - (T_r^2 - T_{r-1}^2) / 4, 0) / (V(N) T_r^2))
-
-   refined by two fixed-point steps for the exact variance of fractional bilinear
-   taps (:func:`glow_offsets`: Math nodes with FRACT; at whole u nothing changes),
-   with ``S_r = Glow Size * H * 2^r`` the target standard
-   deviation of level r in pixels (``S_{-1} = 0``), ``T_r = H / h_r`` pixels per
-   level texel (``T_{-1} = 1``), ``V(N) = sum(k^2 + k + 1/2)`` over the N passes
-   (V(5) = 28.5), and ``(T^2 - 1) / 4`` pixels^2 the blur that the area downsample
-   and the bilinear upsample add by themselves. So Glow Size is the radius (sigma)
-   of the smallest glow as a fraction of the frame height; at 1080 rows, Buffer
-   Size 0.25 and Glow Size 0.02, u_0 = 1.007 and the taps sit (almost) exactly on
-   texel corners, as in the talk (u_1 = u_2 = 0.87). Each level's result is scaled
-   up (bilinear) to the glare buffer size, weighted and added. A glare buffer much
-   larger than the glow needs (Buffer Size above about 0.3 at Glow Size 0.02) would
-   give u_0 > ``GLOW_MAX_U`` = 1.25 and taps that skip texels (at u = 2 every other
-   one: a checkerboard); then the cascade starts from the buffer halved as often as
-   needed (:func:`glow_start`; h0 above is then that height).
-
-4. Streaks (star component; none when ``Streaks`` = 0). D = ``Streaks`` directions
-   at angles ``Streak Angle + j * 360 / D`` degrees (j = 0..D-1), each run on the
-   glare buffer with ``STREAK_PASSES`` = N = 3 passes. Streaks are measured in
-   *steps* of 1/``STREAK_STEPS`` = 1/270 of the frame height, i.e.
-   ``q = h0 / 270`` glare-buffer texels per step (q = 1 at 1080 rows and Buffer
-   Size 0.25), so that their length is a fixed fraction of the frame whatever the
-   resolution and the buffer size. A glare buffer taller than 270 rows is first
-   shrunk (area average) to 270 rows for the streaks, and the star scaled back up,
-   so that q <= 1 and the taps never leave gaps (a dotted streak). Pass n (n = 1..N) adds four bilinear taps at
-   ``-s * b * q * (cos t, sin t)`` texels, s = 0..3, b = 4^(n-1) (Translate nodes,
-   bilinear, black outside), so light spreads along +direction. Tap s has the
-   per-channel weight::
-
-       a_c   = a ^ (1 + Color Shift * SHIFT_C)       SHIFT = (-0.5, 0, +0.5) for R, G, B
-       w_s,c = a_c^(b*s) / sum_{s'=0..3} a_c^(b*s')  normalised per pass and channel
-
-   with a = ``Streak Length`` (attenuation per step, 0..1). The N passes compose to
-   exactly ``a_c^x / sum_{x'<4^N} a_c^x'`` at x = 0 .. 4^N - 1 steps (the base-4
-   digits of x pick one tap per pass): streaks reach 64/270 = 0.24 of the frame
-   height. Color Shift > 0 makes red streaks longer and blue ones shorter: the
-   spectral spread of diffraction. The star is the mean of the D streaks.
-
-5. Glare = glow + star (each integrates to the bright pass's total per channel,
-   less what streaks carry out of the frame),
-   scaled up once (bilinear) to the frame size: the ``Glare`` output.
-
-6. Composite: ``image + Strength * glare`` on RGB; alpha passes through.
-
-Afterimage (render-pass operator only: the compositor has no memory between
-frames): with ``afterimage`` = d > 0, the glare buffer used in steps 3-4 is
-``B_t = bright_t + d * B_{t-1}`` (an :class:`Afterimage` object carries B across
-frames), i.e. the bright pass of earlier frames, decayed by d per frame.
-
-Cost: the only full-resolution work is the bright pass (computed band by band as
-one gain per pixel and shrunk at once) and the final bilinear upsample fused with
-the add; everything else runs in the small buffer.
-
-Two settings are not node sockets: ``weight_source`` (the node group uses its Glare
-Weight input when it is connected) and ``afterimage`` (see above).
-
-Exact references (slow, obviously right): :func:`glow_reference` convolves the
-full-resolution bright pass with the ideal kernel (the sum of Gaussians of sigma
-``Glow Size * H * 2^r``) by FFT; :func:`streak_reference` convolves it with the
-ideal line kernel ``a_c^(t / T)`` (T = H / 270 pixels per step).
+Entry points: :func:`apply` (the chain's form), :func:`glare` (fast path) and
+:func:`reference` (:func:`glow_reference`, :func:`streak_reference`: FFT
+convolutions with the ideal kernels). Images are ``(H, W, C)`` float32, C = 3 or 4,
+linear, row 0 at the bottom; alpha passes through; every size is a fraction of the
+frame height. The recipe step by step (what ``RTFX Glare`` rebuilds), the glow's tap
+offsets, the streak weights and the settings: ``docs/effects/glare.md``.
 """
 
 import math
