@@ -1,125 +1,15 @@
-"""Depth of field from the Z pass (talk: "被写界深度（DOF）処理"; DESIGN.md 2.2).
+"""Depth of field from the Z pass (the talk's slides "被写界深度（DOF）処理",
+"デプス値からテーブル参照", "ぼやけ量からブレンド").
 
-Entry points: :func:`apply` (the fast path: ``apply(image, {"depth": z}, **settings)``)
-and :func:`reference` (the exact disc scatter, slow), both with the :data:`PARAMS`
-settings plus the camera's ``sensor_fit`` and ``ortho`` and an optional artist ``curve``.
-
-Circle of confusion
--------------------
-Thin lens as Blender's cameras render it, focal length ``f`` (mm), f-number ``N``,
-aperture ``A = f / N`` (mm), focus distance ``zf`` and depth ``z`` (both converted to
-mm). The circle of confusion on the sensor, as a DIAMETER in mm, signed (near negative,
-far positive)::
-
-    c(z) = A f (1/zf - 1/z)
-
-Cycles traces its thin lens this way: a ray from the lens point at ``A/2`` off axis
-passes through the pinhole ray's point on the plane of focus, so a point at depth ``z``
-spreads over ``A (1/zf - 1/z)`` in the pinhole's image-plane units, ``f`` times that on
-the sensor. The physical thin lens has an extra factor ``1 / (1 - f/zf)`` (1% at 5 m
-with 50 mm, 11% at 0.5 m); RTFX matches what the camera renders.
-
-It is affine in ``1/z``: ``c = a + b / z``. It is converted to pixels by the sensor fit:
-``px_per_mm = S / sensor`` with ``S`` the image width (``HORIZONTAL``), the image height
-(``VERTICAL``; then ``sensor_width`` is the camera's sensor height) or the larger of the
-two (``AUTO``, Blender's rule). Clamps, so that every input gives a finite answer:
-depth below ``f`` (including ``z <= 0`` and ``-Inf``) counts as ``z = f`` (there
-``c = -A (1 - f/zf)``, nearly the whole aperture); NaN depth counts as background (``+Inf``); focus below
-``1.001 f`` counts as ``1.001 f``; focus ``+Inf`` is allowed in the functions (``1/zf = 0``).
-Blender's 1e10 background gives the far asymptote ``A f / zf``. Orthographic
-cameras have no depth blur (``c = 0``).
-
-The blur RADIUS of a pixel, in pixels, is ``r = min(|c_px| / 2, max_blur * W)`` where
-``W`` is the frame width in pixels and ``max_blur`` a fraction of it, like the radius
-Blender's Defocus node calls Max Blur.
-
-Fast path (Kawase's blend of blur images, generalised to as many levels as needed)
-----------------------------------------------------------------------------------
-Octave ``o >= 1`` is the frame area-scaled to half the size of octave ``o - 1`` (octave 0
-is the frame): ``max(1, round(h / 2)) x max(1, round(w / 2))`` of the previous size (node:
-Scale, Relative, X = Y = 0.5, chained). The radius map ``r`` is scaled the same way twice:
-by the mean (``r_o``, which chooses the levels) and by the minimum of the pixels under each
-texel (``m_o``, which weights them; node: four nearest-neighbour halvings, one per texel of
-each 2x2 block, and Minimum).
-
-Blur level ``i`` is octave ``o(i)`` blurred with 4-tap jittered passes (pass ``k``: the
-mean of four bilinear taps at ``(+-(k + 0.5), +-(k + 0.5))`` texels of that buffer; node:
-the Soften filter for pass 0 and four Flat box blurs for pass 1, which equal the four
-bilinear taps and resample nothing, see ``addon.nodes.specs.common.whole_pass``):
-
-    level 1:       octave 1, passes 0
-    level 2m:      octave m, passes 0, 1          (m >= 1)
-    level 2m + 1:  octave m, passes 0, 1, 0, 1
-
-as a weighted blur that keeps sharper pixels out of blurrier neighbours (an in-focus
-highlight must not halo over the blurred background behind it: a thin lens does not do
-that, Kawase's plain blur does):
-
-    w_i = clamp((m_o - R_(i-1)) / (R_i - R_(i-1)), 0, 1) + LEAK      (LEAK = 1e-3)
-    L_i = blur_i(octave * w_i) / blur_i(w_i)
-
-(node: Map Range of ``m_o``, Multiply, Set Alpha: the weight rides in alpha through the
-passes, then Divide). An odd level ``2m + 1`` keeps the weight of level
-``2m`` and continues its blurred sums with the two extra passes before dividing. Level 1
-(one pass, 1.7 px) is a plain blur: too small to carry a visible halo.
-
-Level ``i`` stands for a disc of radius ``R_i = 2 sigma_i`` (a uniform disc of radius R
-has standard deviation R/2 per axis), ``sigma_i^2 = 4^o (V + 1/12 + 1/6) - 1/12`` px^2
-with ``V`` = ``kawase_variance(passes)`` (0.5 for 0; 3 for 0, 1; 6 for 0, 1, 0, 1), 1/12
-from the area average and 1/6 from the bilinear magnification, in buffer texels.
-``R_1..R_8 = 3.42, 7.19, 9.98, 14.4, 20.0, 28.8, 40.0, 57.7`` px (:func:`level_radius`):
-fixed in pixels, so a frame twice as wide, whose CoC is twice as many pixels, simply uses
-two more levels. The levels built are ``1 .. n``, ``n`` the first level whose ``R_n``
-reaches the largest ``r`` in the image (none when no pixel is blurred): only what the
-image needs is built; a 32 px largest radius needs n = 7 (octaves 1-3).
-
-Per pixel the weights are piecewise linear "hat" functions of ``r`` over the knots
-``R_0 = 0`` (the sharp frame), ``R_1 .. R_n`` (beyond ``R_n``: level n alone). They are
-evaluated coarse to fine as a chain of mixes (node: Map Range, clamped, into the Factor
-of a Mix): ``B = L_n``; for ``j = n - 1 .. 1``: ``B = mix(L_j, B, t_j)``,
-``t_j = clamp((r_o - R_j) / (R_(j+1) - R_j), 0, 1)``, where ``B`` is first bilinearly
-scaled to octave ``o = o(j)`` when it is coarser and ``r_o`` is the radius map
-area-scaled to octave ``o``. At full size: ``t_0 = clamp(r / R_1, 0, 1)`` and
-``out = mix(sharp, up(B), t_0 * (1 - SHARP_FLOOR))``: the talk keeps a little of the sharp
-frame at every blur amount because a 100% weight on a low-resolution image aliases.
-
-Near blur (beyond the talk; ``near_blur`` = 0 adds nothing): a premultiplied near-field
-layer in which every pixel in front of the focus plane scatters its colour with the blur
-of its own near radius ``r_near``: for each level ``j = 1 .. n`` the octave's frame times
-the hat weight ``w_j(r_near)`` (and the weight alone, as coverage) is blurred with level
-``j``'s passes, and the levels are summed, coarse to fine, into colour ``N`` and coverage
-``A``. The pixel's own share is ``a = 1 - w_0(r_near)``; where the layer covers more than
-that, the foreground is spread over what lies behind it:
-``out = mix(out, N / A, near_blur * clamp(A - a, 0, 1))``. The layer is computed only over
-the box of near pixels widened by 1.5 R_n (its reach), which is where it can change
-anything.
-
-Debug view (the talk's tint): ``u = r / (max_blur * W)`` in [0, 1];
-``out = mix(out, tint, 0.5 u)``, tint purple ``(1, 0, 1)`` in front of the focus plane,
-green ``(0, 1, 0)`` behind it.
-
-Depth-to-blur tables (the talk's 256-entry lookup)
---------------------------------------------------
-:func:`blur_table` builds the talk's 256-entry table over ``[near, far]`` in either
-parameterisation, and :func:`table_error` measures it against :func:`coc_px`. The
-``blur_lookup`` setting makes the effect use it (``table_z``, ``table_w``) over
-``[table_near, table_far]`` instead of the exact formula; :func:`notes` states its
-error for the artist. ``"z"``:
-entries spaced evenly in the z-buffer value (affine in ``1/z``), holding the exact CoC;
-looked up with linear interpolation it is exact except in the entry that holds the focus
-kink. ``"w"``: entries spaced evenly in view depth ``w``, holding a blur that is linear in
-``w`` (the slope of the exact CoC at the focus plane): the talk's own mistake, which blurs
-the far background too much (at depth ``w`` by a factor ``w / zf``).
-
-Exact reference
----------------
-:func:`reference`: per-pixel scatter, written as a gather over disc offsets: pixel ``p``
-receives sample ``q`` with the anti-aliased coverage ``clamp(r_q + 1/2 - |p - q|, 0, 1)`` of
-q's disc, divided by that disc's total coverage (each pixel scatters unit energy), unless
-``q`` is hidden behind ``p``: ``z_q > z_p`` and ``r_q - r_p > |p - q| - 1/2`` (a jump in blur
-as large as the distance is a depth discontinuity, not a smooth surface; a sharp foreground is not
-overdrawn by the blurred background behind it). Normalised by the total weight received.
-Slow (one array pass per disc offset), obviously right.
+Entry points: :func:`apply` (the fast path: ``apply(image, {"depth": z}, **settings)``,
+or :mod:`addon.core.dof_bokeh` with ``quality="bokeh"``) and :func:`reference` (the
+exact disc scatter, slow), both with the :data:`PARAMS` settings plus the camera's
+``sensor_fit`` and ``ortho`` and an optional artist ``curve``. The circle of confusion
+is the thin lens Blender's cameras render, ``c(z) = A f (1/zf - 1/z)``
+(:func:`coc_px`); the fast path blends as many 4-tap blur levels as the largest blur
+needs; :func:`blur_table` is the talk's 256-entry depth-to-blur table. The derivations
+(level radii, weights, near blur, the tables' error, the reference's occlusion rule)
+and the settings: ``docs/effects/dof.md``.
 """
 
 import math
