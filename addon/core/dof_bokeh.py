@@ -1,50 +1,12 @@
 """Depth of field, "bokeh" quality: layers by circle of confusion blurred with the
-camera's aperture shape, and highlight sprites (DESIGN.md 2.2; entry point
-:func:`addon.core.dof.apply` with ``quality="bokeh"``).
+camera's aperture shape, and highlight sprites (beyond the talk's "被写界深度（DOF）処理";
+entry point :func:`addon.core.dof.apply` with ``quality="bokeh"``).
 
 The fast path blends near-Gaussian blur levels; a thin lens spreads every point over
-a hard-edged disc (or polygon) of its own radius, which is what makes small bright
-lights into bokeh balls and far texture into disc-blurred texture. This path
-approximates that scatter:
-
-Blur radius. The signed radius ``s`` (near negative) of :func:`addon.core.dof.signed_radius`
-is taken from the 3x3 minimum depth, so that the anti-aliased edge pixels of a small
-light get the light's depth rather than a mix with the background behind it.
-
-Highlight sprites. Pixels whose luminance ``L`` exceeds a threshold ``T`` (the larger
-of :data:`HIGHLIGHT_MIN` and :data:`HIGHLIGHT_RELATIVE` times the median luminance,
-raised so that at most :data:`HIGHLIGHT_SHARE` of the pixels pass) keep ``T / L`` of
-their colour in the layers below; the excess is scattered as exact anti-aliased
-aperture sprites of the pixel's own radius, at the octave where the sprite is at
-least :data:`SPRITE_TEXELS` texels in radius (area-summed there), with the exact
-reference's occlusion rule: a receiver in front of the sprite's pixel and sharper
-by more than the distance (``r_q - r_p > d - 1/2``) does not receive it.
-
-Layers. Bins at signed radii ``0, +-1, +-2`` px then growing by :data:`BIN_GROWTH`
-until the largest radius; each pixel is shared between its two neighbouring bins by
-linear "hat" weights. Bin ``b`` of radius ``R`` gathers the premultiplied pair
-``(colour * w_b, w_b)`` over the box where ``w_b > 0``, area-scaled to octave ``o``
-(the coarsest where ``R / 2**o >= 3`` texels), blurred there with the aperture kernel
-of radius ``sqrt(R**2 - (4**o - 1)) / 2**o`` texels (the area scaling and the bilinear
-way back blur by ``(4**o - 1) / 4`` px^2 per axis by themselves). Sums are carried
-coarse to fine (bilinear x2 per octave) and the result is ``sum colour / sum weight``
-(each pixel scatters unit energy; the frame border loses nothing).
-
-Occlusion. A receiver ``p`` in front of bin ``b`` (``s_b > s_p``) and sharper than
-the lower edge ``R_lo`` of the bin's support (so that none of its own blur is in the
-bin) sees the fraction ``1 - clamp((R - r_p + 1/2) / R, 0, 1)**2`` of it: the share
-of a disc of radius ``R`` that the reference's rule (hidden where the jump in blur
-``R - r_p`` exceeds the distance less 1/2) leaves visible, so that a sharp foreground
-is not overdrawn by the blurred background behind it. Bins in front of a sharper receiver
-(the near field over what lies behind it) are weakened the same way by
-``1 - near_blur``: ``near_blur`` 1 is the thin lens's own spread.
-
-Aperture. ``blades`` 0 (or fewer than 3) is a circle; 3 and more a regular polygon
-inscribed in the circle with vertices at ``rotation + (2k + 1) pi / blades`` (Cycles'
-polygon sampling); ``ratio`` squeezes it horizontally by ``1 / ratio`` (Cycles'
-anamorphic bokeh). Points behind the focus plane spread with the aperture's shape as
-the camera sees it (x right, y up); points in front of it with the shape turned by
-180 degrees.
+a hard-edged disc (or polygon) of its own radius. This path approximates that
+scatter: highlight sprites, layers by signed blur radius gathered with the aperture
+kernel, the exact reference's occlusion rule, Cycles' aperture polygon and
+anamorphic ratio. Each step and why: ``docs/effects/dof.md``, "Bokeh quality".
 """
 
 import functools
