@@ -1,89 +1,14 @@
 """Image filters of the talk's replays: colour-difference edges, the illustration
-look, the camera look and the projector look (talk: "画像フィルタ", "エッジ抽出",
-"イラスト調", "カメラを通した画像の表現", "プロジェクタ調").
+look, the camera look and the projector look (the talk's slides "画像フィルタ",
+"エッジ抽出", "イラスト調", "カメラを通した画像の表現", "プロジェクタ調（ＲＧＢ分離）").
 
 Each effect is one :class:`~addon.core.params.Effect` of :data:`EFFECTS` and one
 entry point ``apply_<name>(image, passes, **settings)`` (``apply_edges``,
-``apply_illustration``, ``apply_camera``, ``apply_projector``): ``image`` is
-``(H, W, 3 or 4)`` float32 linear colour, ``passes`` the other render passes (none
-are needed here; pass ``{}``), ``settings`` the effect's :data:`PARAMS` names.
-They return a new image of the same shape; alpha passes through untouched; NaN
-and -Inf become 0, +Inf and huge values 65504 first (:func:`~addon.core.image.sanitize`).
-
-Conventions (what the ``RTFX Edges / Illustration / Camera / Projector`` node
-groups rebuild; socket names are the Param labels in capitals)
---------------------------------------------------------------------------------
-``W`` is the frame width in pixels; every offset is a fraction of it, so the look
-does not change with the render resolution. ``I(x + a, y + b)`` is the image moved
-by (-a, -b) pixels: a Translate node with X = -a, Y = -b, Interpolation Bilinear,
-Extension X and Y = Extend (border pixels repeat; fractional offsets interpolate
-linearly between the two nearest pixels). Blender 4.5's Translate has no Extend
-(only a wrap axis setting; Interpolation is a property there, not a socket), so on
-4.5 the pixels within one offset of the frame border may differ from this
-definition. +y is up (row 0 at the bottom).
-``clamp01(v) = min(max(v, 0), 1)``; ``lum(c) = 0.2126 c.r + 0.7152 c.g + 0.0722 c.b``
-(Rec. 709). Colour maths is per channel (Separate Color, Math, Combine Color, or a
-Mix node where one exists). ``mix(a, b, t) = a + t (b - a)`` (Mix node, Factor t).
-Every effect ends with ``out.rgb = mix(image.rgb, look.rgb, Strength)``, so
-Strength = 0 changes nothing and Strength = 1 is the full look.
-
-1. Edges (``RTFX Edges``; talk: "エッジ抽出"). Colour difference, not luminance
-   difference: a green/magenta boundary of equal luminance is an edge. With
-   ``c = clamp01(image.rgb)`` and ``o = Thickness * W / 2`` pixels::
-
-       dh   = c(x + o, y) - c(x - o, y)          two Translate nodes, Mix Subtract
-       dv   = c(x, y + o) - c(x, y - o)
-       e    = dot(dh, dh) + dot(dv, dv)          sum over R, G, B of squares, 0..6
-       m    = clamp01(e - Threshold)             the edge mask (1 = full ink)
-       look = image.rgb * (1 - m)                dark lines over the image
-
-   The talk: the sum of |dR| + |dG| + |dB| is approximated by dot(d, d), "the inner
-   product of t0 with itself". Thickness is the distance between the two samples of
-   a pair; a sharp step gives a line about Thickness * W pixels wide (Thickness 0:
-   no edges). Once o >= 1 pixel a black/white step gives e = 3 and an
-   equal-luminance green (0, 0.398, 0) / magenta (1, 0, 1) step e = 2.16, where a
-   luminance difference sees nothing.
-
-2. Illustration (``RTFX Illustration``; talk: "イラスト調"). Pale colours plus the
-   edges of step 1 (with this effect's own Thickness and Threshold)::
-
-       c    = clamp01(image.rgb)
-       pale = 1 - (1 - c) ^ (1 + 2 * Paleness)   per channel: Subtract, Power, Subtract
-       look = pale * (1 - m)
-
-   ``pale`` lifts dark and middle values towards white while keeping 0 -> 0 and
-   1 -> 1; it lifts the small channels of a colour most, so colours become paler
-   (less saturated) as well as lighter: Paleness 0 keeps c, 0.5 is the screen
-   blend of c over itself (1 - (1 - c)^2), 1 is 1 - (1 - c)^3. The look depends on
-   how blurred the input is: depth of field before it changes the touch (the talk
-   shows this), so put DOF earlier in the chain.
-
-3. Camera (``RTFX Camera``; talk: "カメラを通した画像の表現"). Three horizontal
-   jitter taps soften edges, then a gamma-like contrast boost times two, pulled
-   back towards the original where the original is bright (so highlights do not
-   all burn out). With ``j = Jitter * W`` pixels::
-
-       soft  = (image(x - j) + image(x) + image(x + j)) / 3     rgb, Translate X
-       c     = clamp01(soft.rgb)
-       boost = 2 * c ^ (1 + Contrast)            Math Power, Multiply 2
-       L     = lum(c)
-       look  = mix(boost, c, L)                  = boost + L * (c - boost)
-
-   With Contrast 1: mid grey 0.5 stays 0.5, 0.25 -> 0.156, 0.75 -> 0.84, white
-   stays 1; saturated primaries may exceed 1 a little (an over-exposed look).
-
-4. Projector (``RTFX Projector``; talk: "プロジェクタ調（ＲＧＢ分離）"). Three
-   horizontally jittered copies, each masked to one channel and added (Translate,
-   Separate Color, Combine Color), so R, G and B do not quite line up::
-
-       look.r = image.r(x - Red Offset * W)      positive offsets move a channel right
-       look.g = image.g(x - Green Offset * W)
-       look.b = image.b(x - Blue Offset * W)
-
-   (no clamping: HDR values pass through).
-
-:func:`luminance_sobel` is the conventional grey-scale edge detector the talk
-argues against (kept for tests and benchmarks).
+``apply_illustration``, ``apply_camera``, ``apply_projector``) on ``(H, W, 3 or 4)``
+float32 linear colour; alpha passes through; offsets are fractions of the frame
+width. The conventions and the four recipes (steps 1 to 4, what the ``RTFX Edges /
+Illustration / Camera / Projector`` groups rebuild) and the settings:
+``docs/effects/filters.md``.
 """
 
 import numpy as np
