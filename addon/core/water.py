@@ -1,37 +1,12 @@
 """Water heightfield: the two-frame wave recurrence, drops, normals and normal mips
-(talk: "水面の表現", water simulation, normal map generation and mip mapping).
+(the talk's slides "水面の表現", "水面シミュレーション", "法線マップの生成", "ミップマップ化").
 
-The simulation is the megademo recurrence the talk runs in a pixel shader: the next
-height needs only the last two heightfields,
-
-    h' = (2 - 4k) h + k (h_up + h_down + h_left + h_right) - h_prev,   then h' *= d
-
-with ``k = (c dt / dx)^2`` (wave speed c, time step dt, texel size dx) and a damping
-factor d per step. It is the leapfrog discretisation of the 2-D wave equation.
-
-Stability (the 2-D CFL limit): a Fourier mode with wave numbers (kx, ky) (radians
-per texel) has Laplacian eigenvalue ``-lam``, ``lam = 4 sin^2(kx/2) + 4 sin^2(ky/2)``
-in [0, 8], so its amplitude obeys ``z^2 - d (2 - k lam) z + d = 0``. Both roots stay
-on (or, damped, inside) the unit circle only while ``|2 - k lam| <= 2`` for every
-mode, i.e. ``k <= 1/2``. The classic megademo form (sum of neighbours / 2 - h_prev)
-is exactly ``k = 1/2``: its checkerboard mode has a double root at -1 and grows
-linearly without damping. ``k > 1/2`` grows exponentially and is refused.
-
-Damping: ``half_life`` is the number of steps in which every wave's amplitude halves.
-Because the product of the two roots is d, every mode's amplitude decays by
-``sqrt(d)`` per step whatever its wave number; so ``d = 4 ** (-1 / half_life)``.
-Damping the height itself (not only its velocity) pulls the water back to level 0
-(rain and object footprints cannot raise it for ever) and slightly raises the
-frequency of long waves: ``cos(omega) = sqrt(d) (2 - k lam) / 2`` (see
-:func:`dispersion`); the mean level returns to rest as a slow decaying oscillation.
-A drop added to ``h`` only is an impulse (it gives the water a velocity).
-
-Coordinates: arrays are ``(H, W)``, row index = +y, column index = +x (Blender's
-image pixel order, row 0 at the bottom), texel centres at whole numbers. Heights
-are in texel units (a height difference of 1 across 1 texel is a 45 degree slope).
-Edges: ``"wrap"`` repeats the field (seamlessly tileable, the talk's wrap texture
-address mode); ``"clamp"`` repeats the border texel, a closed basin whose walls
-reflect waves.
+The simulation is the megademo recurrence the talk runs in a pixel shader,
+``h' = (2 - 4k) h + k (h_up + h_down + h_left + h_right) - h_prev``, then damped,
+with ``k = (c dt / dx)^2`` refused above its stability limit 1/2. Arrays are
+``(H, W)``, row 0 at the bottom, heights in texel units; edges ``"wrap"`` (tileable)
+or ``"clamp"`` (a closed basin). The stability limit, the damping and its
+dispersion relation, the normals and their mip levels: ``docs/effects/water.md``.
 """
 
 import math
