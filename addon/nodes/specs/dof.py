@@ -1,19 +1,11 @@
 """RTFX Z Defocus: the fast path of :mod:`addon.core.dof` as nodes.
 
 Structure that depends on settings (the variant): ``levels``, the number of blur
-levels built (the core's :func:`levels_needed` of the largest blur radius in
-pixels, which depends on the render width: :func:`variant` takes it), and
-``near`` (whether the near-field spread is built at all). The camera inputs are
-plain sockets (an operator fills them from the scene camera and can drive them),
-Sensor Fit included (the sensor spans the larger image side, the width or the
-height), and Orthographic (no depth blur).
-
-Octaves are exact 2x2 halvings while their sizes stay even, and then equal the core
-to float rounding. A halving to an odd size is rounded up to even instead (Blender
-places an odd-sized buffer half a texel off), which the core does not do: at
-1920x1080 only the third octave (135 rows) is odd, 69 dB against the core; where
-the first octave is odd (heights of 2 mod 4, such as 90) the mean difference
-reaches 15% of the image's mean.
+levels built (the core's :func:`levels_needed` of the largest blur radius in pixels,
+which depends on the render width: :func:`variant` takes it), and ``near`` (whether
+the near-field spread is built at all). The camera inputs are plain sockets (an
+operator fills them from the scene camera and can drive them). How the group's
+octaves differ from the core's at odd sizes: ``docs/effects/dof.md``, "In Blender".
 """
 
 import math
