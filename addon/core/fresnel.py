@@ -1,34 +1,12 @@
-"""Fresnel reflectance: the talk's approximation, Schlick's, and the exact
-unpolarised dielectric formula, with a fit of the talk's s and b to an index of
-refraction (talk: "反射／フレネル項", "フレネルによる反射率計算").
+"""Fresnel reflectance: the talk's approximation ``r = (1 - N.E)^4 * s + b``,
+Schlick's, and the exact unpolarised dielectric formula, with a fit of the talk's s
+and b to an index of refraction (the talk's slides "反射／フレネル項",
+"フレネルによる反射率計算").
 
-The talk's model blends specular and diffuse colour by a reflectance r from the
-angle between the normal N and the eye vector E::
-
-    r      = (1 - N.E)^4 * s + b          s: Fresnel strength, b: reflectance at normal incidence
-    colour = r * S + (1 - r) * D          S: specular (environment) colour, D: diffuse colour
-
-Because it interpolates instead of adding, the reflected light never exceeds the
-incident light (r is clamped to [0, 1] here to keep that true for any s, b).
-
-All functions take ``cos_theta = N.E`` (scalars or arrays; NaN counts as 0,
-values are clipped to [0, 1], so back-facing normals read as grazing) and return
-float64 arrays (reflectance is a shading curve, not an image). ``ior`` is the
-relative index of refraction n2 / n1 seen from the eye's side (1.33 water, 1.5
-glass from air), in (0, 10]; below 1 (looking out of the water) total internal
-reflection gives 1 beyond the critical angle.
-
-Measured errors against :func:`exact` (max absolute reflectance error over
-N.E in [0, 1], :func:`error_table`, computed with SAMPLES points):
-
-    ior   talk form, minimax s, b   talk form, b = F0, s fitted   Schlick
-    1.33  0.067 (s 0.979, b -0.045)  0.089 (s 0.891)               0.060 at 84 deg
-    1.5   0.052 (s 0.957, b -0.009)  0.068 (s 0.892)               0.036 at 85 deg
-
-(and 0.13 / 0.10 for the unfitted b = F0, s = 1 - F0). All of them are worst
-between 80 and 90 degrees, where the exact curve climbs steeply; the talk's
-exponent 4 rises earlier than the true curve, so a fit trades a little grazing
-reflectance for the middle angles. Mean errors are 1-4 %.
+All functions take ``cos_theta = N.E`` (scalars or arrays; NaN counts as 0, values
+clipped to [0, 1]) and return float64 arrays; ``ior`` is n2 / n1 seen from the eye's
+side, in (0, 10]. The model, and the measured errors of each form against
+:func:`exact` (:func:`error_table`): ``docs/effects/fresnel.md``.
 """
 
 import math

@@ -1,78 +1,15 @@
-"""Gloss-filtered mip maps for environment textures (talk: "動的環境マップのミップマップ";
-DESIGN.md 2.6).
+"""Gloss-filtered mip maps for environment textures (the talk's slides
+"動的環境マップのミップマップ", "ミップマップ生成", "フィルタを変更").
 
-The talk: a 2x2 box is the right filter for minification but a wrong gloss filter.
-A blurry surface that samples a low level sees blocks, because a box never lets texels
-outside its 2x2 footprint influence each other (texels 127 and 128 of a 256 image first
-meet at the 1x1 level), and it aliases as the environment moves. Its fix: build each
-level from jittered taps of the level above ("up, down, left and right"), so that every
-level is a little blurrier than a box makes it and neighbouring texels always influence
-each other; and clamp the highest level a lookup may use instead of biasing the level,
-so that distant reflections stay sharp (:func:`roughness_level`).
-
-Entry points: :func:`gloss_mips` (every level, fast), :func:`box_mips` (the same with
-no taps: plain box mips), :func:`reference` (each level as the ideal blur it stands
-for, slow), :func:`level_sigma`, :func:`energy`, :func:`lookup`.
-
-The filter
-----------
-Level ``n + 1`` is level ``n`` filtered by the mean of four taps at ``(+-d, 0)`` and
-``(0, +-d)`` texels (``d`` = ``spread``, in texels of level ``n``), then area-averaged to
-half the size per axis (``max(1, h // 2) x max(1, w // 2)``; the exact box of
-:func:`~addon.core.image.area_downsample`, so odd sizes and 1x1 work). With ``d = 1``
-the four taps at a 2x2 block's centre are exactly the talk's four bilinear taps offset
-by one texel up, down, left and right; ``d = 0`` gives plain box mips.
-
-Each pair of taps along an axis is written as an exchange between neighbouring
-texels that conserves what it moves (``y_i = x_i + l (x_(i+1) - x_i) - l (x_i - x_(i-1))``
-with ``l = d^2 / 2`` per step, in ``ceil(d^2)`` steps so that ``l <= 1/2``): for ``d = 1``
-one step, exactly ``(x_(i-1) + x_(i+1)) / 2``; at an image border nothing crosses (a
-mirrored border). So every level keeps the mean of the level above exactly (energy is
-conserved per level), constants stay constant, and no weight is negative.
-
-Per axis the taps add ``d^2 / 2`` texels^2 of variance and the box ``1/4``, so level
-``n`` stands for a blur of variance ``sigma_n^2 = (d^2 / 2 + 1/4) (4^n - 1) / 3``
-pixels^2 of level 0 (:func:`level_sigma`): ``sigma_n = 0.5 * 2^n`` (half a texel of
-level n, at d = 1) where a box has ``0.29 * 2^n``.
-
-Equirectangular environments (``environment=True``)
----------------------------------------------------
-Rows are latitude (row 0 the south pole, Blender's bottom row), columns longitude
-(wrapping around). A texel's weight is its solid angle, ``w_r = sin(phi_(r+1)) -
-sin(phi_r)`` for row edges ``phi_k = -pi/2 + k pi / H`` (times ``2 pi / W``). The same
-blur on the sphere cannot be the flat plus of four point taps: ``d`` texels of latitude
-are ``d / cos(phi_r)`` texels of a row in angle, many texels near a pole, where two
-point taps skip the texels between them and alias, and the plus's latitude half would
-keep a meridian unspread right up to the pole. So on the sphere the filter is the
-product of the two axes' parts, each with half the variance (``d / sqrt(2)``), which
-keeps the level's variance ``d^2 / 2`` per axis:
-
-- in latitude, the exchange between rows ``r`` and ``r + 1`` moves
-  ``l cos(phi_(r+1)) (pi / H) (x_(r+1) - x_r)`` of solid-angle-weighted value (the
-  length of the latitude circle they share, ``l = d^2 / 4`` per step); nothing crosses
-  the poles, which are points;
-- then in longitude, a box along each row of the same variance as two taps
-  ``(d / sqrt(2)) / cos(phi_r)`` texels either side (half-width ``sqrt(3)`` times that,
-  the exact integral of the row's texels, wrapped around; at most the whole ring): the
-  polar rows tend to the pole's average instead of keeping a pinched seam.
-
-The area average weighs rows by solid angle. Both tap kinds and the average keep the
-solid-angle integral, so :func:`energy` is the same at every level (exactly where the
-heights halve evenly; within a row's split otherwise).
-
-Values
-------
-Float HDR in and out. NaN and -Inf become 0 and values are clamped to
-``[-ceiling, ceiling]`` first (default 1e30: a sun of 1e6 is kept; +Inf becomes 1e30
-instead of spreading through every level), as :func:`~addon.core.image.sanitize`.
-
-Exact reference
----------------
-:func:`reference`: level ``n`` as the ideal blur of width :func:`level_sigma` it stands
-for, sampled at the level's texel centres: a Gaussian of level 0 with a mirrored border
-for flat images, and on the sphere the von Mises-Fisher kernel
-``exp((cos(theta) - 1) / s^2)`` (the sphere's Gaussian of angular width
-``s = sigma_n pi / H``), weighted by solid angle and normalised.
+A 2x2 box is the right filter for minification but a wrong gloss filter: each level
+here is built from four taps (up, down, left, right) of the level above, then
+area-averaged, so neighbouring texels always influence each other; lookups clamp the
+highest level instead of biasing it (:func:`roughness_level`). Entry points:
+:func:`gloss_mips` (fast), :func:`box_mips` (plain box mips), :func:`reference` (the
+ideal blur each level stands for, slow), :func:`level_sigma`, :func:`energy`,
+:func:`lookup`. The filter as an exchange between texels, the variance per level,
+equirectangular environments on the sphere and the reference's kernel:
+``docs/effects/gloss.md``.
 """
 
 import math
@@ -154,8 +91,8 @@ def _exchange(arr, lam, axis, conductance, weight):
 
 
 def _pair_taps(arr, spread, axis, conductance=None, weight=None):
-    """The mean of the two taps at +-spread texels along ``axis`` (see the module
-    docstring): ``ceil(spread^2)`` exchange steps of ``spread^2 / (2 steps)``."""
+    """The mean of the two taps at +-spread texels along ``axis`` (the exchange of
+    ``docs/effects/gloss.md``): ``ceil(spread^2)`` exchange steps of ``spread^2 / (2 steps)``."""
     steps = math.ceil(spread * spread - 1e-9)
     n = arr.shape[axis]
     if steps == 0 or n < 2:
@@ -320,7 +257,7 @@ def _reference_sphere(arr, size, sigma_px):
 
 
 def reference(image, levels=None, *, spread=1.0, environment=False, ceiling=GLOSS_CEILING):
-    """Each level as the ideal blur it stands for (see the module docstring): a list
+    """Each level as the ideal blur it stands for (``docs/effects/gloss.md``): a list
     like :func:`gloss_mips`'s, float64. Slow (a dense sum per level; on the sphere
     every texel of level 0 for every texel of the level): for small images."""
     arr = sanitize_input(_check(image, spread, levels, environment), ceiling=ceiling)

@@ -1,41 +1,14 @@
-"""Heat haze (talk: the refraction effects "陽炎等の屈折エフェクト" that DOUBLE-S.T.E.A.L
-drew from its depth-of-field blur image): a blurred copy of the frame, looked up at
-positions shifted by an animated noise, replaces the frame inside a mask.
+"""Heat haze (the talk's refraction effects "陽炎等の屈折エフェクト", drawn from its
+depth-of-field blur image, slide "ぼやけ量からブレンド(2)"): a blurred copy of the
+frame, looked up at positions shifted by an animated noise, replaces the frame inside
+a mask.
 
 Entry point: :func:`apply` (``apply(image, passes, **settings)``, the chain's form:
 without a mask pass the whole frame shimmers) and :func:`heat_haze` (with a mask);
 :func:`reference` is the same sum evaluated in float64 with an exact per-pixel
-bilinear gather, for the node group's consistency test.
-
-Recipe (what the ``RTFX Heat Haze`` group rebuilds node by node)
------------------------------------------------------------------
-``W`` is the frame width in pixels. Positions are in frame widths: pixel ``(i, j)``
-(row ``i`` from the bottom) is at ``x = (j + 1/2) / W``, ``y = (i + 1/2) / W`` (node:
-Image Coordinates, Normalized, times the aspect ratio for y), so the look does not
-change with the resolution.
-
-1. Blurred copy: ``B`` = the frame after passes of the 4-tap jittered filter with
-   ``k = 0`` (taps at +-1/2 texel: the [1 2 1]^2 / 16 kernel, border texels repeated;
-   node: the Soften filter, which resamples nothing); pass ``i`` (from 0) is mixed in
-   by ``clamp(blur - i, 0, 1)`` (the filter's Factor), up to :data:`MAX_BLUR` passes.
-2. Noise: per axis a sum of three travelling sine waves (band-limited, cheap, the same
-   in numpy and nodes on every Blender version)::
-
-       n_a(x, y, t) = (1/3) sum_k sin(2 pi (x cos(th_ak) + y sin(th_ak)) / (s l_k)
-                                      + 2 pi speed r_k t + ph_ak)
-
-   ``s`` = ``scale`` (frame widths), ``l_k`` = :data:`WAVELENGTHS`, ``r_k`` =
-   :data:`RATES`, angles and phases :data:`ANGLES_X` / ``_Y``, :data:`PHASES_X` / ``_Y``
-   (the y waves mostly vertical: hot air rises). ``t`` = ``time`` in frames.
-3. Shift: ``d = offset * W * (n_x, n_y)`` pixels; ``H(p) = B(p + d)`` by bilinear
-   interpolation, positions clamped to the frame's texel centres (node: Map UV with the
-   shifted Normalized coordinates, clamped; Blender 5.x interpolates bilinearly, 4.5's
-   Map UV has only its anisotropic filter).
-4. ``out = image + amount * mask * (H - image)`` (RGB; alpha passes through), mask
-   clamped to [0, 1] (NaN counts as 0).
-
-NaN and -Inf become 0 and values are clamped to +-65504 first
-(:func:`~addon.core.image.sanitize`).
+bilinear gather, for the node group's consistency test. The recipe step by step
+(blurred copy, travelling sine waves, shift, mix) and the settings:
+``docs/effects/haze.md``.
 """
 
 import math

@@ -1,65 +1,13 @@
-"""HDR alpha: alpha as additional luminance (talk: "αチャネルを付加的な輝度に",
-"グレアの生成手法" step 1, "輝度付きテクスチャ").
+"""HDR alpha: alpha as additional luminance (the talk's slides "αチャネルを付加的な輝度に",
+"ポストプロセスによる生成" step 1, "輝度付きテクスチャ").
 
-In 2002 the frame buffer was 8 bit, so the talk stored how much brighter than its
-RGB a pixel really is in the alpha channel, and the glare pass extracted brightness
-as ``RGB * alpha`` ("RGB値とα値を乗算した値を実際の明るさとみなす"; a bias on alpha
-"may be better"). Blender renders in float, so here the same idea is two things:
-
-1. The glare **bright pass**, with a per-pixel glare weight ``A`` that comes from an
-   AOV (``rtfx_luminance``, luminous textures and reflections as in the talk), from
-   the alpha of an encoded image, or, when neither exists, from the image's own HDR
-   excess (:func:`excess_weight`).
-2. A literal **RGBA8 luminance-in-alpha encoding** (the ancestor of RGBM) for 8-bit
-   outputs and game texture pipelines: :func:`encode` / :func:`decode`.
-
-Bright pass (every step is one compositor Math or Mix node)::
-
-    w      = max(alpha_scale * A + alpha_bias, 0)              per-pixel weight
-    b      = RGB * w                                           weighted colour
-    L      = 0.2126 b.r + 0.7152 b.g + 0.0722 b.b              Rec. 709 luminance
-    bright = b * max(L - threshold, 0) / max(L, EPS)           soft threshold
-
-The threshold is soft in the sense that matters for a glare: the result is
-continuous in the input (a pixel just above the threshold contributes almost
-nothing, instead of jumping from 0 to its full colour), it keeps the hue of ``b``,
-and ``lum(bright) = max(L - threshold, 0)`` exactly. ``EPS`` = 1e-6.
-
-Fallback weight when no weight pass exists (the image's own HDR excess over display
-white)::
-
-    A = max(1 - 1 / max(lum(RGB), EPS), 0)
-
-so that with ``alpha_scale = 1``, ``alpha_bias = 0`` the weighted colour ``RGB * A``
-has luminance ``max(lum(RGB) - 1, 0)``: exactly the part of the pixel brighter than
-white, in the pixel's own colour. Pixels at or below white give nothing.
-
-RGBA8 encoding, with ``scale`` E (default :data:`ENCODE_SCALE` = 7, range 0 to 255)::
-
-    m     = max(1, max(R, G, B))                  brightness factor above white (>= 1)
-    alpha = ceil(255 * min((m - 1) / E, 1)) / 255  the extra brightness, 8-bit
-    m'    = 1 + E * alpha                          the factor the decoder will use (>= m)
-    RGB8  = round(255 * clamp(RGB / max(m', m), 0, 1)) / 255
-    decode: RGB = RGB8 * (1 + E * alpha)
-
-Pixels within [0, 1] are stored as plain 8-bit colour with alpha 0; brighter pixels
-are divided by their (quantised) brightness factor, which keeps their hue, and alpha
-says how much brighter they are. The decoder is the bright-pass formula with
-``A = alpha``, ``alpha_scale = E``, ``alpha_bias = 1``, ``threshold = 0``, so an
-encoded image feeds the glare directly. Rounding alpha up (ceil) makes ``m' >= m``,
-so the stored colour never clips.
-
-Range: channel values in ``[0, 1 + E]`` round-trip; larger values are limited to
-a brightness factor of ``1 + E`` (hue kept, value clipped); negative values and
-NaN become 0.
-
-Round-trip error bound, per channel, for a pixel whose largest channel is
-``v <= 1 + E`` (see :func:`roundtrip_bound`)::
-
-    |decode(encode(x)) - x| <= (max(1, v) + E / 255) / 510
-
-i.e. half an 8-bit step (1/510) of the value range in use: 0.0020 absolute for
-pixels in [0, 1] (E = 7), and about 0.2 % of the brightest channel above white.
+Two things: the glare's bright pass with a per-pixel glare weight (:func:`bright_pass`,
+:func:`excess_weight`: from the ``rtfx_luminance`` AOV, an encoded image's alpha, or
+the image's own excess over white), and the literal RGBA8 luminance-in-alpha
+encoding for 8-bit outputs (:func:`encode`, :func:`decode`, :func:`roundtrip_bound`;
+files through :func:`save_png` / :func:`load_png`). The formulas, the encoding's
+range and error bound, and how the node groups handle Blender's premultiplied
+images: ``docs/effects/hdr_alpha.md``.
 """
 
 import numpy as np
@@ -105,7 +53,7 @@ def bright_pass(
     threshold=0.0,
 ):
     """The glare bright pass ``RGB * max(alpha_scale * A + alpha_bias, 0)`` with the
-    soft threshold of the module docstring; returns ``(H, W, 3)`` float32.
+    soft threshold of ``docs/effects/hdr_alpha.md``; returns ``(H, W, 3)`` float32.
 
     image: ``(H, W, 3|4)`` linear colour (alpha ignored here).
     weight: ``(H, W)`` or ``(H, W, 1)`` glare weight A (AOV or encoded alpha); None
@@ -160,7 +108,7 @@ def encode(image, *, scale=ENCODE_SCALE):
     Returns ``(H, W, 4)`` float32 with every value a multiple of 1/255 (what an
     8-bit file stores; :func:`to_uint8` gives the bytes). The input's alpha, if
     any, is replaced. scale: E in [0.001, 255], the extra brightness alpha = 1
-    stands for. Range, formula and error bound: see the module docstring.
+    stands for. Range, formula and error bound: ``docs/effects/hdr_alpha.md``.
     """
     arr = check_image(image, channels=(3, 4))
     scale = _check_scale(scale)

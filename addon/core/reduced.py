@@ -1,39 +1,15 @@
-"""The reduced-resolution buffer for translucent layers (talk: "縮小バッファによる高速化").
+"""The reduced-resolution buffer for translucent layers (the talk's slides
+"縮小バッファによる高速化", "縮小バッファのカラー／α値").
 
-Large translucent particles, smoke, fire and fog are costly because their cost grows
-with the screen area they cover. The talk renders them into a small buffer (160x120 of
-640x480) whose depth buffer is the frame's, shrunk, and blends that buffer over the
-full frame with its own per-pixel alpha; thin regions fade out (at low resolution they
-would alias) and dense ones stay.
-
-Here the small buffer is a premultiplied RGBA layer: the translucent objects rendered
-alone, with the rest of the scene as holdout (occluders cut the layer's alpha, which is
-what the shrunk depth buffer does in the talk), at a fraction of the frame's size.
-
-- :func:`composite` grows the layer to the frame and blends it over the main render.
-  ``blend="over"`` is the premultiplied over operator ``C + (1 - a) B``: with a
-  full-size layer it is exact (the layer and the main render add up to the whole
-  scene), so every error comes from the resolution. ``blend="talk"`` is the talk's
-  frame-buffer blend ``a C + (1 - a) B`` of a colour already multiplied by alpha: the
-  colour is weighted by alpha twice, which is why the talk's particles come out a
-  little thinner than a full-resolution draw.
-- ``alpha_correction`` is the talk's fix ``a' = 1 - (1 - a)^2`` (:func:`correct_alpha`).
-  The talk applies it per particle at draw time; here it applies to the layer's alpha
-  at the blend (the background weight becomes ``(1 - a)^2``; with ``"over"`` the
-  layer's unpremultiplied colour is kept, so its premultiplied colour grows by a'/a).
-- ``upsample="bilinear"`` is the texture unit's magnification; ``"depth"`` (beyond the
-  talk, a joint bilateral upsample guided by depth) weights the four bilinear
-  neighbours by how close their depth (:func:`shrink_depth` of the frame's depth) is
-  to the full-resolution pixel's, so that a low-resolution texel on the far side of a
-  silhouette does not bleed smoke onto an occluder or thin it beside one.
-
-The exact reference is the full-resolution layer: ``composite(image, full_layer)``
-with ``blend="over"`` is exactly ``over(full_layer, image)`` (:func:`over`).
-
-Arrays are ``(H, W, 4)`` float32 premultiplied RGBA (row 0 at the bottom, as Blender
-stores pixels); depth is ``(H, W)`` distance from the camera, Blender's 1e10 or Inf
-where nothing was hit. NaN colours count as 0, alpha is clipped to [0, 1], colours
-to +-65504 (the half-float range), so one bad pixel stays one pixel.
+The translucent objects are rendered alone at a fraction of the frame's size, the
+rest of the scene as holdout, into a premultiplied RGBA layer; :func:`composite` grows
+it to the frame (bilinear, or guided by depth: :func:`upsample`) and blends it over
+the main render (the premultiplied :func:`over`, exact at full size, or the talk's
+own blend), optionally with the talk's alpha correction :func:`correct_alpha`. The
+settings are :data:`SETTINGS` (not an effect of the chain). Arrays are ``(H, W, 4)``
+float32 premultiplied RGBA, row 0 at the bottom; depth is ``(H, W)``, Blender's 1e10
+or Inf where nothing was hit. Why each option, and what it costs:
+``docs/effects/reduced.md``.
 """
 
 import numpy as np

@@ -1,29 +1,13 @@
-"""Water: the offset reflection of the talk (talk: "水面の表現", "オフセット環境マッピング",
-"バンプ環境マッピング", "置換マップ") in screen space.
+"""Water: the offset reflection of the talk in screen space (the talk's slides
+"水面の表現", "オフセット環境マッピング", "バンプ環境マッピング", "置換マップ").
 
-The talk renders the scene mirrored in the water plane into a planar reflection map
-mapped onto the screen, offsets its texture coordinates by the water's normal map
-(environment-mapped bump mapping, EMBM: a fixed, fairly near distance is assumed for
-everything reflected) and blends it in by a per-pixel Fresnel term. Here:
-
-- ``reflection`` is either a render from the mirror camera (:func:`mirror_camera`,
-  the camera reflected in the water plane; its image is upside down, ``horizon =
-  0.5``) or the frame itself flipped at the horizon's row (``horizon`` = that row as
-  a fraction of the height: exact only for what is far away, a cheap preview);
-- the lookup is at ``(u + Strength * N.R, 2 * horizon - v + Strength * N.F)``: u, v
-  the pixel's centre as a fraction of the width and height, N the world normal from
-  the normal pass, R the camera's right axis and F its forward direction, both
-  flattened onto the water plane (z up), so a flat water (N = z) reflects unmoved;
-  Strength is a fraction of the frame width per unit of normal tilt, so the look
-  does not change with the resolution; the lookup is bilinear with clamped edges;
-- the Fresnel term is the talk's ``r = (1 - N.E)^4 * s + b`` of
-  :func:`addon.core.fresnel.kawase`, E the direction from the pixel to the eye from
-  the camera (:func:`view_vectors`); the water pixels (``mask`` > 0) become
-  ``image + mask * r * (reflected - image)``, the others stay as they are.
-
-Arrays follow Blender's pixel order (row 0 at the bottom, v = 0 there). NaN counts as
-0, colours are clipped to +-65504, non-unit or NaN normals are renormalised (a zero
-normal counts as flat water).
+:func:`offset_reflection` looks the reflection (the mirror camera's render,
+:func:`mirror_camera`, or the frame flipped at :func:`horizon_row`) up at
+``(u + Strength * N.R, 2 * horizon - v + Strength * N.F)`` and mixes it in over the
+water mask by the talk's Fresnel term (:func:`addon.core.fresnel.kawase`, E from
+:func:`view_vectors`). The settings are :data:`SETTINGS` (not an effect of the chain).
+Arrays follow Blender's pixel order (row 0 at the bottom). The lookup, the Fresnel
+defaults for water and the node group: ``docs/effects/water_reflection.md``.
 """
 
 import math

@@ -1,4 +1,5 @@
-"""Water heightfield on Blender planes (the talk's water surface, DESIGN.md 2.3).
+"""Water heightfield on Blender planes (the talk's water surface, "水面の表現";
+``docs/effects/water.md``).
 
 A plane gets simulation settings, float images of height and normals rewritten on
 every frame change, and a material using the ``RTFX Water`` shader group. Each

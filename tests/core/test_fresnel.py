@@ -61,7 +61,7 @@ def test_talk_form_and_blend_never_exceed_the_incident_light():
 # -- the error table ---------------------------------------------------------------
 
 #: Upper bounds on the max absolute reflectance error over N.E in [0, 1], just above
-#: what this module measures (see its docstring); lower bounds make sure the
+#: what this module measures (docs/effects/fresnel.md); lower bounds make sure the
 #: comparison really is against a different curve.
 BOUNDS = {
     (1.33, "schlick"): (0.05, 0.065),

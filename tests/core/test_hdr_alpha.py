@@ -133,7 +133,7 @@ def test_roundtrip_error_within_stated_bound(scale):
     np.testing.assert_allclose(bound, (v + scale / 255) / 510, rtol=1e-6)
 
 
-def test_bound_figures_in_docstring():
+def test_bound_figures_on_the_docs_page():
     assert ha.roundtrip_bound(grey(0.5))[0, 0] == pytest.approx((1 + E / 255) / 510, rel=1e-6)
     assert (1 + E / 255) / 510 == pytest.approx(0.00202, abs=1e-5)
     assert (8 + E / 255) / 510 / 8 == pytest.approx(0.00197, abs=1e-5)

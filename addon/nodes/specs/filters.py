@@ -1,6 +1,7 @@
 """RTFX Edges, Illustration, Camera and Projector: the image filters of
-:mod:`addon.core.filters` (its "Conventions" section is the recipe), as nodes.
-Offsets are fractions of the frame width, turned into pixels in the group."""
+:mod:`addon.core.filters` as nodes (the recipe: ``docs/effects/filters.md``).
+Offsets are fractions of the frame width, turned into pixels in the group.
+"""
 
 from ...core import filters as core
 from ..graph import Graph, param_socket, socket

@@ -2,22 +2,12 @@
 (:mod:`addon.core.gloss`, written by ``gloss-mips`` or the Image editor's "RTFX Gloss
 Mips") by a Roughness input, for a World or a material, in EEVEE and Cycles.
 
-Per shading point: ``level = clamp(log2(max(r^2, 1e-12) H / (pi c)), 0, Max Level)``
-(:func:`addon.core.gloss.roughness_level`: the level whose blur matches a lobe of
-``roughness^2`` radians; the talk clamps the highest level instead of biasing it, so
-sharp reflections stay sharp), and the colour is the levels mixed with hat weights
-``max(0, 1 - |level - n|)`` (trilinear between the two nearest levels). Each level is
-an Environment Texture node (Linear, equirectangular) holding that level's image.
-
-Vector: the direction to look up. Unlinked (zero) it is the shading point's
-reflection vector (a material's reflection colour without wiring) or, with World = 1,
-the view direction (a World's colour: in a World, Blender's reflection vector points
-the other way).
-
-The group's structure depends on the level images (its variant): ``images``, the
-level image names, level 0 first; ``height``, level 0's rows; ``spread``, the filter's
-tap offset. Building it for another set of levels rebuilds it in place. Built with
-no images it has :data:`EMPTY_LEVELS` empty slots (the asset form).
+Per shading point the level is :func:`addon.core.gloss.roughness_level` of the
+roughness, clamped at Max Level, and the colour is the two nearest levels mixed
+(each level an Environment Texture node). The group's structure depends on the level
+images (its variant): ``images``, the level image names, level 0 first; ``height``,
+level 0's rows; ``spread``, the filter's tap offset. The level formula, the Vector
+input's meaning and the variant: ``docs/effects/gloss.md``, "In Blender".
 """
 
 import math

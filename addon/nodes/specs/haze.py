@@ -1,7 +1,8 @@
-"""``RTFX Heat Haze``: the recipe of :mod:`addon.core.haze` as compositor nodes (its
-docstring has it step by step). Sockets: Image, Mask (where the air shimmers: an
-object index or cryptomatte matte, 1 everywhere by default), then the effect's
-parameters."""
+"""``RTFX Heat Haze``: the recipe of :mod:`addon.core.haze` as compositor nodes
+(step by step in ``docs/effects/haze.md``). Sockets: Image, Mask (where the air
+shimmers: an object index or cryptomatte matte, 1 everywhere by default), then the
+effect's parameters.
+"""
 
 import math
 

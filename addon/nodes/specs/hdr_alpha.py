@@ -1,19 +1,11 @@
 """RTFX HDR Alpha Encode / Decode: the RGBA8 luminance-in-alpha encoding of
 :mod:`addon.core.hdr_alpha` built from Math nodes, channel by channel.
 
-The encoding is data, and Blender's image pipeline treats colour with alpha as a
-picture: the compositor's images are premultiplied, and saving one to an 8-bit PNG
-divides RGB by alpha (straight alpha in the file) after the view transform. So:
-
-- Encode's ``Image`` output is the encoding in premultiplied form (RGB times alpha
-  where alpha > 0; alpha 0 pixels, which Blender saves as they are, unchanged):
-  rendered to an RGBA 8-bit PNG with the Raw view transform and Dither 0 (dither
-  adds noise of about one step before the bytes are rounded), the file holds the
-  encoding's bytes exactly. ``Encoded`` is the straight values, for a Decode in the
-  same tree.
-- Decode takes the straight values: load an encoded PNG with
-  :func:`addon.api.load_encoded_image` (Non-Color, alpha Channel Packed, so Blender
-  neither decodes sRGB nor multiplies RGB by alpha), or feed it Encode's ``Encoded``.
+Encode's ``Image`` output is the encoding in premultiplied form, which Blender saves
+to an RGBA 8-bit PNG (Raw view transform, Dither 0) as the encoding's exact bytes;
+``Encoded`` is the straight values. Decode takes the straight values (an encoded PNG
+loaded with :func:`addon.api.load_encoded_image`, or Encode's ``Encoded``). Why:
+``docs/effects/hdr_alpha.md``, "In Blender".
 """
 
 from ...core import hdr_alpha

@@ -1,7 +1,9 @@
 """Shader node groups for materials: ``RTFX Glare Weight`` writes the glare weight
 to the ``rtfx_luminance`` AOV (the talk's luminous textures, and reflectance x
 environment weight), ``RTFX Fresnel`` mixes specular and diffuse colour with the
-talk's reflectance ``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` (:mod:`addon.core.fresnel`)."""
+talk's reflectance ``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` (:mod:`addon.core.fresnel`;
+``docs/effects/hdr_alpha.md``, ``docs/effects/fresnel.md``).
+"""
 
 from ...core.params import GLARE_WEIGHT_AOV
 from ..graph import Graph, socket

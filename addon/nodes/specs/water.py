@@ -1,14 +1,8 @@
 """The ``RTFX Water`` shader group: normal map from the simulated normals and the
-talk's Fresnel approximation (DESIGN.md 2.4)::
-
-    r = clamp((1 - N.E)^4 * s + b, 0, 1)
-    colour = r * S + (1 - r) * D
-
-S is the reflection (a sharp Glossy BSDF: the environment and the lights'
-specular highlights, scaled by Specular), D the base colour (a Diffuse BSDF), both
-with the rippled normal. Mixing instead of adding keeps the result below the
-incident light at grazing angles, the point the talk makes about Fresnel.
-``1 - N.E`` is Layer Weight's Facing output (Blend 0.5) with the rippled normal.
+talk's Fresnel approximation, ``colour = r * S + (1 - r) * D`` with
+``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` (S a sharp Glossy BSDF, D a Diffuse BSDF,
+both with the rippled normal; ``1 - N.E`` is Layer Weight's Facing output). Why the
+mix: ``docs/effects/water.md``, ``docs/effects/fresnel.md``.
 """
 
 NAME = "RTFX Water"

@@ -3,7 +3,8 @@ compositor nodes. Image Coordinates give each pixel's (u, v); the lookup moves b
 the normal pass along the camera's flattened right and forward axes, mirrored at
 the Horizon row, through a Map UV node; the talk's Fresnel term comes from the
 normal and the per-pixel eye direction built from the camera inputs (filled by the
-Water Reflection operator from the scene camera)."""
+Water Reflection operator from the scene camera). ``docs/effects/water_reflection.md``.
+"""
 
 from ...core import reflection as core
 from ..graph import Graph, param_socket, socket
