@@ -1,7 +1,12 @@
-"""Where the third-party test files are (EXRs and .blend files other tools and people
-made; SOURCES.md there says where each comes from): ``RTFX_REALFILES``, else
-``shared/realfiles`` beside the checkout. Tests over them skip where the folder is
-absent, except under CI, where a missing folder is an error rather than a quiet skip."""
+"""Where the third-party test files are: EXRs and .blend files other tools and people
+made (from public repositories: AcademySoftwareFoundation/openexr-images and the
+OpenEXR tests, johannesvollmer/exrs, EmilDohne/cryptomatte-api,
+KhronosGroup/glTF-Blender-IO, creativefloworg/creativeflow, BlenderProc), each under
+its upstream licence and so not kept in this repository. ``RTFX_REALFILES`` names
+the folder (``exr/`` and ``blend/`` inside), else ``shared/realfiles`` beside the
+checkout. Tests over them skip where the folder is absent, except under CI, where a
+missing folder is an error rather than a quiet skip.
+"""
 
 import os
 
