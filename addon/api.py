@@ -27,7 +27,7 @@ GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
 #: Settings that choose a group's structure (its variant) and are not sockets.
 STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings",
-                        "quality"})
+                        "quality", "aperture_blades", "aperture_rotation", "aperture_ratio"})
 
 
 def group_names(kind=None):

@@ -15,6 +15,9 @@ Everything else in RTFX calls these functions instead of checking
   Set Alpha mode). :func:`set_option` takes one canonical key and an upper-case
   value (``"BILINEAR"``) and writes whichever form the running Blender has.
 - A few socket names (Filter ``Fac`` -> ``Factor``): :func:`find_socket`.
+- The Blur node's circular (non-separable) filter: 4.5 draws a disc only with its
+  ``use_bokeh`` property set as well as the Separable socket off (the socket alone
+  gives a square); 5.x has the socket only (option ``"blur_disc"``).
 - Multilayer EXR: ``file_format = 'OPEN_EXR_MULTILAYER'`` (4.5) vs
   ``media_type = 'MULTI_LAYER_IMAGE'`` (5.x).
 """
@@ -67,6 +70,8 @@ def set_option(node, key, value):
     """
     if key in ("extension_x", "extension_y"):
         return set_extension(node, **{key[len("extension_") :]: value})
+    if key == "blur_disc":
+        return set_blur_disc(node, value)
     if key not in OPTIONS:
         raise ValueError(f"unknown node option {key!r} (known: {', '.join(OPTIONS)})")
     if key == "map_uv_filter" and not IS_5X and value == "BILINEAR":
@@ -96,6 +101,16 @@ def set_extension(node, *, x=None, y=None):
         wy = y == "REPEAT" if y is not None else node.wrap_axis in ("YAXIS", "BOTH")
         node.wrap_axis = {(False, False): "NONE", (True, False): "XAXIS",
                           (False, True): "YAXIS", (True, True): "BOTH"}[(wx, wy)]
+
+
+def set_blur_disc(node, on=True):
+    """Make a Blur node's filter circular (``on``: a disc or ellipse of the node's
+    Size, the pixels with ``(x / Sx)**2 + (y / Sy)**2 <= 1`` for the Flat type, the
+    same on 4.5 and 5.x) or separable (a rectangle)."""
+    on = bool(on) and on != "OFF"
+    node.inputs["Separable"].default_value = not on
+    if hasattr(node, "use_bokeh"):
+        node.use_bokeh = on
 
 
 def has_extend():

@@ -231,5 +231,5 @@ def test_defocus_max_blur_socket_covers_what_is_built(api, bpy):
 
 
 def test_defocus_group_refuses_a_quality_it_does_not_build(api):
-    with pytest.raises(ValueError, match="quality 'bokeh'"):
-        api.ensure_node_group("RTFX Z Defocus", quality="bokeh")
+    with pytest.raises(ValueError, match="quality"):
+        api.ensure_node_group("RTFX Z Defocus", quality="best")

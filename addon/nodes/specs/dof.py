@@ -23,12 +23,19 @@ DEFAULT_WIDTH = 1920
 
 
 def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, quality="fast",
-            **_):
-    if core.EFFECT.param("quality").check(quality) != "fast":
-        raise ValueError(f"RTFX Z Defocus: quality {quality!r} is not built as nodes; the "
-                         "node group has the fast quality only")
+            aperture_blades=0, aperture_ratio=1.0, **_):
+    """The group's structure for these settings: the fast quality's blur levels, or
+    the bokeh quality's layers (:func:`addon.nodes.specs.dof_bokeh.variant`; the
+    aperture shape is structural there and ignored by the fast quality, as in the
+    core)."""
+    mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
+    if core.EFFECT.param("quality").check(quality) == "bokeh":
+        from . import dof_bokeh
+
+        return dof_bokeh.variant(max_blur=mb, near_blur=near_blur, width=width,
+                                 aperture_blades=aperture_blades,
+                                 aperture_ratio=aperture_ratio)
     if levels is None:
-        mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
         levels = core.levels_needed(mb * width)
     return {"levels": max(1, int(levels)), "near": bool(near_blur), "width": int(width)}
 
@@ -38,14 +45,22 @@ def max_blur_built(levels, width):
     ``levels`` blur levels renders fully at ``width`` pixels: level n's radius R_n
     over the width, and never beyond the parameter's own range. Larger radii would
     stay at R_n, so the group's socket stops there."""
+    return built_limit(core.level_radius(levels), width)
+
+
+def built_limit(radius_px, width):
+    """Max Blur (fraction of ``width``) of a built largest radius ``radius_px``, within
+    the parameter's range (rounded down to 1e-5)."""
     top = core.EFFECT.param("max_blur").max
-    return min(top, math.floor(core.level_radius(levels) / max(1, width) * 1e5) / 1e5)
+    return min(top, math.floor(radius_px / max(1, width) * 1e5) / 1e5)
 
 
-def _max_blur_socket(levels, width):
+def max_blur_socket(radius_px, width):
+    """The Max Blur input of a group built for blur radii up to ``radius_px`` at
+    ``width`` pixels: its range stops there, and its tooltip says so."""
     param = core.EFFECT.param("max_blur")
-    limit = max_blur_built(levels, width)
-    doc = (f"{param.doc}, in {param.unit}. Built for 0 to {limit:g} ({core.level_radius(levels):.0f} "
+    limit = built_limit(radius_px, width)
+    doc = (f"{param.doc}, in {param.unit}. Built for 0 to {limit:g} ({radius_px:.0f} "
            f"px radius at {width} px wide); for more, rebuild the group with a larger Max "
            "Blur (Add Effect, or api.ensure_node_group)")
     return socket(param.label, "VALUE", default=min(param.default, limit), min=0.0, max=limit,
@@ -61,8 +76,12 @@ def sensor_fit_code(fit):
     return core.SENSOR_FITS.index(str(fit).upper())
 
 
-def _radius(g):
-    """Signed blur radius in pixels (near negative), clamped to Max Blur * W."""
+def _radius(g, spread=None):
+    """Signed blur radius in pixels (near negative), clamped to Max Blur * W.
+
+    spread: optional ``spread(g, inverse_depth)`` run on 1 / z (metres^-1, positive)
+    before the radius is made (the bokeh quality takes its 3x3 maximum: the radius of
+    the 3x3 minimum depth)."""
     f = g.max(1e-3, "in.Focal Length")
     zf = g.max(g.mul("in.Focus Distance", 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
     inv_zf = g.div(1.0, zf)
@@ -77,7 +96,10 @@ def _radius(g):
     scale = g.mul(g.mul(aperture, f), ppm)
     # NaN and +Inf depth are background; z <= f (z = 0, -Inf) counts as z = f.
     z = g.max(f, g.min(1e20, g.mul("in.Depth", 1000.0)))
-    c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))
+    if spread is None:
+        c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))
+    else:
+        c = g.mul(scale, g.sub(inv_zf, spread(g, g.div(1.0, z))))
     c = g.mul(c, g.sub(1.0, "in.Orthographic"))  # an orthographic camera: no depth blur
     limit = g.mul("in.Max Blur", common.to_pixels(g, 1.0, "in.Image", "X"))
     r = g.math("MINIMUM", limit, g.max(g.mul(limit, -1.0), g.mul(c, 0.5)))
@@ -201,7 +223,13 @@ def _near_layer(g, near_r, scaled, n):
     return tuple(_up(g, t, scaled[0]) for t in total)
 
 
-def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
+def spec(*, levels=3, near=False, width=DEFAULT_WIDTH, quality="fast", **bokeh):
+    """The group of a variant: the fast quality's levels, or with ``quality`` "bokeh"
+    :func:`addon.nodes.specs.dof_bokeh.spec` (its variant's other keys)."""
+    if quality == "bokeh":
+        from . import dof_bokeh
+
+        return dof_bokeh.spec(near=near, width=width, **bokeh)
     g = Graph()
     alpha = g.sanitize(g.separate("in.Image")[3])
     sharp = g.set_alpha(g.vsanitize("in.Image"), alpha)
@@ -234,22 +262,36 @@ def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
         inv = g.div(1.0, g.max(1e-6, cov))
         layer = common.scale_colour(g, colour, g.combine(inv, inv, inv, 1.0))
         out = g.mix(out, layer, g.mul(excess, "in.Near Blur"))
-    # mix(out, tint, 0.5 * clamp(r / limit, 0, 1) * Debug View), with the constant
-    # part folded into single values.
+    g.link(debug_tint(g, out, radius, signed, limit), "out.Image")
+    return g.spec(
+        NAME, version=VERSION, inputs=group_inputs(near, max_blur_socket(core.level_radius(levels), width)),
+        outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
+        meta={"passes": {"depth": "Depth"}, "variant": {"levels": levels, "near": near,
+                                                           "width": width}},
+    )
+
+
+def debug_tint(g, out, radius, signed, limit):
+    """mix(out, tint, 0.5 * clamp(r / limit, 0, 1) * Debug View), the tint purple in
+    front of the focus plane and green behind it, with the constant part folded into
+    single values (the core's :func:`addon.core.dof.debug_tint`)."""
     half = g.mul("in.Debug View", 0.5)
     fac = g.min(half, g.mul(radius, g.div(half, g.max(1e-6, limit))))
     is_near = g.math("LESS_THAN", signed, 0.0)
     tint = g.combine(is_near, g.sub(1.0, is_near), is_near, 1.0)
-    out = g.mix(out, tint, fac)
-    g.link(out, "out.Image")
+    return g.mix(out, tint, fac)
+
+
+def group_inputs(near, max_blur_socket):
+    """The group's inputs: image, depth, the camera and the settings (Near Blur only
+    where the near field is built)."""
     params = {p.name: p for p in core.PARAMS}
     inputs = [socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour"),
               socket("Depth", "VALUE", default=1e10, min=0.0, doc="Blender's Z pass, metres")]
     for name in SOCKETS:
         if name == "near_blur" and not near:
             continue
-        inputs.append(_max_blur_socket(levels, width) if name == "max_blur"
-                      else param_socket(params[name]))
+        inputs.append(max_blur_socket if name == "max_blur" else param_socket(params[name]))
         if name == "sensor_width":
             inputs.append(socket(
                 "Sensor Fit", "INT", default=0, min=0, max=len(core.SENSOR_FITS) - 1,
@@ -258,9 +300,4 @@ def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
                 + " (Auto: the larger side; Vertical: Sensor Width is the sensor height)"))
             inputs.append(socket("Orthographic", "BOOLEAN", default=False,
                                  doc="The camera is orthographic: no depth blur"))
-    return g.spec(
-        NAME, version=VERSION, inputs=inputs,
-        outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
-        meta={"passes": {"depth": "Depth"}, "variant": {"levels": levels, "near": near,
-                                                           "width": width}},
-    )
+    return inputs

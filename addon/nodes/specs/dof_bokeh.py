@@ -1,0 +1,207 @@
+"""RTFX Z Defocus, bokeh quality: the layers of :mod:`addon.core.dof_bokeh` as nodes.
+
+Built with ``api.ensure_node_group("RTFX Z Defocus", quality="bokeh", ...)``. The
+structure (the variant): the largest radius built (``blur_px``, from Max Blur and the
+render width), which sets the bins (the core's :func:`~addon.core.dof_bokeh.bin_radii`)
+and the octave each is blurred at; the near field's occlusion input (``near``); and
+the aperture's anamorphic ratio (``ratio``).
+
+Per pixel, at full size: the signed radius from the 3x3 minimum depth (the 3x3
+maximum of 1 / z, which the frame border cannot lower on any version), and per bin
+its hat weight. Per bin: the premultiplied pair ``(colour * w, w)`` (weight in
+alpha) halved to the bin's octave (exact 2x2 box averages, as the core's area
+scaling), blurred there by the Blur node's circular filter (Flat, not separable:
+a disc, or an ellipse 1 / ratio as wide for an anamorphic lens) of the radius
+``sqrt(R**2 - (4**o - 1)) / 2**o`` texels, and weakened by the core's occlusion
+rule from the octave's mean signed radius. The octave sums are carried coarse to
+fine (bilinear x2) and the result is ``colour / weight``.
+
+Where it differs from the core (measured in tests/blender/test_dof_bokeh_group.py):
+
+- No highlight sprites. Bright pixels stay in their layers, so a small light
+  becomes the hat blend of its two neighbouring bins' discs (a rim ramp over the
+  1.3x step between bins) instead of one exact disc of its own radius. (The split
+  into highlight and layer is linear; it only pays where the highlight is drawn
+  at its exact radius, which nodes cannot do per pixel.)
+- The Blur node's disc holds the texels with ``x**2 + y**2 <= S**2`` (hard edged,
+  the same on 4.5 and 5.x); the core's kernel is anti-aliased. Each bin takes the
+  disc size whose variance is nearest the core kernel's (:func:`disc_size`).
+- Polygon apertures (blades) are refused: the Blur node draws circles and
+  ellipses only, and Blender's Bokeh Blur node, which takes a polygon image, costs
+  more than Defocus on 4.5 (measured: 5.9 s for a 5 px kernel at 640x360).
+- Octave sizes are rounded to even (:mod:`common`), where the core pads the
+  frame to a multiple of the coarsest octave.
+"""
+
+import functools
+import math
+
+import numpy as np
+
+from ...core import dof_bokeh as bokeh
+from ..graph import Graph, socket
+from . import common
+from . import dof as fast
+
+VERSION = 1
+#: Bins are blurred at the coarsest octave where their radius is this many texels.
+LAYER_TEXELS = bokeh.LAYER_TEXELS
+
+
+def variant(*, max_blur, near_blur=0.0, width=fast.DEFAULT_WIDTH, aperture_blades=0,
+            aperture_ratio=1.0):
+    """The bokeh group's structure; raises ValueError for an aperture it cannot draw."""
+    blades, _, ratio = bokeh.check_aperture(aperture_blades, 0.0, aperture_ratio)
+    if blades:
+        raise ValueError(
+            f"RTFX Z Defocus: the bokeh node group draws round (or anamorphic) bokeh "
+            f"only; aperture_blades={aperture_blades} is not built as nodes (use blades "
+            "0, or the numpy core: quality bokeh in the chain)")
+    return {"quality": "bokeh", "blur_px": max(1, math.ceil(max_blur * width - 1e-9)),
+            "near": bool(near_blur), "width": int(width), "ratio": float(ratio)}
+
+
+def octaves(blur_px):
+    """The coarsest octave a bin of radius up to ``blur_px`` is blurred at."""
+    return bokeh._octave(float(blur_px), LAYER_TEXELS)
+
+
+def bin_octave(radius, levels):
+    return min(bokeh._octave(abs(float(radius)), LAYER_TEXELS), levels)
+
+
+def texel_radius(radius, octave):
+    """The disc radius in texels of octave ``octave`` for a bin of ``radius`` px, less
+    what the halvings and the bilinear way back blur by themselves (the core's rule)."""
+    return math.sqrt(max(radius * radius - (4.0**octave - 1.0), 0.25)) / (1 << octave)
+
+
+def _disc_variance(size):
+    """Per-axis variance (texels^2) of the Blur node's flat circular kernel of ``size``:
+    the texels with ``x**2 + y**2 <= size**2``."""
+    k = int(math.floor(size))
+    x = np.arange(-k, k + 1, dtype=np.float64)
+    inside = x[None, :] ** 2 + x[:, None] ** 2 <= size * size
+    return float((inside * x[None, :] ** 2).sum() / inside.sum())
+
+
+@functools.lru_cache(maxsize=1024)
+def disc_size(rho):
+    """The Blur node disc size whose per-axis variance is nearest that of the core's
+    anti-aliased aperture kernel of radius ``rho`` texels. Sizes are ``sqrt(n + 1/2)``
+    for the squared distances ``n = x**2 + y**2`` that texels have: halfway to the
+    next texels, so that float rounding cannot add or drop a ring. (A mix of the two
+    sizes around it, matching the variance exactly, scored the same against the
+    truth renders at twice the cost.)"""
+    kern = bokeh.aperture_kernel(round(float(rho), 3))
+    k = kern.shape[0] // 2
+    x = np.arange(-k, k + 1, dtype=np.float64)
+    want = float((kern * x[None, :] ** 2).sum())
+    reach = k + 2
+    squares = sorted({i * i + j * j for i in range(reach + 1) for j in range(reach + 1)})
+    sizes = [math.sqrt(n + 0.5) for n in squares if n <= reach * reach]
+    return min(sizes, key=lambda size: abs(_disc_variance(size) - want))
+
+
+def _max3(g, value):
+    """3x3 maximum of a positive per-pixel value: nearest-neighbour moves by one
+    texel, x then y (outside reads 0 on 4.5 and the border texel on 5.x: neither
+    raises the maximum)."""
+    for axis in ((1.0, 0.0), (0.0, 1.0)):
+        img = g.combine(value, value, value, 1.0)
+        out = value
+        for sign in (1.0, -1.0):
+            moved = g.translate(img, sign * axis[0], sign * axis[1], interpolation="NEAREST")
+            out = g.max(out, g.separate(moved)[0])
+        value = out
+    return value
+
+
+def _hat(g, signed, bins, i):
+    """The core's hat weight of bin ``i`` (1 beyond the end bins)."""
+    w = None
+    if i > 0:
+        lo, mid = bins[i - 1], bins[i]
+        w = g.math("MULTIPLY_ADD", signed, 1.0 / (mid - lo), -lo / (mid - lo), clamp=True)
+    if i + 1 < len(bins):
+        mid, hi = bins[i], bins[i + 1]
+        falling = g.math("MULTIPLY_ADD", signed, -1.0 / (hi - mid), hi / (hi - mid), clamp=True)
+        w = falling if w is None else g.min(w, falling)
+    return 1.0 if w is None else w
+
+
+def _disc(g, image, rho, ratio):
+    """``image`` (RGBA) blurred by the aperture disc of ``rho`` texels (x squeezed by
+    1 / ratio): the Blur node's circular flat filter (:func:`disc_size`)."""
+    size = disc_size(rho)
+    key = g.node("CompositorNodeBlur", {"Image": image, "Size": (size / ratio, size)},
+                 options={"filter_type": "FLAT", "blur_disc": True})
+    return f"{key}.Image"
+
+
+def _visible(g, s_b, inner, recv, near):
+    """Share of bin ``s_b`` (px) a receiver of signed radius ``recv`` sees (the core's
+    occlusion rule; ``inner`` the bin's neighbour toward the focus plane)."""
+    big = abs(s_b)
+    r_p = g.math("ABSOLUTE", recv)
+    hidden = g.math("MULTIPLY_ADD", r_p, -1.0 / big, (big + 0.5) / big, clamp=True)
+    hidden = g.mul(hidden, hidden)
+    hidden = g.mul(hidden, g.math("LESS_THAN", r_p, inner))
+    if s_b < 0:  # near bin: hidden where the receiver is at or behind it, by 1 - Near Blur
+        hidden = g.mul(hidden, g.sub(1.0, g.math("LESS_THAN", recv, s_b)))
+        if near:  # without the Near Blur input, Near Blur is 0
+            hidden = g.mul(hidden, g.sub(1.0, "in.Near Blur"))
+    else:  # far bin: hidden where the receiver is in front of it
+        hidden = g.mul(hidden, g.math("LESS_THAN", recv, s_b))
+    return g.sub(1.0, hidden)
+
+
+def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
+    g = Graph()
+    alpha = g.sanitize(g.separate("in.Image")[3])
+    sharp = g.vsanitize("in.Image")
+    signed, limit = fast._radius(g, spread=_max3)
+    bins = [float(b) for b in bokeh.bin_radii(float(blur_px))]
+    levels = octaves(blur_px)
+    radius_pyramid = [g.combine(signed, signed, signed, 1.0)]
+    for _ in range(levels):
+        radius_pyramid.append(common.halve(g, radius_pyramid[-1], 1))
+    acc = [None] * (levels + 1)
+    for i, s_b in enumerate(bins):
+        o = bin_octave(s_b, levels)
+        w = _hat(g, signed, bins, i)
+        pair = g.set_alpha(common.scale_colour(g, sharp, g.combine(w, w, w, 1.0)), w)
+        low = common.halve(g, pair, o)
+        rgb, weight = low, g.separate(low)[3]
+        if s_b != 0.0:
+            rgb = _disc(g, low, texel_radius(abs(s_b), o), ratio)
+            weight = g.separate(rgb)[3]
+            inner = abs(bins[i - 1 if s_b > 0 else i + 1])
+            recv = g.separate(radius_pyramid[o])[0] if o else signed
+            vis = _visible(g, s_b, inner, recv, near)
+            rgb = common.scale_colour(g, rgb, g.combine(vis, vis, vis, 1.0))
+            weight = g.mul(weight, vis)
+        if acc[o] is None:
+            acc[o] = (rgb, weight)
+        else:
+            acc[o] = (g.vmath("ADD", acc[o][0], rgb), g.add(acc[o][1], weight))
+    rgb, weight = acc[levels]
+    for o in range(levels, 0, -1):
+        grid = acc[o - 1][0] if acc[o - 1] is not None else radius_pyramid[o - 1]
+        up_rgb = common.upscale_onto(g, grid, rgb)
+        up_w = g.separate(common.upscale_onto(g, grid, g.combine(weight, weight, weight, 1.0)))[0]
+        if acc[o - 1] is None:
+            rgb, weight = up_rgb, up_w
+        else:
+            rgb, weight = g.vmath("ADD", acc[o - 1][0], up_rgb), g.add(acc[o - 1][1], up_w)
+    inv = g.div(1.0, g.max(1e-12, weight))
+    out = g.set_alpha(common.scale_colour(g, rgb, g.combine(inv, inv, inv, 1.0)), alpha)
+    g.link(fast.debug_tint(g, out, g.math("ABSOLUTE", signed), signed, limit), "out.Image")
+    return g.spec(
+        fast.NAME, version=VERSION,
+        inputs=fast.group_inputs(near, fast.max_blur_socket(float(blur_px), width)),
+        outputs=[socket("Image", "RGBA", doc="The image with bokeh depth of field")],
+        meta={"passes": {"depth": "Depth"},
+              "variant": {"quality": "bokeh", "blur_px": blur_px, "near": near,
+                          "width": width, "ratio": ratio}},
+    )

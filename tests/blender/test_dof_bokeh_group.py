@@ -1,0 +1,163 @@
+"""RTFX Z Defocus, bokeh quality, as nodes: built from its spec, run by the
+compositor, compared with the numpy core's bokeh on the same input (layers, disc
+sizes, occlusion) and on a lone point light (disc radius, energy, anamorphic shape).
+Groups are kept small (few bins): building one costs seconds."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
+
+H, W = 64, 128
+#: The group against the core's bokeh on the test scene (PSNR after x / (1 + x)):
+#: measured 42.3 dB on 5.0 (the fast quality scores 30.7 dB against it). The group
+#: has no highlight sprites and hard-edged discs; see nodes/specs/dof_bokeh.py.
+GROUP_CORE_DB = 39.0
+#: ... and it must be far closer to the core's bokeh than the fast quality is.
+GROUP_OVER_FAST_DB = 8.0
+#: A lone point light: the disc's area radius against the bin radius (px), the
+#: energy it keeps, and (ratio 2) its width over its height.
+POINT_RADIUS_PX = 0.6
+POINT_ENERGY_REL = 0.02
+ANAMORPHIC_ASPECT_TOL = 0.12
+
+
+def _psnr(a, b):
+    tm = lambda x: np.maximum(x, 0) / (1 + np.maximum(x, 0))  # noqa: E731
+    return -10.0 * math.log10(float(np.mean((tm(a) - tm(b)) ** 2)))
+
+
+def _scene():
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    img = np.ones((H, W, 4), np.float32)
+    img[..., 0] = xx / W * 0.8 + 0.3 * ((xx // 4 + yy // 4) % 2)
+    img[..., 1] = yy / H * 0.5
+    img[..., 2] = 0.2
+    img[20:24, 32:36, :3] = 40.0
+    img[40, 70, :3] = (200.0, 50.0, 10.0)
+    img[10:44, 60:62, :3] = 3.0
+    depth = np.broadcast_to(1.0 + 19.0 * xx[0] / W, (H, W)).copy()
+    depth[:, :8] = 1e10
+    return img, depth
+
+
+SETTINGS = dict(focal_length=50.0, f_stop=0.15, focus_distance=5.0, max_blur=0.08,
+                quality="bokeh", near_blur=1.0)
+SOCKETS = {"Focal Length": 50.0, "F-Stop": 0.15, "Focus Distance": 5.0, "Max Blur": 0.08,
+           "Near Blur": 1.0}
+
+
+@pytest.fixture
+def nodes(bpy, empty_scene):
+    from addon import api
+    from addon.nodes import run
+
+    return api, run
+
+
+def test_bokeh_group_close_to_core(nodes):
+    from addon.core import dof
+
+    api, run = nodes
+    img, depth = _scene()
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, **SETTINGS)
+    out = run.run_group(group, {"Image": img, "Depth": depth, **SOCKETS})
+    ref = dof.apply(img, {"depth": depth}, **SETTINGS)
+    fast = dof.apply(img, {"depth": depth}, **{**SETTINGS, "quality": "fast"})
+    got = _psnr(out[..., :3], ref[..., :3])
+    assert got >= GROUP_CORE_DB
+    assert got >= _psnr(fast[..., :3], ref[..., :3]) + GROUP_OVER_FAST_DB
+    assert np.abs(out[..., 3] - 1.0).max() <= 1e-6  # the image's own alpha
+    # Hard inputs stay finite; Max Blur 0 and a tiny aperture leave the image as is.
+    img[5, 5, 0], img[6, 6, 1], img[8, 8, :3] = np.nan, np.inf, 1e30
+    depth[10, 10], depth[11, 11], depth[12, 12], depth[13, 13] = 0.0, np.nan, -np.inf, np.inf
+    for extra in ({}, {"Focus Distance": 0.0}, {"Debug View": True}):
+        out = run.run_group(group, {"Image": img, "Depth": depth, **SOCKETS, **extra})
+        assert np.isfinite(out).all(), extra
+    clean, depth = _scene()
+    for extra in ({"Max Blur": 0.0}, {"F-Stop": 1000.0}, {"Orthographic": True}):
+        out = run.run_group(group, {"Image": clean, "Depth": depth, **SOCKETS, **extra})
+        assert np.abs(out[..., :3] - clean[..., :3]).max() <= 1e-3 * np.abs(clean).max(), extra
+
+
+def _point_light(ratio):
+    """A point of 100 on a flat 0.1 background, all at 1e10 m, with the f-stop that
+    puts the background's blur radius exactly on a bin (so one disc, no hat blend)."""
+    from addon.core import dof, dof_bokeh
+
+    img = np.full((H, W, 4), 0.1, np.float32)
+    img[..., 3] = 1.0
+    img[H // 2, W // 2, :3] = 100.0
+    depth = np.full((H, W), 1e10, np.float32)
+    target = float(dof_bokeh.bin_radii(10.0)[-3])  # 7.43 px
+    s = dict(focal_length=50.0, f_stop=1.0, focus_distance=5.0, max_blur=0.08,
+             quality="bokeh", aperture_ratio=ratio)
+    r1 = float(dof.signed_radius(depth, dof.EFFECT.settings(s))[0, 0])
+    s["f_stop"] = r1 / target
+    return img, depth, s, target
+
+
+def _disc_stats(out):
+    """Energy, area radius and width over height (from second moments) of a disc."""
+    e = out[..., :3].mean(axis=2).astype(np.float64) - 0.1
+    inside = e > 0.5 * e.max()
+    yy, xx = np.mgrid[0 : e.shape[0], 0 : e.shape[1]]
+    var = [float((e * (v - (e * v).sum() / e.sum()) ** 2).sum() / e.sum()) for v in (xx, yy)]
+    return float(e.sum()), math.sqrt(inside.sum() / math.pi), math.sqrt(var[0] / var[1])
+
+
+@pytest.mark.parametrize("ratio", [1.0, 2.0])
+def test_bokeh_group_point_light_is_the_cores_disc(nodes, ratio):
+    from addon.core import dof
+
+    api, run = nodes
+    img, depth, s, target = _point_light(ratio)
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, **s)
+    out = run.run_group(group, {"Image": img, "Depth": depth, "Focal Length": 50.0,
+                                "F-Stop": s["f_stop"], "Focus Distance": 5.0,
+                                "Max Blur": 0.08})
+    energy, radius, aspect = _disc_stats(out)
+    core_energy, core_radius, core_aspect = _disc_stats(dof.apply(img, {"depth": depth}, **s))
+    assert energy == pytest.approx(100.0 - 0.1, rel=POINT_ENERGY_REL)
+    assert core_energy == pytest.approx(100.0 - 0.1, rel=POINT_ENERGY_REL)
+    assert abs(radius - target / math.sqrt(ratio)) <= POINT_RADIUS_PX
+    assert abs(radius - core_radius) <= POINT_RADIUS_PX
+    assert aspect == pytest.approx(1.0 / ratio, rel=ANAMORPHIC_ASPECT_TOL)
+    assert aspect == pytest.approx(core_aspect, rel=ANAMORPHIC_ASPECT_TOL)
+
+
+def test_bokeh_group_variant_and_refusals(nodes, bpy):
+    from addon import compat
+    from addon.nodes import builder
+    from addon.nodes.specs import dof as spec
+
+    api, _ = nodes
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03)
+    variant = builder.meta(group)["variant"]
+    assert variant["quality"] == "bokeh" and variant["blur_px"] == math.ceil(0.03 * W)
+    socket = next(s for s in compat.interface_sockets(group, "INPUT") if s.name == "Max Blur")
+    assert socket.max_value == pytest.approx(spec.built_limit(variant["blur_px"], W), rel=1e-6)
+    assert "Near Blur" not in [s.name for s in compat.interface_sockets(group, "INPUT")]
+    blurs = [n for n in group.nodes if n.bl_idname == "CompositorNodeBlur"]
+    assert blurs and all(not n.inputs["Separable"].default_value for n in blurs)
+    # Polygon apertures are refused by name, not drawn as circles; blades 1 and 2
+    # are a circle (as in the core and Cycles).
+    for blades in (3, 6):
+        with pytest.raises(ValueError, match=f"aperture_blades={blades}"):
+            api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
+                                  max_blur=0.03, aperture_blades=blades)
+    assert builder.meta(builder.find(spec.NAME))["variant"] == variant  # left as it was
+    api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03,
+                          aperture_blades=2)
+    with pytest.raises(ValueError, match="quality"):
+        api.ensure_node_group("RTFX Z Defocus", quality="best")
+    # The fast quality ignores the aperture, as the core's fast path does.
+    fast = api.ensure_node_group("RTFX Z Defocus", width=W, max_blur=0.03, aperture_blades=6)
+    assert "quality" not in builder.meta(fast)["variant"]
+    # Add Effect reaches the variant, and the aperture settings are not sockets.
+    node = api.add_effect(bpy.context.scene, "RTFX Z Defocus", quality="bokeh",
+                          max_blur=0.01, aperture_ratio=1.5, f_stop=2.0)
+    assert builder.meta(node.node_tree)["variant"]["ratio"] == 1.5
+    assert node.inputs["F-Stop"].default_value == 2.0
