@@ -5,11 +5,15 @@ from the scene camera. Thin: the work is :mod:`addon.api`; errors are reported."
 import bpy
 
 from .. import api, compat
+from ..core import dof as dof_core
 from ..scene import camera
 from ..util.registration import registrar
 from .specs import dof as dof_spec
 
 EFFECT_ITEMS = [(name, name, f"Add {name}") for name in api.group_names(compat.COMPOSITOR)]
+#: Z Defocus qualities, from the parameter table.
+QUALITY_ITEMS = [(q.upper(), q.title(), f"RTFX Z Defocus built with the {q} quality")
+                 for q in dof_core.EFFECT.param("quality").choices]
 GROUP_ITEMS = [(name, name, f"Add {name}") for name in api.group_names()]
 
 #: Editor tree type -> the kind of RTFX groups it takes.
@@ -70,13 +74,15 @@ class RTFX_OT_add_effect(bpy.types.Operator):
         name="Use Glare Weight AOV",
         description="Feed the rtfx_luminance AOV into the glare weight (enables the AOV)",
     )
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY_ITEMS,
+                                    description="Z Defocus: the blur's quality")
 
     def execute(self, context):
         settings = {}
         if self.effect == "RTFX Glare" and self.use_glare_weight:
             settings["weight_source"] = "aov"
         if self.effect == "RTFX Z Defocus":
-            settings["width"] = context.scene.render.resolution_x
+            settings.update(defocus_structure(context.scene, self.quality))
         try:
             node = api.add_effect(context.scene, self.effect, **settings)
         except (ValueError, RuntimeError, KeyError) as exc:
@@ -96,6 +102,8 @@ class RTFX_OT_add_group_node(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     effect: bpy.props.EnumProperty(name="Group", items=GROUP_ITEMS)
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY_ITEMS,
+                                    description="Z Defocus: the blur's quality")
 
     @classmethod
     def poll(cls, context):
@@ -108,8 +116,11 @@ class RTFX_OT_add_group_node(bpy.types.Operator):
         if self.effect not in api.group_names(kind):
             self.report({"ERROR"}, f"{self.effect} is not a {kind} node group")
             return {"CANCELLED"}
+        settings = {}
+        if self.effect == "RTFX Z Defocus":
+            settings = defocus_structure(context.scene, self.quality)
         try:
-            group = api.ensure_node_group(self.effect)
+            group = api.ensure_node_group(self.effect, **settings)
         except (ValueError, RuntimeError) as exc:
             self.report({"ERROR"}, f"Could not build {self.effect}: {exc}")
             return {"CANCELLED"}
@@ -121,6 +132,19 @@ class RTFX_OT_add_group_node(bpy.types.Operator):
         node.select = True
         tree.nodes.active = node
         return {"FINISHED"}
+
+
+def defocus_structure(scene, quality):
+    """Z Defocus structural settings for ``scene``: its render width and, for the
+    bokeh quality, the scene camera's aperture shape (the group draws it, or refuses
+    a shape it cannot draw)."""
+    r = scene.render
+    settings = {"width": max(1, r.resolution_x * r.resolution_percentage // 100),
+                "quality": quality.lower()}
+    if settings["quality"] == "bokeh":
+        lens = camera.lens_settings(scene)
+        settings.update({k: lens[k] for k in ("aperture_blades", "aperture_ratio") if k in lens})
+    return settings
 
 
 def defocus_nodes(tree):

@@ -175,3 +175,24 @@ def test_add_group_node_refuses_a_group_of_the_other_kind(bpy, registered):
     assert registered.RTFX_OT_add_group_node.execute(op, context) == {"CANCELLED"}
     assert reports == [({"ERROR"}, "RTFX Water is not a compositor node group")]
     assert len(tree.nodes) == 0
+
+
+def test_add_effect_builds_the_bokeh_quality_with_the_cameras_aperture(bpy, registered):
+    from addon import compat
+    from addon.nodes import builder
+
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_percentage = 320, 50
+    cam = _camera(bpy, scene)
+    cam.data.dof.aperture_ratio = 1.5
+    assert bpy.ops.rtfx.add_effect(effect="RTFX Z Defocus", quality="BOKEH") == {"FINISHED"}
+    node = registered.defocus_nodes(compat.compositor_tree(scene))[0]
+    variant = builder.meta(node.node_tree)["variant"]
+    assert (variant["quality"], variant["width"], variant["ratio"]) == ("bokeh", 160, 1.5)
+    assert node.inputs["F-Stop"].default_value == pytest.approx(1.8)
+    # A polygon aperture is refused by name (the group draws circles and ellipses).
+    cam.data.dof.aperture_blades = 6
+    with pytest.raises(RuntimeError, match="aperture_blades=6"):  # the operator's error report
+        bpy.ops.rtfx.add_effect(effect="RTFX Z Defocus", quality="BOKEH")
+    assert len(registered.defocus_nodes(compat.compositor_tree(scene))) == 1
+    assert builder.meta(node.node_tree)["variant"] == variant
