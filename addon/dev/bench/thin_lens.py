@@ -110,9 +110,11 @@ def _group_node(settings, width, quality):
     def add(tree, temp):
         from ... import api, compat
 
-        group = api.ensure_node_group("RTFX Z Defocus", width=width, quality=quality,
-                                      max_blur=settings["max_blur"],
-                                      aperture_blades=settings["aperture_blades"])
+        # Every setting that shapes the group (the near field's input, the aperture).
+        group = api.ensure_node_group(
+            "RTFX Z Defocus", width=width, quality=quality,
+            **{k: settings[k] for k in ("max_blur", "near_blur", "aperture_blades",
+                                        "aperture_rotation", "aperture_ratio") if k in settings})
         node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
         node.node_tree = group
         values = {p.label: settings[p.name] for p in dof.PARAMS if p.name in settings}
