@@ -26,6 +26,9 @@ HIGHLIGHT_SHARE = 0.005
 SPRITE_TEXELS = 4.0
 #: Layers are blurred at the coarsest octave where their radius is this many texels.
 LAYER_TEXELS = 3.0
+#: Layers are gathered in tiles of this many texels of their octave (only the tiles
+#: holding some of the layer's pixels are blurred).
+TILE_TEXELS = 16
 #: Growth of the layer radii beyond 2 px.
 BIN_GROWTH = 1.3
 #: Levels the weights of a kernel are rounded to in the blur (each level multiplies once).
@@ -272,40 +275,108 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur):
     return np.float32(1.0) - hidden
 
 
+def _tile_bins(u, nbins, tile):
+    """``(tile rows, tile cols, nbins)`` bool: which bins have a pixel of non-zero hat
+    weight in each tile of ``tile`` x ``tile`` pixels (bin position ``u``; the last
+    row and column of tiles ragged)."""
+    h, w = u.shape
+    th, tw = -(-h // tile), -(-w // tile)
+    t = ((np.arange(h) // tile)[:, None] * tw + (np.arange(w) // tile)[None, :]) * nbins
+    low = np.floor(u).astype(np.int64)
+    marks = np.bincount((t + low).ravel(), minlength=th * tw * nbins)
+    up = (u > low) & (low + 1 < nbins)
+    marks[:th * tw * nbins] += np.bincount((t + low + 1)[up], minlength=th * tw * nbins)
+    return (marks > 0).reshape(th, tw, nbins)
+
+
+def _coarser_tiles(marks, factor):
+    """Tile marks OR-ed over ``factor`` x ``factor`` groups of tiles."""
+    th, tw, n = marks.shape
+    gh, gw = -(-th // factor), -(-tw // factor)
+    pad = np.zeros((gh * factor, gw * factor, n), bool)
+    pad[:th, :tw] = marks
+    return pad.reshape(gh, factor, gw, factor, n).any(axis=(1, 3))
+
+
+def _bin_boxes(active, tile, margin, shape):
+    """Boxes ``(core, box)`` (pairs of slices) for the tiles marked in ``active``
+    (tile rows x tile columns) of ``tile`` pixels: per tile row one core from its first
+    to its last marked tile, merged with the core above while the merged box is no
+    larger than the two apart; ``box`` is the core widened by ``margin`` (within
+    ``shape``). The cores are disjoint and cover every marked tile."""
+    h, w = shape
+
+    def area(c):
+        return ((min(h, c[1] + margin) - max(0, c[0] - margin))
+                * (min(w, c[3] + margin) - max(0, c[2] - margin)))
+
+    cores = []
+    for ti, row in enumerate(active):
+        idx = np.flatnonzero(row)
+        if not idx.size:
+            continue
+        cur = (ti * tile, min(h, (ti + 1) * tile), int(idx[0]) * tile,
+               min(w, (int(idx[-1]) + 1) * tile))
+        if cores and cores[-1][1] == cur[0]:
+            last = cores[-1]
+            merged = (last[0], cur[1], min(last[2], cur[2]), max(last[3], cur[3]))
+            if area(merged) <= area(last) + area(cur):
+                cores[-1] = merged
+                continue
+        cores.append(cur)
+    return [((slice(c[0], c[1]), slice(c[2], c[3])),
+             (slice(max(0, c[0] - margin), min(h, c[1] + margin)),
+              slice(max(0, c[2] - margin), min(w, c[3] + margin)))) for c in cores]
+
+
 def _layers(premult, signed, aperture, near_blur, acc, levels):
-    """Add every bin's blurred pair into the octave accumulators ``acc``. Bins are
-    blurred on the thread pool a few at a time and added in bin order, so the sums
-    (and the result) do not depend on the number of threads."""
+    """Add every bin's blurred pair into the octave accumulators ``acc``. A bin is
+    gathered only over the tiles (:data:`TILE_TEXELS` texels of its octave) where
+    some pixel has a weight in it, as a few disjoint boxes each blurred with its
+    margin (the blur is linear: the sum over the boxes is the blur of the whole bin).
+    Bins are blurred on the thread pool a few at a time and added in bin order, so
+    the sums (and the result) do not depend on the number of threads."""
     h, w = signed.shape
     bins = bin_radii(float(np.abs(signed).max()))
     # Fractional bin position of every pixel: bin i's hat weight is 1 - |u - i|.
     u = np.interp(signed, bins, np.arange(bins.size, dtype=np.float64)).astype(np.float32)
-    spans = [(u.min(axis=1), u.max(axis=1)), (u.min(axis=0), u.max(axis=0))]
+    marks = {0: _tile_bins(u, bins.size, TILE_TEXELS)}
 
     def one(i):
-        rows, cols = (np.flatnonzero((lo < i + 1) & (hi > i - 1)) for lo, hi in spans)
-        if not rows.size or not cols.size:
-            return None
         s_b = float(bins[i])
         big = abs(s_b)
         o = min(_octave(big, LAYER_TEXELS), levels)
-        box = _aligned_box(rows, cols, int(math.ceil(big)) + 2 * (1 << o) + 2, 1 << o, (h, w))
-        wt = u[box] - np.float32(i)
-        np.abs(wt, out=wt)
-        np.subtract(np.float32(1.0), wt, out=wt)
-        np.maximum(wt, np.float32(0.0), out=wt)
-        layer = premult[box] * wt[..., None]
-        layer[..., 3] = wt
-        low = _down(layer, o)
-        if big > 0:
-            rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / (1 << o)
-            low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
+        n = 1 << o
+        active = marks[o][..., i]
+        if not active.any():
+            return None
+        margin = -(-(int(math.ceil(big)) + 2 * n + 2) // n) * n
         inner = abs(bins[i - 1 if s_b > 0 else i + 1]) if big > 0 else 0.0
-        vis = _visible(s_b, inner, _down(signed[box], o), near_blur)
-        if vis is not None:
-            low *= vis[..., None]
-        return o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low
+        rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / n
+        out = []
+        for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
+            wt = u[box] - np.float32(i)
+            np.abs(wt, out=wt)
+            np.subtract(np.float32(1.0), wt, out=wt)
+            np.maximum(wt, np.float32(0.0), out=wt)
+            # Only the core's pixels are sources: the margins belong to other boxes.
+            keep = np.zeros(wt.shape, bool)
+            keep[core[0].start - box[0].start : core[0].stop - box[0].start,
+                 core[1].start - box[1].start : core[1].stop - box[1].start] = True
+            wt[~keep] = 0.0
+            layer = premult[box] * wt[..., None]
+            layer[..., 3] = wt
+            low = _down(layer, o)
+            if big > 0:
+                low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
+            vis = _visible(s_b, inner, _down(signed[box], o), near_blur)
+            if vis is not None:
+                low *= vis[..., None]
+            out.append((o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low))
+        return out
 
+    for o in range(1, levels + 1):
+        marks[o] = _coarser_tiles(marks[0], 1 << o)
     step = threads.thread_count()
     done = {}
 
@@ -317,8 +388,7 @@ def _layers(premult, signed, aperture, near_blur, acc, levels):
         done.clear()
         threads.run_bands(keep, chunk)
         for i in chunk:
-            if done[i] is not None:
-                o, ob, low = done[i]
+            for o, ob, low in done[i] or ():
                 acc[o][ob] += low
 
 
