@@ -24,6 +24,8 @@ HIGHLIGHT_RELATIVE = 4.0
 HIGHLIGHT_SHARE = 0.005
 #: Sprites are splatted at the coarsest octave where their radius is this many texels.
 SPRITE_TEXELS = 4.0
+#: Covered texels per batch of sprites (bounds the sprites' temporary arrays).
+SPRITE_CHUNK = 1 << 20
 #: Layers are blurred at the coarsest octave where their radius is this many texels.
 LAYER_TEXELS = 3.0
 #: Layers are gathered in tiles of this many texels of their octave (only the tiles
@@ -70,31 +72,37 @@ def inside_aperture(x, y, blades, rotation, ratio):
     return inside
 
 
-def _gauge_only(x, y, aperture):
+def gauge_array(x, y, aperture):
+    """``(g, slope)`` of the aperture's gauge at the offsets ``(x, y)`` px (arrays, y
+    up): each point lies on the boundary of the aperture of radius ``g``, and
+    ``slope`` is how fast ``g`` grows per pixel across that boundary (1 for a circle),
+    so that ``clip(1/2 + (r - g) / slope, 0, 1)`` is the anti-aliased coverage of the
+    pixel by the aperture of radius ``r``."""
     blades, rotation, ratio = aperture
-    u = x * ratio
+    x, y = np.asarray(x), np.asarray(y)
+    u = x * x.dtype.type(ratio)
     if blades < 3:
-        return math.hypot(u, y)
+        g = np.hypot(u, y)
+        if ratio == 1:
+            return g, 1.0
+        slope = np.hypot(u * ratio, y) / np.maximum(g, 1e-12)
+        return g, np.where(g > 0, np.maximum(slope, 1e-6), 1.0).astype(g.dtype)
     inner = math.cos(math.pi / blades)
-    return max((u * math.cos(rotation + 2.0 * math.pi * k / blades)
-                + y * math.sin(rotation + 2.0 * math.pi * k / blades)) / inner
-               for k in range(blades))
+    angles = rotation + 2.0 * math.pi * np.arange(blades) / blades
+    cos, sin = np.cos(angles), np.sin(angles)
+    proj = (u[..., None] * cos.astype(u.dtype) + y[..., None] * sin.astype(u.dtype))
+    proj *= u.dtype.type(1.0 / inner)
+    edge = np.argmax(proj, axis=-1)
+    g = np.take_along_axis(proj, edge[..., None], axis=-1)[..., 0]
+    slope = (np.hypot(ratio * cos, sin) / inner).astype(u.dtype)[edge]
+    return np.maximum(g, 0.0), slope
 
 
 @functools.lru_cache(maxsize=65536)
 def aperture_gauge(x, y, aperture):
-    """``(g, slope)`` of the aperture's gauge at the offset ``(x, y)`` px (y up): the
-    point lies on the boundary of the aperture of radius ``g``, and ``slope`` is how
-    fast ``g`` grows per pixel across that boundary (1 for a circle), so that
-    ``1/2 + (r - g) / slope`` is the anti-aliased coverage of the pixel by the
-    aperture of radius ``r``."""
-    g = _gauge_only(x, y, aperture)
-    if g <= 0:
-        return 0.0, 1.0
-    eps = 1e-3
-    gx = (_gauge_only(x + eps, y, aperture) - _gauge_only(x - eps, y, aperture)) / (2 * eps)
-    gy = (_gauge_only(x, y + eps, aperture) - _gauge_only(x, y - eps, aperture)) / (2 * eps)
-    return g, max(math.hypot(gx, gy), 1e-6)
+    """:func:`gauge_array` at one offset ``(x, y)`` px, as floats."""
+    g, slope = gauge_array(np.float64(x), np.float64(y), aperture)
+    return float(g), float(slope)
 
 
 @functools.lru_cache(maxsize=2048)
@@ -278,15 +286,25 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur):
 def _tile_bins(u, nbins, tile):
     """``(tile rows, tile cols, nbins)`` bool: which bins have a pixel of non-zero hat
     weight in each tile of ``tile`` x ``tile`` pixels (bin position ``u``; the last
-    row and column of tiles ragged)."""
+    row and column of tiles ragged). Bins are OR-ed into 64-bit words per tile."""
     h, w = u.shape
-    th, tw = -(-h // tile), -(-w // tile)
-    t = ((np.arange(h) // tile)[:, None] * tw + (np.arange(w) // tile)[None, :]) * nbins
-    low = np.floor(u).astype(np.int64)
-    marks = np.bincount((t + low).ravel(), minlength=th * tw * nbins)
-    up = (u > low) & (low + 1 < nbins)
-    marks[:th * tw * nbins] += np.bincount((t + low + 1)[up], minlength=th * tw * nbins)
-    return (marks > 0).reshape(th, tw, nbins)
+    low = np.floor(u).astype(np.int16)
+    up = u > low  # the pixel also weighs in bin low + 1
+    rows, cols = np.arange(0, h, tile), np.arange(0, w, tile)
+    out = np.zeros((rows.size, cols.size, nbins), bool)
+    one = np.uint64(1)
+    for first in range(0, nbins, 64):
+        rel = low - np.int16(first)
+        bits = np.left_shift(one, np.clip(rel, 0, 63).astype(np.uint64))
+        bits *= (rel >= 0) & (rel < 64)
+        nxt = np.left_shift(one, np.clip(rel + np.int16(1), 0, 63).astype(np.uint64))
+        nxt *= up & (rel >= -1) & (rel < 63)
+        bits |= nxt
+        word = np.bitwise_or.reduceat(np.bitwise_or.reduceat(bits, rows, axis=0), cols,
+                                      axis=1)
+        for j in range(min(64, nbins - first)):
+            out[..., first + j] = (word >> np.uint64(j)) & one
+    return out
 
 
 def _coarser_tiles(marks, factor):
@@ -329,12 +347,14 @@ def _bin_boxes(active, tile, margin, shape):
               slice(max(0, c[2] - margin), min(w, c[3] + margin)))) for c in cores]
 
 
-def _layers(premult, signed, aperture, near_blur, acc, levels):
-    """Add every bin's blurred pair into the octave accumulators ``acc``. A bin is
+def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=None):
+    """Add every bin's blurred pair into the octave accumulators ``acc`` (and the
+    result of ``sprites()``, a list of ``(octave, colour)``, into their colour);
+    ``recv[o]`` is the signed radius area-scaled to octave ``o``. A bin is
     gathered only over the tiles (:data:`TILE_TEXELS` texels of its octave) where
     some pixel has a weight in it, as a few disjoint boxes each blurred with its
     margin (the blur is linear: the sum over the boxes is the blur of the whole bin).
-    Bins are blurred on the thread pool a few at a time and added in bin order, so
+    Bins (and the sprites) are blurred on the thread pool and added in bin order, so
     the sums (and the result) do not depend on the number of threads."""
     h, w = signed.shape
     bins = bin_radii(float(np.abs(signed).max()))
@@ -360,16 +380,15 @@ def _layers(premult, signed, aperture, near_blur, acc, levels):
             np.subtract(np.float32(1.0), wt, out=wt)
             np.maximum(wt, np.float32(0.0), out=wt)
             # Only the core's pixels are sources: the margins belong to other boxes.
-            keep = np.zeros(wt.shape, bool)
-            keep[core[0].start - box[0].start : core[0].stop - box[0].start,
-                 core[1].start - box[1].start : core[1].stop - box[1].start] = True
-            wt[~keep] = 0.0
-            layer = premult[box] * wt[..., None]
-            layer[..., 3] = wt
+            y0, y1 = core[0].start - box[0].start, core[0].stop - box[0].start
+            x0, x1 = core[1].start - box[1].start, core[1].stop - box[1].start
+            wt[:y0], wt[y1:], wt[:, :x0], wt[:, x1:] = 0.0, 0.0, 0.0, 0.0
+            layer = premult[box] * wt[..., None]  # premult's 4th channel is 1: the weight
             low = _down(layer, o)
             if big > 0:
                 low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
-            vis = _visible(s_b, inner, _down(signed[box], o), near_blur)
+            vis = _visible(s_b, inner, recv[o][tuple(slice(sl.start >> o, sl.stop >> o)
+                                                     for sl in box)], near_blur)
             if vis is not None:
                 low *= vis[..., None]
             out.append((o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low))
@@ -377,65 +396,87 @@ def _layers(premult, signed, aperture, near_blur, acc, levels):
 
     for o in range(1, levels + 1):
         marks[o] = _coarser_tiles(marks[0], 1 << o)
-    step = threads.thread_count()
     done = {}
 
-    def keep(i):
-        done[i] = one(i)
+    def work(i):
+        done[i] = sprites() if i < 0 else one(i)
 
-    for first in range(0, bins.size, step):
-        chunk = list(range(first, min(bins.size, first + step)))
-        done.clear()
-        threads.run_bands(keep, chunk)
-        for i in chunk:
-            for o, ob, low in done[i] or ():
-                acc[o][ob] += low
+    # The sprites first: one long task that the bins' tasks run beside.
+    threads.run_bands(work, ([-1] if sprites is not None else []) + list(range(bins.size)))
+    for i in range(bins.size):
+        for o, ob, low in done.pop(i) or ():
+            acc[o][ob] += low
+    for o, rgb in done.pop(-1, ()):
+        acc[o][..., :3] += rgb
 
 
-def _sprites(excess, signed, mask, aperture, acc, levels):
-    """Scatter the highlight excess of the pixels in ``mask`` as aperture sprites into
-    the colour channels of the octave accumulators."""
+def _sprites(ys, xs, excess, signed, recv, aperture, levels):
+    """The highlight ``excess`` (N, 3) of the pixels ``(ys, xs)`` scattered as
+    aperture sprites: a list of ``(octave, colour)``, colour (H >> o, W >> o, 3). Per octave the excess area-summed
+    into texels, each texel's sprite centred where its excess lies, its coverage
+    anti-aliased from the aperture's gauge (:func:`gauge_array`) and normalised over
+    the sprite, all sprites of the octave at once (in chunks of
+    :data:`SPRITE_CHUNK` covered texels)."""
     h, w = signed.shape
     r = np.abs(signed)
-    ys, xs = np.nonzero(mask)
-    octs = np.array([min(_octave(float(v), SPRITE_TEXELS), levels) for v in r[ys, xs]], int)
+    out = []
+    octs = np.minimum(np.floor(np.log2(np.maximum(r[ys, xs], 1e-6) / SPRITE_TEXELS)), levels)
+    octs = np.maximum(octs, 0).astype(np.int64)
     for o in np.unique(octs):
         o = int(o)
         n = 1 << o
         sel = octs == o
-        # area-sum the excess of this octave's sprites into texels, radius weighted by it
-        e = np.zeros((h // n, w // n, 3), np.float32)
-        wr = np.zeros((h // n, w // n), np.float64)
-        ws = np.zeros_like(wr)
-        ty, tx = ys[sel] >> o, xs[sel] >> o
-        lum = excess[ys[sel], xs[sel]].sum(axis=1) + 1e-12
-        np.add.at(e, (ty, tx), excess[ys[sel], xs[sel]] / np.float32(n * n))
-        np.add.at(wr, (ty, tx), lum)
-        np.add.at(ws, (ty, tx), lum * signed[ys[sel], xs[sel]])
-        # Where in its texel the excess lies (texel units from the texel's centre):
-        # the sprite is centred there, not on the texel.
-        cx, cy = np.zeros_like(wr), np.zeros_like(wr)
-        np.add.at(cx, (ty, tx), lum * ((xs[sel] + 0.5) / n - 0.5 - tx))
-        np.add.at(cy, (ty, tx), lum * ((ys[sel] + 0.5) / n - 0.5 - ty))
-        recv = _down(signed, o)
-        target = acc[o]
-        th, tw = recv.shape
-        for y, x in zip(*np.nonzero(wr), strict=True):
-            s_q = ws[y, x] / wr[y, x]
-            r_q = abs(s_q)
-            rho = math.sqrt(max(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
-            at = (round(cx[y, x] / wr[y, x] * 4) / 4, round(cy[y, x] / wr[y, x] * 4) / 4)
-            kern = aperture_kernel(round(rho, 2), *aperture, s_q < 0, at)
-            k = kern.shape[0] // 2
-            y0, y1, x0, x1 = max(0, y - k), min(th, y + k + 1), max(0, x - k), min(tw, x + k + 1)
-            kk = kern[y0 - y + k : y1 - y + k, x0 - x + k : x1 - x + k]
-            rp = recv[y0:y1, x0:x1]
-            dy = (np.arange(y0, y1) - y)[:, None] * n
-            dx = (np.arange(x0, x1) - x)[None, :] * n
-            dist = np.sqrt(dy * dy + dx * dx)
-            hidden = (s_q > rp) & (r_q - np.abs(rp) > dist - 0.5 * n)
-            kk = np.where(hidden, 0.0, kk).astype(np.float32)
-            target[y0:y1, x0:x1, :3] += kk[..., None] * e[y, x]
+        th, tw = h // n, w // n
+        # area-sum the excess of this octave's sprites into texels, radius weighted by
+        # luminance, and where in its texel the excess lies (texel units from the centre)
+        flat = (ys[sel] >> o) * tw + (xs[sel] >> o)
+        got = excess[sel]
+        lum = got.sum(axis=1).astype(np.float64) + 1e-12
+        ids, inv = np.unique(flat, return_inverse=True)
+
+        def total(v, inv=inv, m=ids.size):
+            return np.bincount(inv, weights=v, minlength=m)
+
+        wr = total(lum)
+        s_q = total(lum * signed[ys[sel], xs[sel]]) / wr
+        cx = total(lum * ((xs[sel] + 0.5) / n - 0.5 - (xs[sel] >> o))) / wr
+        cy = total(lum * ((ys[sel] + 0.5) / n - 0.5 - (ys[sel] >> o))) / wr
+        e = np.stack([total(got[:, ch]) for ch in range(3)], axis=1) / (n * n)
+        ty, tx = ids // tw, ids % tw
+        r_q = np.abs(s_q)
+        rho = np.sqrt(np.maximum(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
+        k = int(math.ceil(float(rho.max()) * max(1.0, 1.0 / aperture[2]) + 1.0))
+        dy, dx = (v.ravel() for v in np.mgrid[-k : k + 1, -k : k + 1])
+        dist = (np.hypot(dy, dx) * n - 0.5 * n).astype(np.float32)
+        fy, fx = dy.astype(np.float32), dx.astype(np.float32)
+        cx, cy, rho = cx.astype(np.float32), cy.astype(np.float32), rho.astype(np.float32)
+        s32, r32 = s_q.astype(np.float32), r_q.astype(np.float32)
+        receivers = recv[o].ravel()
+        target = np.zeros((th * tw, 3), np.float32)
+        per = max(1, SPRITE_CHUNK // dy.size)
+        for c0 in range(0, ids.size, per):
+            c = slice(c0, c0 + per)
+            sign = np.where(s32[c] < 0, np.float32(-1), np.float32(1))[:, None]  # near: turned
+            g, slope = gauge_array(sign * (fx - cx[c, None]), sign * (fy - cy[c, None]),
+                                   aperture)
+            g -= rho[c, None]
+            g /= slope
+            cover = np.clip(np.float32(0.5) - g, 0.0, 1.0)
+            cover /= cover.sum(axis=1, keepdims=True)
+            yy, xx = ty[c, None] + dy, tx[c, None] + dx
+            inside = (yy >= 0) & (yy < th) & (xx >= 0) & (xx < tw)
+            at = np.where(inside, yy * tw + xx, 0)
+            rp = receivers[at]
+            hidden = (s32[c, None] > rp) & (r32[c, None] - np.abs(rp) > dist)
+            cover[hidden | ~inside] = 0.0
+            hit = cover > 0
+            where = at[hit]
+            for ch in range(3):
+                add = np.bincount(where, weights=(cover * e[c, ch, None])[hit],
+                                  minlength=th * tw)
+                target[:, ch] += add.astype(np.float32)
+        out.append((o, target.reshape(th, tw, 3)))
+    return out
 
 
 def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
@@ -445,7 +486,9 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     ``aperture`` ``(blades, rotation_rad, ratio)``. Returns a new (H, W, C) float32
     image (debug tint not applied)."""
     h, w, c = image.shape
-    z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
+    z = depth
+    if not np.isfinite(float(depth.min())):  # NaN (a miss) is far; -Inf is at the lens
+        z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
     signed = _dof.signed_radius(min_filter3(z), settings, sensor_fit=sensor_fit, ortho=ortho,
                                 curve=curve)
     largest = float(np.abs(signed).max())
@@ -458,31 +501,40 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     n = 1 << levels
     ph, pw = -(-h // n) * n, -(-w // n) * n
     rgb = image[..., :3] if c >= 3 else np.repeat(image, 3, axis=2)
-    premult = np.ones((ph, pw, 4), np.float32)
+    premult = np.empty((ph, pw, 4), np.float32)
     premult[:h, :w, :3] = rgb
+    premult[..., 3] = 1.0
     if (ph, pw) != (h, w):  # the frame padded with its border to a multiple of 2**levels
-        premult[:, :, :3] = np.pad(rgb, ((0, ph - h), (0, pw - w), (0, 0)), mode="edge")
+        premult[h:, :w, :3] = premult[h - 1 : h, :w, :3]
+        premult[:, w:, :3] = premult[:, w - 1 : w, :3]
         signed = np.pad(signed, ((0, ph - h), (0, pw - w)), mode="edge")
-    lum = premult[..., :3].mean(axis=2) if c < 3 else (
-        premult[..., 0] * np.float32(0.2126) + premult[..., 1] * np.float32(0.7152)
-        + premult[..., 2] * np.float32(0.0722))
+    weights = [1 / 3] * 3 if c < 3 else [0.2126, 0.7152, 0.0722]
+    lum = np.einsum("ijk,k->ij", premult[..., :3], np.array(weights, np.float32))
     blurred = np.abs(signed) >= 1.0
     t = highlight_threshold(lum, blurred)
     mask = blurred & (lum > t)
-    excess = np.zeros((ph, pw, 3), np.float32)
+    sprites = None
     if mask.any():
-        keep = np.float32(t) / lum[mask]
-        excess[mask] = premult[mask, :3] * (1.0 - keep)[:, None]
-        premult[mask, :3] *= keep[:, None]
+        ys, xs = np.nonzero(mask)
+        keep = np.float32(t) / lum[ys, xs]
+        excess = premult[ys, xs, :3] * (1.0 - keep)[:, None]
+        premult[ys, xs, :3] *= keep[:, None]
+
+        def sprites():
+            return _sprites(ys, xs, excess, signed, recv, aperture, levels)
+    recv = [signed]
+    for _ in range(levels):
+        recv.append(_down(recv[-1], 1))
     acc = [np.zeros((ph >> o, pw >> o, 4), np.float32) for o in range(levels + 1)]
-    _layers(premult, signed, aperture, float(settings["near_blur"]), acc, levels)
-    if mask.any():
-        _sprites(excess, signed, mask, aperture, acc, levels)
+    _layers(premult, signed, recv, aperture, float(settings["near_blur"]), acc, levels,
+            sprites)
     for o in range(levels, 0, -1):
         acc[o - 1] += _dof._upsample(acc[o], *acc[o - 1].shape[:2])
     total = acc[0][:h, :w]
     out_rgb = total[..., :3] / np.maximum(total[..., 3:], np.float32(1e-12))
-    if c >= 3:
+    if c == 3:
+        return out_rgb
+    if c > 3:
         out = image.copy()
         out[..., :3] = out_rgb
         return out
