@@ -375,16 +375,18 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
         rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / n
         out = []
         for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
-            wt = u[box] - np.float32(i)
+            # Only the core's pixels are sources (the margins belong to other boxes):
+            # the core's layer is made and area-scaled, the margins are zeros.
+            wt = u[core] - np.float32(i)
             np.abs(wt, out=wt)
             np.subtract(np.float32(1.0), wt, out=wt)
             np.maximum(wt, np.float32(0.0), out=wt)
-            # Only the core's pixels are sources: the margins belong to other boxes.
-            y0, y1 = core[0].start - box[0].start, core[0].stop - box[0].start
-            x0, x1 = core[1].start - box[1].start, core[1].stop - box[1].start
-            wt[:y0], wt[y1:], wt[:, :x0], wt[:, x1:] = 0.0, 0.0, 0.0, 0.0
-            layer = premult[box] * wt[..., None]  # premult's 4th channel is 1: the weight
-            low = _down(layer, o)
+            layer = premult[core] * wt[..., None]  # premult's 4th channel is 1: the weight
+            low = np.zeros(((box[0].stop - box[0].start) >> o,
+                            (box[1].stop - box[1].start) >> o, 4), np.float32)
+            low[(core[0].start - box[0].start) >> o : (core[0].stop - box[0].start) >> o,
+                (core[1].start - box[1].start) >> o : (core[1].stop - box[1].start) >> o] = (
+                _down(layer, o))
             if big > 0:
                 low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
             vis = _visible(s_b, inner, recv[o][tuple(slice(sl.start >> o, sl.stop >> o)
@@ -445,38 +447,68 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
         ty, tx = ids // tw, ids % tw
         r_q = np.abs(s_q)
         rho = np.sqrt(np.maximum(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
-        k = int(math.ceil(float(rho.max()) * max(1.0, 1.0 / aperture[2]) + 1.0))
-        dy, dx = (v.ravel() for v in np.mgrid[-k : k + 1, -k : k + 1])
-        dist = (np.hypot(dy, dx) * n - 0.5 * n).astype(np.float32)
-        fy, fx = dy.astype(np.float32), dx.astype(np.float32)
         cx, cy, rho = cx.astype(np.float32), cy.astype(np.float32), rho.astype(np.float32)
         s32, r32 = s_q.astype(np.float32), r_q.astype(np.float32)
         receivers = recv[o].ravel()
-        target = np.zeros((th * tw, 3), np.float32)
-        per = max(1, SPRITE_CHUNK // dy.size)
-        for c0 in range(0, ids.size, per):
-            c = slice(c0, c0 + per)
-            sign = np.where(s32[c] < 0, np.float32(-1), np.float32(1))[:, None]  # near: turned
-            g, slope = gauge_array(sign * (fx - cx[c, None]), sign * (fy - cy[c, None]),
-                                   aperture)
-            g -= rho[c, None]
-            g /= slope
-            cover = np.clip(np.float32(0.5) - g, 0.0, 1.0)
-            cover /= cover.sum(axis=1, keepdims=True)
-            yy, xx = ty[c, None] + dy, tx[c, None] + dx
-            inside = (yy >= 0) & (yy < th) & (xx >= 0) & (xx < tw)
-            at = np.where(inside, yy * tw + xx, 0)
-            rp = receivers[at]
-            hidden = (s32[c, None] > rp) & (r32[c, None] - np.abs(rp) > dist)
-            cover[hidden | ~inside] = 0.0
-            hit = cover > 0
-            where = at[hit]
-            for ch in range(3):
-                add = np.bincount(where, weights=(cover * e[c, ch, None])[hit],
-                                  minlength=th * tw)
-                target[:, ch] += add.astype(np.float32)
+        # Sprites grouped by their reach, so that each covers about its own square.
+        reach = np.ceil(rho * np.float32(max(1.0, 1.0 / aperture[2])) + 1.0).astype(np.int64)
+        where, adds = [], []
+        for k in np.unique(reach):
+            k = int(k)
+            dy, dx = (v.ravel() for v in np.mgrid[-k : k + 1, -k : k + 1])
+            dist = (np.hypot(dy, dx) * n - 0.5 * n).astype(np.float32)
+            fy, fx = dy.astype(np.float32), dx.astype(np.float32)
+            group = np.flatnonzero(reach == k)
+            per = max(1, SPRITE_CHUNK // dy.size)
+            for c0 in range(0, group.size, per):
+                c = group[c0 : c0 + per]
+                sign = np.where(s32[c] < 0, np.float32(-1), np.float32(1))[:, None]  # near: turned
+                g, slope = gauge_array(sign * (fx - cx[c, None]), sign * (fy - cy[c, None]),
+                                       aperture)
+                g -= rho[c, None]
+                g /= slope
+                cover = np.clip(np.float32(0.5) - g, 0.0, 1.0)
+                cover /= cover.sum(axis=1, keepdims=True)
+                yy, xx = ty[c, None] + dy, tx[c, None] + dx
+                inside = (yy >= 0) & (yy < th) & (xx >= 0) & (xx < tw)
+                at = np.where(inside, yy * tw + xx, 0)
+                rp = receivers[at]
+                hidden = (s32[c, None] > rp) & (r32[c, None] - np.abs(rp) > dist)
+                cover[hidden | ~inside] = 0.0
+                hit = np.nonzero(cover)
+                where.append(at[hit])
+                adds.append(cover[hit][:, None] * e[c][hit[0]].astype(np.float32))
+        where, adds = np.concatenate(where), np.concatenate(adds)
+        target = np.empty((th * tw, 3), np.float32)
+        for ch in range(3):
+            target[:, ch] = np.bincount(where, weights=adds[:, ch], minlength=th * tw)
         out.append((o, target.reshape(th, tw, 3)))
     return out
+
+
+def border_pads(signed, align):
+    """``((top, bottom), (left, right))`` pixels to extend the frame by: on each side
+    the largest radius along that edge plus one (what the lens sees past the frame
+    reaches in that far), the ends raised so that both sizes are multiples of
+    ``align``."""
+    h, w = signed.shape
+    r = np.abs(signed)
+    reach = [int(math.ceil(float(edge.max()))) + 1 if edge.max() > 0 else 0
+             for edge in (r[0], r[-1], r[:, 0], r[:, -1])]
+    bottom = reach[1] + (-(h + reach[0] + reach[1])) % align
+    right = reach[3] + (-(w + reach[2] + reach[3])) % align
+    return (reach[0], bottom), (reach[2], right)
+
+
+def _extend_border(arr, pads):
+    """Fill the ``pads`` of ``arr`` (H, W, C) in place with its frame's edge pixels."""
+    (top, bottom), (left, right) = pads
+    h, w = arr.shape[0] - top - bottom, arr.shape[1] - left - right
+    rows = slice(top, top + h)
+    arr[rows, :left] = arr[rows, left : left + 1]
+    arr[rows, left + w :] = arr[rows, left + w - 1 : left + w]
+    arr[:top] = arr[top : top + 1]
+    arr[top + h :] = arr[top + h - 1 : top + h]
 
 
 def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
@@ -498,21 +530,22 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     levels = max(_octave(largest, LAYER_TEXELS), _octave(largest, SPRITE_TEXELS))
     while levels > 0 and min(h, w) < (1 << levels):
         levels -= 1
-    n = 1 << levels
-    ph, pw = -(-h // n) * n, -(-w // n) * n
+    pads = border_pads(signed, 1 << levels)
+    (top, bottom), (left, right) = pads
+    frame = (slice(top, top + h), slice(left, left + w))
     rgb = image[..., :3] if c >= 3 else np.repeat(image, 3, axis=2)
-    premult = np.empty((ph, pw, 4), np.float32)
-    premult[:h, :w, :3] = rgb
+    premult = np.empty((h + top + bottom, w + left + right, 4), np.float32)
+    premult[frame + (slice(0, 3),)] = rgb
     premult[..., 3] = 1.0
-    if (ph, pw) != (h, w):  # the frame padded with its border to a multiple of 2**levels
-        premult[h:, :w, :3] = premult[h - 1 : h, :w, :3]
-        premult[:, w:, :3] = premult[:, w - 1 : w, :3]
-        signed = np.pad(signed, ((0, ph - h), (0, pw - w)), mode="edge")
+    _extend_border(premult, pads)
+    signed = np.pad(signed, pads, mode="edge")
     weights = [1 / 3] * 3 if c < 3 else [0.2126, 0.7152, 0.0722]
     lum = np.einsum("ijk,k->ij", premult[..., :3], np.array(weights, np.float32))
     blurred = np.abs(signed) >= 1.0
-    t = highlight_threshold(lum, blurred)
-    mask = blurred & (lum > t)
+    t = highlight_threshold(lum[frame], blurred[frame])
+    mask = np.zeros(blurred.shape, bool)  # the border's guessed pixels are no sprites
+    mask[frame] = blurred[frame] & (lum[frame] > t)
+    ph, pw = premult.shape[:2]
     sprites = None
     if mask.any():
         ys, xs = np.nonzero(mask)
@@ -530,7 +563,7 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
             sprites)
     for o in range(levels, 0, -1):
         acc[o - 1] += _dof._upsample(acc[o], *acc[o - 1].shape[:2])
-    total = acc[0][:h, :w]
+    total = acc[0][frame]
     out_rgb = total[..., :3] / np.maximum(total[..., 3:], np.float32(1e-12))
     if c == 3:
         return out_rgb
