@@ -17,13 +17,16 @@ import numpy as np
 from . import dof as _dof
 from . import threads
 
+#: Radius (px) from which a pixel counts as blurred: sprites start there, and the 3x3
+#: minimum depth does not make such a pixel sharp.
+SHARP_RADIUS = 1.0
 #: Highlight threshold floor (linear luminance) and its ratio to the median luminance.
 HIGHLIGHT_MIN = 1.0
 HIGHLIGHT_RELATIVE = 4.0
 #: At most this share of the frame's pixels become sprites (the threshold rises).
 HIGHLIGHT_SHARE = 0.005
 #: Sprites are splatted at the coarsest octave where their radius is this many texels.
-SPRITE_TEXELS = 4.0
+SPRITE_TEXELS = 3.0
 #: Covered texels per batch of sprites (bounds the sprites' temporary arrays).
 SPRITE_CHUNK = 1 << 20
 #: Layers are blurred at the coarsest octave where their radius is this many texels.
@@ -31,6 +34,11 @@ LAYER_TEXELS = 3.0
 #: Layers are gathered in tiles of this many texels of their octave (only the tiles
 #: holding some of the layer's pixels are blurred).
 TILE_TEXELS = 16
+#: A far layer is hidden from a receiver in front of it, and sharper than
+#: OPEN_LIMIT px, but for the share of the receiver's own disc that lies over pixels
+#: behind it by more than OPEN_JUMP px of radius (:func:`_open_share`).
+OPEN_JUMP = 1.0
+OPEN_LIMIT = 6.0
 #: Growth of the layer radii beyond 2 px.
 BIN_GROWTH = 1.3
 #: Levels the weights of a kernel are rounded to in the blur (each level multiplies once).
@@ -211,6 +219,19 @@ def min_filter3(depth):
     return np.minimum(np.minimum(rows[:h], rows[1 : h + 1]), rows[2:])
 
 
+def blur_radius(depth, settings, **camera):
+    """Signed radius (:func:`addon.core.dof.signed_radius`, ``camera`` its keywords)
+    of the 3x3 minimum ``depth``, so that the anti-aliased edge pixels of a small
+    light blur with the light; except where that would make a pixel blurred by its
+    own depth (radius >= :data:`SHARP_RADIUS`) sharp: the edge of an in-focus subject
+    does not take the blurred background's pixels beside it into the subject."""
+    signed = _dof.signed_radius(min_filter3(depth), settings, **camera)
+    own = _dof.signed_radius(depth, settings, **camera)
+    pulled = (np.abs(signed) < SHARP_RADIUS) & (np.abs(own) >= SHARP_RADIUS)
+    signed[pulled] = own[pulled]
+    return signed
+
+
 def bin_radii(largest):
     """Signed layer radii: ``0, +-1, +-2`` then growing by BIN_GROWTH until ``largest``
     (px) is reached; ascending."""
@@ -264,8 +285,9 @@ def _aligned_box(rows, cols, margin, align, shape):
     return tuple(out)
 
 
-def _visible(bin_signed, bin_lo, recv_signed, near_blur):
-    """Share of a bin a receiver sees (module docstring, "Occlusion")."""
+def _visible(bin_signed, bin_lo, recv_signed, near_blur, open_share=None):
+    """Share of a bin a receiver sees (module docstring, "Occlusion"); ``open_share``
+    (receivers' :func:`_open_share`) bounds what a far bin shows a receiver in front."""
     big = abs(bin_signed)
     if big <= 0:
         return None
@@ -273,6 +295,8 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur):
     jump = np.float32(big + 0.5) - r_p
     hidden = np.clip(jump * np.float32(1.0 / big), 0.0, 1.0)
     hidden *= hidden
+    if open_share is not None and bin_signed > 0:
+        np.maximum(hidden, np.float32(1.0) - open_share, out=hidden)
     hidden[r_p >= np.float32(bin_lo)] = 0.0
     behind = np.float32(bin_signed) > recv_signed
     if bin_signed < 0:  # near bin: weakened where the receiver is behind it
@@ -347,6 +371,57 @@ def _bin_boxes(active, tile, margin, shape):
               slice(max(0, c[2] - margin), min(w, c[3] + margin)))) for c in cores]
 
 
+def _open_share(signed, u, bins, marks, aperture):
+    """Per pixel ``p`` the share of its own aperture disc (radius ``|s_p|``, the
+    bin radii's hat blend of it) that lies over pixels behind it by more than
+    :data:`OPEN_JUMP` px of radius: the share of the lens through which ``p`` can
+    see what lies behind it at all (the rays through the aperture cross ``p``'s own
+    depth within that disc; where they meet ``p``'s own surface, the far field is
+    hidden). Computed for the bins under :data:`OPEN_LIMIT` px (sharp receivers,
+    over their tiles); 1 elsewhere, where the rule of :func:`_visible` alone holds."""
+    h, w = signed.shape
+    out = np.ones((h, w), np.float32)
+    small = [i for i in range(bins.size) if abs(bins[i]) < OPEN_LIMIT]
+
+    def one(i):
+        s_b = float(bins[i])
+        big = abs(s_b)
+        if not marks[..., i].any():
+            return ()
+        margin = int(math.ceil(big)) + 2
+        got = []
+        for core, box in _bin_boxes(marks[..., i], TILE_TEXELS, margin, (h, w)):
+            wt = u[core] - np.float32(i)
+            np.abs(wt, out=wt)
+            np.subtract(np.float32(1.0), wt, out=wt)
+            np.maximum(wt, np.float32(0.0), out=wt)
+            behind = signed[box] > np.float32(s_b + OPEN_JUMP)
+            inner = tuple(slice(c.start - b.start, c.stop - b.start)
+                          for c, b in zip(core, box, strict=True))
+            if not behind.any():
+                share = np.zeros(wt.shape, np.float32)
+            elif big > 0:  # the receiver's own disc, gathered: the kernel turned
+                share = blur_with_kernel(behind[..., None].astype(np.float32), big,
+                                         aperture, flip=s_b > 0)[inner + (0,)]
+            else:
+                share = behind[inner].astype(np.float32)
+            share -= np.float32(1.0)
+            share *= wt
+            got.append((core, share))
+        return got
+
+    done = {}
+
+    def work(i):
+        done[i] = one(i)
+
+    threads.run_bands(work, small)
+    for i in small:
+        for core, share in done.pop(i):
+            out[core] += share
+    return out
+
+
 def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=None):
     """Add every bin's blurred pair into the octave accumulators ``acc`` (and the
     result of ``sprites()``, a list of ``(octave, colour)``, into their colour);
@@ -389,8 +464,8 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
                 _down(layer, o))
             if big > 0:
                 low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
-            vis = _visible(s_b, inner, recv[o][tuple(slice(sl.start >> o, sl.stop >> o)
-                                                     for sl in box)], near_blur)
+            ob = tuple(slice(sl.start >> o, sl.stop >> o) for sl in box)
+            vis = _visible(s_b, inner, recv[o][ob], near_blur, opens[o][ob])
             if vis is not None:
                 low *= vis[..., None]
             out.append((o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low))
@@ -398,6 +473,9 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
 
     for o in range(1, levels + 1):
         marks[o] = _coarser_tiles(marks[0], 1 << o)
+    opens = [_open_share(signed, u, bins, marks[0], aperture)]
+    for _ in range(levels):
+        opens.append(_down(opens[-1], 1))
     done = {}
 
     def work(i):
@@ -478,12 +556,26 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
                 hit = np.nonzero(cover)
                 where.append(at[hit])
                 adds.append(cover[hit][:, None] * e[c][hit[0]].astype(np.float32))
-        where, adds = np.concatenate(where), np.concatenate(adds)
-        target = np.empty((th * tw, 3), np.float32)
-        for ch in range(3):
-            target[:, ch] = np.bincount(where, weights=adds[:, ch], minlength=th * tw)
+        target = _sum_at(np.concatenate(where), np.concatenate(adds), th * tw)
         out.append((o, target.reshape(th, tw, 3)))
     return out
+
+
+def _sum_at(where, adds, size, block=4096):
+    """``(size, C)`` float32: the rows ``adds`` (N, C) summed at the indices ``where``
+    (N,), counted only over the blocks of ``block`` indices that some index falls in
+    (sprites cover a small part of the frame)."""
+    blocks = -(-size // block)
+    which = where // block
+    used = np.flatnonzero(np.bincount(which, minlength=blocks))
+    slot = np.zeros(blocks, np.int64)
+    slot[used] = np.arange(used.size)
+    at = slot[which] * block + where % block
+    out = np.zeros((blocks, block, adds.shape[1]), np.float32)
+    for ch in range(adds.shape[1]):
+        out[used, :, ch] = np.bincount(at, weights=adds[:, ch],
+                                       minlength=used.size * block).reshape(used.size, block)
+    return out.reshape(-1, adds.shape[1])[:size]
 
 
 def border_pads(signed, align):
@@ -521,8 +613,7 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     z = depth
     if not np.isfinite(float(depth.min())):  # NaN (a miss) is far; -Inf is at the lens
         z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
-    signed = _dof.signed_radius(min_filter3(z), settings, sensor_fit=sensor_fit, ortho=ortho,
-                                curve=curve)
+    signed = blur_radius(z, settings, sensor_fit=sensor_fit, ortho=ortho, curve=curve)
     largest = float(np.abs(signed).max())
     if not largest > 0:
         return image.copy()
@@ -541,7 +632,7 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     signed = np.pad(signed, pads, mode="edge")
     weights = [1 / 3] * 3 if c < 3 else [0.2126, 0.7152, 0.0722]
     lum = np.einsum("ijk,k->ij", premult[..., :3], np.array(weights, np.float32))
-    blurred = np.abs(signed) >= 1.0
+    blurred = np.abs(signed) >= SHARP_RADIUS
     t = highlight_threshold(lum[frame], blurred[frame])
     mask = np.zeros(blurred.shape, bool)  # the border's guessed pixels are no sprites
     mask[frame] = blurred[frame] & (lum[frame] > t)
