@@ -25,7 +25,8 @@ HIGHLIGHT_MIN = 1.0
 HIGHLIGHT_RELATIVE = 4.0
 #: At most this share of the frame's pixels become sprites (the threshold rises).
 HIGHLIGHT_SHARE = 0.005
-#: Sprites are splatted at the coarsest octave where their radius is this many texels.
+#: Sprites are splatted at the coarsest octave where their radius (along the
+#: aperture's narrower axis) is this many texels.
 SPRITE_TEXELS = 3.0
 #: Covered texels per batch of sprites (bounds the sprites' temporary arrays).
 SPRITE_CHUNK = 1 << 20
@@ -371,6 +372,15 @@ def _bin_boxes(active, tile, margin, shape):
               slice(max(0, c[2] - margin), min(w, c[3] + margin)))) for c in cores]
 
 
+def _hat(u, i):
+    """Bin ``i``'s hat weight ``max(0, 1 - |u - i|)`` of the bin positions ``u`` (new
+    array)."""
+    wt = u - np.float32(i)
+    np.abs(wt, out=wt)
+    np.subtract(np.float32(1.0), wt, out=wt)
+    return np.maximum(wt, np.float32(0.0), out=wt)
+
+
 def _open_share(signed, u, bins, marks, aperture):
     """Per pixel ``p`` the share of its own aperture disc (radius ``|s_p|``, the
     bin radii's hat blend of it) that lies over pixels behind it by more than
@@ -391,10 +401,7 @@ def _open_share(signed, u, bins, marks, aperture):
         margin = int(math.ceil(big)) + 2
         got = []
         for core, box in _bin_boxes(marks[..., i], TILE_TEXELS, margin, (h, w)):
-            wt = u[core] - np.float32(i)
-            np.abs(wt, out=wt)
-            np.subtract(np.float32(1.0), wt, out=wt)
-            np.maximum(wt, np.float32(0.0), out=wt)
+            wt = _hat(u[core], i)
             behind = signed[box] > np.float32(s_b + OPEN_JUMP)
             inner = tuple(slice(c.start - b.start, c.stop - b.start)
                           for c, b in zip(core, box, strict=True))
@@ -452,10 +459,7 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
         for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
             # Only the core's pixels are sources (the margins belong to other boxes):
             # the core's layer is made and area-scaled, the margins are zeros.
-            wt = u[core] - np.float32(i)
-            np.abs(wt, out=wt)
-            np.subtract(np.float32(1.0), wt, out=wt)
-            np.maximum(wt, np.float32(0.0), out=wt)
+            wt = _hat(u[core], i)
             layer = premult[core] * wt[..., None]  # premult's 4th channel is 1: the weight
             low = np.zeros(((box[0].stop - box[0].start) >> o,
                             (box[1].stop - box[1].start) >> o, 4), np.float32)
@@ -500,7 +504,11 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
     h, w = signed.shape
     r = np.abs(signed)
     out = []
-    octs = np.minimum(np.floor(np.log2(np.maximum(r[ys, xs], 1e-6) / SPRITE_TEXELS)), levels)
+    # The octave from the aperture's narrower axis (an anamorphic sprite stays as
+    # many texels across its width).
+    narrow = np.float32(min(1.0, 1.0 / aperture[2]))
+    octs = np.minimum(np.floor(np.log2(np.maximum(r[ys, xs] * narrow, 1e-6) / SPRITE_TEXELS)),
+                      levels)
     octs = np.maximum(octs, 0).astype(np.int64)
     for o in np.unique(octs):
         o = int(o)

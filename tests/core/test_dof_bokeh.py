@@ -21,6 +21,10 @@ AREA_RTOL = 0.02
 REFERENCE_PSNR_DB = 32.5
 #: A lone highlight keeps its energy to 1% (the layers' normalisation, sprite splats).
 ENERGY_RTOL = 0.01
+#: A frame varying along y only: every column within float32 rounding of the middle's.
+BORDER_ATOL = 1e-5
+#: Inside a blurred near object, the far background shows by less than this.
+HIDDEN_ATOL = 1e-4
 
 CAMERA = dict(focal_length=50.0, sensor_width=36.0, f_stop=1.0, focus_distance=5.0)
 #: A lens that gives the lone light at 50 m a 6 px radius on a 192 px wide frame.
@@ -99,6 +103,62 @@ def test_a_lone_far_highlight_becomes_a_disc_of_its_radius_with_its_energy():
     cy, cx = 48, 96
     ring = out[cy, cx + int(0.6 * want_r), 0] / out[cy, cx, 0]
     assert ring > 0.8
+
+
+def test_a_frame_that_varies_along_y_only_blurs_the_same_in_every_column():
+    # Past the frame the lens sees what continues there: the border is extended, so
+    # the border columns blur like the middle one (renormalising over the part of the
+    # disc inside the frame would weigh the rows of a border pixel by half-disc chords).
+    h, w = 64, 96
+    rows = (0.2 + 0.6 * (np.arange(h) // 6 % 2)).astype(np.float32)
+    image = np.repeat(np.repeat(rows[:, None, None], w, axis=1), 3, axis=2)
+    depth = np.full((h, w), 1e10, np.float32)
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", **WIDE_OPEN)
+    assert out[:, w // 2].std() > 0.05  # blurred, not flattened
+    np.testing.assert_allclose(out, np.repeat(out[:, w // 2 : w // 2 + 1], w, axis=1),
+                               atol=BORDER_ATOL)
+
+
+def test_a_blurred_near_object_hides_the_far_field_behind_it():
+    # A near square (radius about -4 px) over a far background (about +11 px): a ray
+    # through the lens from a pixel deeper inside the square than its own radius meets
+    # the square, so none of the background shows there.
+    h, w = 96, 160
+    settings = dict(CAMERA, f_stop=0.25, focus_distance=2.0, max_blur=0.25)
+    image = np.full((h, w, 3), 0.8, np.float32)
+    depth = np.full((h, w), 1e10, np.float32)
+    image[28:68, 50:110] = 0.1
+    depth[28:68, 50:110] = 1.5
+    r = dof.signed_radius(depth, dof.EFFECT.settings(settings))
+    assert r[48, 80] == pytest.approx(-3.7, abs=0.1) and r[0, 0] == pytest.approx(11.1, abs=0.1)
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", near_blur=1.0, **settings)
+    inner = out[34:62, 56:104]  # 6 px and more inside the square
+    np.testing.assert_allclose(inner, 0.1, atol=HIDDEN_ATOL)
+
+
+def test_the_edge_of_an_in_focus_subject_keeps_the_backgrounds_blur():
+    settings = dof.EFFECT.settings(dict(CAMERA, f_stop=0.1, max_blur=0.25))
+    depth = np.full((20, 60), 40.0, np.float32)
+    depth[5:15, 10:20] = 5.0  # at the focus distance: sharp
+    depth[2, 2] = 10.0  # a small far light on the farther background
+    r = dof_bokeh.blur_radius(depth, settings)
+    far = float(dof.signed_radius(depth, settings)[0, 0])
+    assert far > 1.0 and r[10, 15] == 0.0
+    assert r[10, 9] == pytest.approx(far)  # beside the subject: the background's blur
+    assert r[1:4, 1:4] == pytest.approx(np.full((3, 3), r[2, 2]))  # the light's ring
+
+
+def test_layer_tiles_make_disjoint_boxes_over_every_marked_tile():
+    rng = np.random.default_rng(3)
+    marks = rng.random((9, 13)) < 0.3
+    marks[4] = False
+    covered = np.zeros((9 * 16, 13 * 16 - 5), int)
+    for core, box in dof_bokeh._bin_boxes(marks, 16, 7, covered.shape):
+        covered[core] += 1
+        assert all(b.start <= c.start and c.stop <= b.stop for c, b in zip(core, box, strict=True))
+    assert covered.max() == 1
+    want = np.kron(marks, np.ones((16, 16), int))[:, : covered.shape[1]]
+    assert (covered[want > 0] == 1).all()
 
 
 def test_bokeh_quality_is_close_to_the_exact_reference():
