@@ -4,33 +4,10 @@ Built with ``api.ensure_node_group("RTFX Z Defocus", quality="bokeh", ...)``. Th
 structure (the variant): the largest radius built (``blur_px``, from Max Blur and the
 render width), which sets the bins (the core's :func:`~addon.core.dof_bokeh.bin_radii`)
 and the octave each is blurred at; the near field's occlusion input (``near``); and
-the aperture's anamorphic ratio (``ratio``).
-
-Per pixel, at full size: the signed radius from the 3x3 minimum depth (the 3x3
-maximum of 1 / z, which the frame border cannot lower on any version), and per bin
-its hat weight. Per bin: the premultiplied pair ``(colour * w, w)`` (weight in
-alpha) halved to the bin's octave (exact 2x2 box averages, as the core's area
-scaling), blurred there by the Blur node's circular filter (Flat, not separable:
-a disc, or an ellipse 1 / ratio as wide for an anamorphic lens) of the radius
-``sqrt(R**2 - (4**o - 1)) / 2**o`` texels, and weakened by the core's occlusion
-rule from the octave's mean signed radius. The octave sums are carried coarse to
-fine (bilinear x2) and the result is ``colour / weight``.
-
-Where it differs from the core (measured in tests/blender/test_dof_bokeh_group.py):
-
-- No highlight sprites. Bright pixels stay in their layers, so a small light
-  becomes the hat blend of its two neighbouring bins' discs (a rim ramp over the
-  1.3x step between bins) instead of one exact disc of its own radius. (The split
-  into highlight and layer is linear; it only pays where the highlight is drawn
-  at its exact radius, which nodes cannot do per pixel.)
-- The Blur node's disc holds the texels with ``x**2 + y**2 <= S**2`` (hard edged,
-  the same on 4.5 and 5.x); the core's kernel is anti-aliased. Each bin takes the
-  disc size whose variance is nearest the core kernel's (:func:`disc_size`).
-- Polygon apertures (blades) are refused: the Blur node draws circles and
-  ellipses only, and Blender's Bokeh Blur node, which takes a polygon image, costs
-  more than Defocus on 4.5 (measured: 5.9 s for a 5 px kernel at 640x360).
-- Octave sizes are rounded to even (:mod:`common`), where the core pads the
-  frame to a multiple of the coarsest octave.
+the aperture's anamorphic ratio (``ratio``). Each bin is halved to its octave and
+blurred by the Blur node's circular filter (:func:`disc_size`). The steps, and where
+the group differs from the core (no highlight sprites, hard-edged discs, no polygon
+apertures, even octave sizes): ``docs/effects/dof.md``, "In Blender".
 """
 
 import functools
