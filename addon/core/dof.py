@@ -189,19 +189,45 @@ def signed_coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO",
     metres, image size in pixels). Thin lens as Cycles renders it: ``c = A f (1/zf - 1/z)``,
     ``A = f / N``; orthographic cameras give 0.
     """
-    a, b, f = coc_coefficients(
+    return _signed_coc(depth, coc_coefficients(
         focal_length_mm=focal_length_mm, sensor_width_mm=sensor_width_mm,
         sensor_fit=sensor_fit, image_width=image_width, image_height=image_height,
-        f_stop=f_stop, focus_distance_m=focus_distance_m, ortho=ortho)
-    inv = np.array(depth, dtype=np.float32)  # a copy: the input is never touched
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        inv *= np.float32(1000.0)  # mm
-        np.maximum(inv, np.float32(f), out=inv)  # NaN stays NaN
-        np.divide(np.float32(1.0), inv, out=inv)
-    inv[np.isnan(inv)] = 0.0  # NaN depth: background
-    inv *= np.float32(b)
-    inv += np.float32(a)
-    return inv
+        f_stop=f_stop, focus_distance_m=focus_distance_m, ortho=ortho))
+
+
+#: Bytes of depth per band of :func:`signed_coc_px` (a band's steps run in cache).
+COC_BAND_BYTES = 256 * 1024
+
+
+def _signed_coc(depth, coefficients, limit=None):
+    """:func:`signed_coc_px` from ``coc_coefficients``' ``(a, b, f)``, band by band of
+    rows into a new array (the input is never touched); with ``limit``, halved (a
+    radius) and clamped to ``[-limit, limit]`` in the same bands."""
+    a, b, f = coefficients
+    depth = np.asarray(depth)
+    out = np.empty(depth.shape, np.float32)
+
+    def work(r0):
+        inv = out[r0 : r0 + rows]
+        inv[...] = depth[r0 : r0 + rows]
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            inv *= np.float32(1000.0)  # mm
+            np.clip(inv, np.float32(f), np.float32(np.inf), out=inv)  # max(z, f); NaN stays NaN
+            np.divide(np.float32(1.0), inv, out=inv)
+        inv[np.isnan(inv)] = 0.0  # NaN depth: background
+        inv *= np.float32(b)
+        inv += np.float32(a)
+        if limit is not None:
+            inv *= np.float32(0.5)
+            np.clip(inv, -limit, limit, out=inv)
+
+    if depth.ndim == 0:
+        out, depth, rows = out.reshape(1), depth.reshape(1), 1
+        work(0)
+        return out.reshape(())
+    rows = max(1, COC_BAND_BYTES // max(1, depth[0].size * 4))
+    run_bands(work, range(0, depth.shape[0], rows))
+    return out
 
 
 def coc_px(depth, *, focal_length_mm, sensor_width_mm, sensor_fit="AUTO", image_width,
@@ -359,25 +385,23 @@ HALVE_BAND = 16
 
 def _downsample(arr, height, width):
     """Area downsample; the exact halving of even sizes takes a faster path: band by
-    band of rows, the even and odd columns are first gathered as whole pixels into
-    contiguous arrays, then ``((a00 + a10) + a01) + a11) / 4`` runs on whole rows."""
+    band of rows, the pairs of rows are summed on whole rows, the even and odd columns
+    of the sums gathered as whole pixels into contiguous arrays and summed:
+    ``((a00 + a10) + (a01 + a11)) / 4`` (within 1 ulp of the general path's sum)."""
     h, w = arr.shape[:2]
     if (h, w) != (2 * height, 2 * width):
         return area_downsample(arr, height, width)
     arr = np.ascontiguousarray(arr)
     out = np.empty((height, width) + arr.shape[2:], np.float32)
-    pixels = _pixels(arr)
 
     def work(r0):
         r1 = min(height, r0 + HALVE_BAND)
-        rows = pixels[2 * r0 : 2 * r1]
-        even = np.ascontiguousarray(rows[:, 0::2]).view(np.float32).reshape(
-            (2 * (r1 - r0), width) + arr.shape[2:])
-        odd = np.ascontiguousarray(rows[:, 1::2]).view(np.float32).reshape(even.shape)
+        rows = arr[2 * r0 : 2 * r1]
+        pixels = _pixels(np.add(rows[0::2], rows[1::2]))
+        even = np.ascontiguousarray(pixels[:, 0::2]).view(np.float32)
+        odd = np.ascontiguousarray(pixels[:, 1::2]).view(np.float32)
         band = out[r0:r1]
-        np.add(even[0::2], even[1::2], out=band)
-        band += odd[0::2]
-        band += odd[1::2]
+        np.add(even.reshape(band.shape), odd.reshape(band.shape), out=band)
         band *= np.float32(0.25)
 
     run_bands(work, range(0, height, HALVE_BAND))
@@ -390,7 +414,10 @@ def _pixels(arr):
     numpy's loops over an inner axis of C."""
     if arr.ndim == 2:
         return arr
-    return arr.view(np.dtype((np.void, arr.itemsize * arr.shape[2])))[..., 0]
+    size = arr.itemsize * arr.shape[2]
+    # 16 bytes (RGBA) as complex128, whose strided copies numpy runs faster than a
+    # void type's; the bytes are moved, never computed on.
+    return arr.view(np.complex128 if size == 16 else np.dtype((np.void, size)))[..., 0]
 
 
 def _double_axis(arr, axis):
@@ -798,13 +825,23 @@ def debug_tint(out, signed_radius, limit):
 # Entry point
 
 
+#: Bytes of image per band of the finiteness check (both reductions of a band in cache).
+CHECK_BAND_BYTES = 256 * 1024
+
+
 def _finite_image(image):
     """``image`` itself when it is already finite and within the sanitising ceiling
-    (two reductions, no copy; NaN fails both comparisons), else a sanitised copy."""
+    (a minimum and a maximum band by band, no copy; NaN fails both comparisons), else a
+    sanitised copy."""
     arr = check_image(image)
-    if arr.size and -CEILING <= float(arr.min()) and float(arr.max()) <= CEILING:
-        return arr
-    return sanitize(arr)
+    if not arr.size:
+        return sanitize(arr)
+    rows = max(1, CHECK_BAND_BYTES // (arr[0].size * 4))
+    for r0 in range(0, arr.shape[0], rows):
+        band = arr[r0 : r0 + rows]
+        if not (-CEILING <= float(band.min()) and float(band.max()) <= CEILING):
+            return sanitize(arr)
+    return arr
 
 
 def _depth_pass(passes, shape):
@@ -857,10 +894,9 @@ def signed_radius(depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None
     if curve is not None:
         return curve_amount(depth, curve) * limit
     camera = _camera(settings, h, w, sensor_fit, ortho)
-    if _table_kind(settings) and not ortho:
-        c = _table_coc(depth, settings, camera)
-    else:
-        c = signed_coc_px(depth, **camera)
+    if not _table_kind(settings) or ortho:
+        return _signed_coc(depth, coc_coefficients(**camera), limit)
+    c = _table_coc(depth, settings, camera)
     c *= np.float32(0.5)
     return np.clip(c, -limit, limit, out=c)
 
