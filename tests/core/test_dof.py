@@ -476,3 +476,23 @@ def test_blur_lookup_is_a_set_option_and_a_preset_setting(tmp_path):
     path = presets.export_chain(str(tmp_path / "look.json"), chain, name="look")
     back = presets.import_chain(path)
     assert back[0][1]["blur_lookup"] == "table_w" and back[0][1]["table_far"] == 300.0
+
+
+def test_banded_coc_and_halving_do_not_depend_on_the_band(monkeypatch):
+    rng = np.random.default_rng(21)
+    depth = rng.uniform(0.01, 40.0, (17, 23)).astype(np.float32)
+    depth[3, 4], depth[5, 6], depth[7, 8] = np.nan, -np.inf, 1e10
+    image = rng.uniform(0.0, 9.0, (18, 24, 4)).astype(np.float32)
+    camera = dict(focal_length_mm=50.0, sensor_width_mm=36.0, image_width=23,
+                  image_height=17, f_stop=1.4, focus_distance_m=3.0)
+    results = []
+    for coc_band, halve_band in ((1, 1), (1 << 30, 1 << 20)):
+        monkeypatch.setattr(dof, "COC_BAND_BYTES", coc_band)
+        monkeypatch.setattr(dof, "HALVE_BAND", halve_band)
+        results.append((dof.signed_coc_px(depth, **camera), dof._downsample(image, 9, 12)))
+    for a, b in zip(*results, strict=True):
+        assert np.array_equal(a, b)
+    coc, half = results[0]
+    assert coc[3, 4] == pytest.approx(dof.signed_coc_px(1e10, **camera))  # NaN: background
+    # Rows summed first: within 1 ulp of the box average's own order of sums.
+    np.testing.assert_allclose(half, area_downsample(image, 9, 12), rtol=2.5e-7, atol=0)
