@@ -11,9 +11,12 @@ unset or empty, every core (``os.cpu_count()``). 1 runs the bands in order on th
 calling thread.
 """
 
+import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
 
 ENV = "RTFX_THREADS"
 
@@ -45,6 +48,22 @@ def _executor(count):
             _pool = ThreadPoolExecutor(max_workers=count, thread_name_prefix="rtfx")
             _pool_size = count
         return _pool
+
+
+_local = threading.local()
+
+
+def scratch(name, shape, dtype=np.float32):
+    """A temporary array of ``shape`` for a band's work, owned by the calling thread
+    and reused by its later calls with the same ``name`` (so it stays in that core's
+    cache instead of being allocated and faulted in for every band). Its contents are
+    whatever the last use left; it is valid until the thread asks for ``name`` again."""
+    size = math.prod(shape)
+    buffers = _local.__dict__.setdefault("buffers", {})
+    buf = buffers.get((name, np.dtype(dtype)))
+    if buf is None or buf.size < size:
+        buf = buffers[(name, np.dtype(dtype))] = np.empty(size, dtype)
+    return buf[:size].reshape(shape)
 
 
 def run_bands(work, starts):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from .image import CEILING, area_downsample, check_image, sanitize
-from .threads import run_bands
+from .threads import run_bands, scratch
 
 EDGES = ("wrap", "clamp")
 
@@ -221,7 +221,7 @@ class Water:
         # flushes its new heights and the rows of the old ones that no other band
         # reads; the two rows at each band's ends are flushed once every band is done.
         # Bands write only their own rows and read only h: they run on the thread pool,
-        # each with its own temporaries, and give the same result for any count.
+        # each thread with its own temporaries, and give the same result for any count.
         h2, p2 = self._h, self._p
         height, width = h2.shape
         scale = self._scale()
@@ -233,7 +233,7 @@ class Water:
         def work(r0):
             r1 = min(height, r0 + rows)
             n = r1 - r0
-            hb, tb = h2[r0:r1], np.empty((n, width), np.float32)
+            hb, tb = h2[r0:r1], scratch("water sum", (n, width))
             h, t = hb.reshape(-1), tb.reshape(-1)
             np.multiply(h, scale, out=t)
             np.add(t[1:-1], h[:-2], out=t[1:-1])
@@ -255,7 +255,7 @@ class Water:
                 np.multiply(pb, d32, out=pb)
             np.subtract(tb, pb, out=pb)
             if flush:
-                keep = np.empty((n, width), np.bool_)
+                keep = scratch("water keep", (n, width), np.bool_)
                 _flush(pb, tb, keep)
                 _flush(hb[1:-1], tb[1:-1], keep[1:-1])
 
