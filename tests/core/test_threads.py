@@ -63,3 +63,17 @@ def test_a_failing_band_raises_in_the_caller(monkeypatch):
 
     with pytest.raises(ArithmeticError, match="band 3"):
         threads.run_bands(work, range(6))
+
+
+def test_scratch_is_reused_per_thread_and_name(monkeypatch):
+    a = threads.scratch("test a", (4, 5))
+    assert a.shape == (4, 5) and a.dtype == np.float32
+    assert np.shares_memory(threads.scratch("test a", (2, 3)), a)  # smaller: same memory
+    assert not np.shares_memory(threads.scratch("test b", (4, 5)), a)
+    assert threads.scratch("test a", (4, 5), np.bool_).dtype == np.bool_
+    assert threads.scratch("test a", (40, 50)).shape == (40, 50)  # grows when needed
+    mine = threads.scratch("test a", (40, 50))
+    monkeypatch.setenv(threads.ENV, "2")
+    seen = []
+    threads.run_bands(lambda start: seen.append(threads.scratch("test a", (40, 50))), range(2))
+    assert all(not np.shares_memory(s, mine) for s in seen)
