@@ -18,6 +18,8 @@ from .image import (
     CEILING,
     LUMA,
     area_downsample,
+    area_taps,
+    bilinear_taps,
     bilinear_upsample,
     buffer_size,
     check_image,
@@ -490,37 +492,76 @@ def _gain(lum, a, s, own):
 
 
 def _excess(lum):
-    a = np.maximum(lum, np.float32(hdr_alpha.EPS))
+    # max(1 - 1/max(lum, EPS), 0). numpy's maximum against a scalar runs a loop
+    # about 3x slower than against an array, so the bounds are arrays.
+    eps, zero = _constant(lum.shape, hdr_alpha.EPS), _constant(lum.shape, 0.0)
+    a = np.maximum(lum, eps)
     np.divide(np.float32(1.0), a, out=a)
     np.subtract(np.float32(1.0), a, out=a)
-    return np.maximum(a, 0.0, out=a)
+    return np.maximum(a, zero, out=a)
 
 
-def _shrink(arr, n_out, axis):
-    # Area average along one axis; whole factors as a sum of strided slices (much
-    # faster than a mean over a short middle axis), other ratios exactly by
-    # area_downsample.
+_constants = {}
+
+
+def _constant(shape, value):
+    """A read-only float32 array of ``shape`` filled with ``value`` (kept)."""
+    key = (shape, value)
+    arr = _constants.get(key)
+    if arr is None:
+        if len(_constants) > 64:
+            _constants.clear()
+        arr = np.full(shape, value, np.float32)
+        arr.flags.writeable = False
+        _constants[key] = arr
+    return arr
+
+
+def _shrink(arr, n_out, axis, out=None):
+    """Area average of ``arr`` along ``axis`` to ``n_out`` texels. A whole factor f
+    is a sum of f strided slices times 1/f; any other ratio the sum of the few
+    weighted texels each output overlaps (:func:`~addon.core.image.area_taps`: about 1 + n_in /
+    n_out gathers), instead of a dense matrix product over the whole axis."""
     n_in = arr.shape[axis]
-    if n_in % n_out:
-        size = [arr.shape[0], arr.shape[1]]
-        size[axis] = n_out
-        return area_downsample(arr, *size)
-    f = n_in // n_out
-    if f == 1:
-        return arr
-    view = arr.reshape(arr.shape[:axis] + (n_out, f) + arr.shape[axis + 1 :])
-    lead = (slice(None),) * (axis + 1)
-    out = view[lead + (0,)] + view[lead + (1,)]
-    for j in range(2, f):
-        out += view[lead + (j,)]
-    out *= np.float32(1.0 / f)
+    lead = (slice(None),) * axis
+    if n_in % n_out == 0:
+        f = n_in // n_out
+        if f == 1:
+            if out is None:
+                return arr
+            out[...] = arr
+            return out
+        out = np.add(arr[lead + (slice(0, None, f),)], arr[lead + (slice(1, None, f),)], out=out)
+        for j in range(2, f):
+            out += arr[lead + (slice(j, None, f),)]
+        out *= np.float32(1.0 / f)
+        return out
+    start, weights = area_taps(n_in, n_out)
+    shape = [1] * arr.ndim
+    shape[axis] = n_out
+    size = list(arr.shape)
+    size[axis] = n_out
+    if out is None:
+        out = np.empty(size, np.float32)
+    term = np.empty(size, np.float32)
+    for k, weight in enumerate(weights):
+        np.take(arr, start + k, axis=axis, out=term, mode="clip")
+        term *= weight.reshape(shape)
+        if k == 0:
+            out[...] = term
+        else:
+            out += term
     return out
 
 
 def _bright_buffer(arr, weight, s, h0, w0):
     """The bright pass, computed band by band at full resolution and area-averaged
     to the ``(3, h0, w0)`` glare buffer. Negative channels are clamped to 0 in the
-    small buffer (the exact pass clamps them per pixel)."""
+    small buffer (the exact pass clamps them per pixel).
+
+    Each band's R, G and B are first copied into contiguous planes (one strided
+    read, in cache): luminance, gain, weighting and the horizontal shrink then run
+    on whole contiguous rows, and alpha is never touched."""
     height, width = arr.shape[:2]
     if weight is not None:
         weight = check_image(weight, "glare_weight", channels=(1,), allow_2d=True)
@@ -530,36 +571,40 @@ def _bright_buffer(arr, weight, s, h0, w0):
                 f"glare_weight: expected shape {(height, width)} to match the image, "
                 f"got {weight.shape}"
             )
-    luma = LUMA if arr.shape[2] == 3 else np.append(LUMA, np.float32(0.0))
-    # Every channel is weighted and summed (alpha too, then dropped): a contiguous
-    # einsum is much faster than one over the strided RGB of an RGBA band.
-    rows = np.empty((height, w0, arr.shape[2]), np.float32)
+    rows = np.empty((3, height, w0), np.float32)
+    # A whole factor f of the width: the planes are laid out (f, 3, rows, w0), so
+    # that pixel p of each run of f is one contiguous block and the horizontal
+    # shrink adds f whole blocks (in the order p = 0 .. f - 1).
+    f = width // w0 if width % w0 == 0 else 1
 
     def work(r0):
         band = arr[r0 : r0 + BAND]
-        lum = band @ luma
-        a = _excess(lum) if weight is None else weight[r0 : r0 + BAND]
-        gain = _gain(lum, a, s, own=weight is None)
-        if width % w0 == 0:
-            # Whole factor f: weight and sum each run of f pixels in one einsum.
-            f = width // w0
-            n = band.shape[0]
-            pixels = band.reshape(n, w0, f, arr.shape[2])
-            np.einsum("rwpc,rwp->rwc", pixels, gain.reshape(n, w0, f), out=rows[r0 : r0 + n])
-            rows[r0 : r0 + n] *= np.float32(1.0 / f)
+        n = band.shape[0]
+        pixels = band.reshape(n, width // f, f, band.shape[2]).transpose(2, 3, 0, 1)
+        planes = np.empty((f, 3, n, width // f), np.float32)
+        np.copyto(planes, pixels[:, :3])
+        lum = planes[:, 0] * LUMA[0]
+        lum += planes[:, 1] * LUMA[1]
+        lum += planes[:, 2] * LUMA[2]
+        if weight is None:
+            a = _excess(lum)
         else:
-            b = band * gain[..., None]
-            rows[r0 : r0 + BAND] = _shrink(b, w0, 1)
+            a = weight[r0 : r0 + n].reshape(n, width // f, f).transpose(2, 0, 1)
+        planes *= _gain(lum, a, s, own=weight is None)[:, None]
+        if f > 1:
+            _shrink(planes, 1, 0, out=rows[None, :, r0 : r0 + n])
+        else:
+            _shrink(planes[0], w0, 2, out=rows[:, r0 : r0 + n])
 
     run_bands(work, range(0, height, BAND))
-    small = _shrink(rows[..., :3], h0, 0)
-    np.clip(small, 0.0, CEILING, out=small)
-    return _chw(small)
+    small = _shrink(rows, h0, 1)
+    return np.clip(small, 0.0, CEILING, out=small)
 
 
-#: Output rows per step of the full-resolution upsample: a band and its temporary
-#: stay in a 1 MiB L2 cache at 3840 wide RGBA.
-UP_BAND = 16
+#: Output rows per step of the full-resolution upsample (about: a step takes whole
+#: runs of rows that read the same buffer row): a step's rows and the few widened
+#: buffer rows it reads stay in cache.
+UP_BAND = 32
 
 
 def _upsample(small, height, width, base=None, scale=1.0, out=None):
@@ -568,37 +613,63 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     new ``(H, W, 3)`` array when None; C = 3 or 4, then alpha is ``base``'s own).
     This and the bright pass are the only full-resolution work of the glare.
 
-    The buffer is first widened to full width at its own height, with as many
-    channels as ``out`` (a zero alpha), so every full-resolution operation runs on
-    whole contiguous rows, never on the strided RGB of an RGBA frame; per band of
-    rows, ``out = (a[i0] + base) + frac * (a[i0 + 1] - a[i0])`` with gathered
-    rows, in that order for every channel."""
+    The output rows come in runs that read the same two buffer rows i0, i0 + 1
+    (four rows per buffer row at a quarter-size buffer). A band of runs widens the
+    few buffer rows it reads to full width (with as many channels as ``out``, a
+    zero alpha), so every full-resolution operation runs on whole contiguous rows,
+    never on the strided RGB of an RGBA frame, and nothing of frame size is
+    allocated; then each run is ``out = (a[i0] + base) + frac * (a[i0 + 1] -
+    a[i0])`` with ``a[i0]`` broadcast over the run's rows, in that order for every
+    channel: the sums of :func:`bilinear_upsample` (width first), bit for bit."""
     if out is None:
         out = np.empty((height, width, 3), np.float32)
     channels = out.shape[2]
     small = _hwc(small) * np.float32(scale)
     if channels > 3:
         small = np.concatenate([small, np.zeros(small.shape[:2] + (channels - 3,), np.float32)], 2)
-    a = bilinear_upsample(small, small.shape[0], width)
-    h = a.shape[0]
-    diff = np.zeros_like(a)
-    np.subtract(a[1:], a[:-1], out=diff[:-1])
-    pos = np.clip((np.arange(height) + 0.5) * (h / height) - 0.5, 0.0, h - 1)
-    i0 = np.floor(pos).astype(np.intp)
-    frac = (pos - i0).astype(np.float32)[:, None, None]
+    h, w = small.shape[:2]
+    i0, _, frac = bilinear_taps(h, height)
+    frac = frac.astype(np.float32)[:, None, None]
+    if w != width:
+        c0, c1, fx = bilinear_taps(w, width)
+        # The column weights as a whole (W, C) array: a weight broadcast over an
+        # inner axis of 3 or 4 runs numpy's slowest loops.
+        fx = np.repeat(fx.astype(np.float32), channels).reshape(width, channels)
+    starts = np.flatnonzero(np.r_[True, i0[1:] != i0[:-1]])
+    ends = np.r_[starts[1:], height]
+    per_band = max(1, round(UP_BAND * len(starts) / height))
 
-    def work(r0):
-        idx = i0[r0 : r0 + UP_BAND]
-        band = out[r0 : r0 + UP_BAND]
-        if base is None:
-            band[...] = a[idx]
-        else:
-            np.add(a[idx], base[r0 : r0 + UP_BAND], out=band)
-        step = diff[idx]
-        step *= frac[r0 : r0 + UP_BAND]
-        band += step
+    def widened(lo, hi):
+        rows = small[lo:hi]
+        if w == width:
+            return rows
+        left = np.take(rows, c0, axis=1)
+        step = np.take(rows, c1, axis=1)
+        step -= left
+        step *= fx
+        step += left
+        return step
 
-    run_bands(work, range(0, height, UP_BAND))
+    def work(j0):
+        runs = range(j0, min(len(starts), j0 + per_band))
+        lo = int(i0[starts[runs[0]]])
+        a = widened(lo, min(int(i0[starts[runs[-1]]]) + 2, h))
+        diff = np.empty_like(a)
+        np.subtract(a[1:], a[:-1], out=diff[:-1])
+        diff[-1] = 0.0  # used only for the last buffer row: no step beyond it
+        step = np.empty((int((ends[runs] - starts[runs]).max()),) + a.shape[1:], np.float32)
+        for j in runs:
+            r0, r1 = int(starts[j]), int(ends[j])
+            i = int(i0[r0]) - lo
+            band = out[r0:r1]
+            if base is None:
+                band[...] = a[i]
+            else:
+                np.add(a[i], base[r0:r1], out=band)
+            st = np.multiply(diff[i], frac[r0:r1], out=step[: r1 - r0])
+            band += st
+
+    run_bands(work, range(0, len(starts), per_band))
     return out
 
 

@@ -77,6 +77,22 @@ def _area_matrix(n_in, n_out):
     return (overlap / (hi - lo)).astype(np.float32)
 
 
+def area_taps(n_in, n_out):
+    """The exact box resample of an axis of ``n_in`` texels to ``n_out`` as a few
+    taps per output: ``(start, weights)`` with output i equal to
+    ``sum_k weights[k, i] * x[start[i] + k]`` (the weights of
+    :func:`area_downsample`, overlap over interval, float32 ``(K, n_out)``, K the
+    most texels one output overlaps); a tap past the end has weight 0 (clamp its
+    index)."""
+    m = _area_matrix(n_in, n_out)
+    nonzero = m > 0
+    start = np.argmax(nonzero, axis=1)
+    cols = start[:, None] + np.arange(int(nonzero.sum(axis=1).max()))[None, :]
+    weights = np.take_along_axis(m, np.minimum(cols, n_in - 1), axis=1)
+    weights[cols >= n_in] = 0.0
+    return start, np.ascontiguousarray(weights.T)
+
+
 def _area_axis(arr, n_out, axis):
     n_in = arr.shape[axis]
     if n_out == n_in:

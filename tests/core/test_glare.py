@@ -358,6 +358,34 @@ def test_composite_is_image_plus_strength_times_glare(scene540):
     np.testing.assert_allclose(applied, comp, atol=1e-5)
 
 
+@pytest.mark.parametrize(
+    "small, size",
+    [((270, 480), (1080, 1920)), ((18, 22), (70, 90)), ((1, 1), (5, 7)), ((3, 2), (3, 2)),
+     ((7, 9), (1000, 33)), ((40, 5), (41, 5))],
+)
+@pytest.mark.parametrize("channels", [3, 4])
+def test_upsample_is_the_bilinear_upsample_bit_for_bit(small, size, channels, monkeypatch):
+    # The fused full-resolution upsample (runs of rows reading the same buffer
+    # rows, widened band by band) does the sums of bilinear_upsample, width first,
+    # and the composite adds the frame before the vertical step, for any band.
+    monkeypatch.setattr(gl, "UP_BAND", 3)
+    rng = np.random.default_rng(8)
+    buf = rng.random((3,) + small, dtype=np.float32) * 10
+    base = rng.random(size + (channels,), dtype=np.float32)
+    scaled = gl._hwc(buf) * np.float32(0.7)
+    up = im.bilinear_upsample(scaled, *size)
+    np.testing.assert_array_equal(gl._upsample(buf, *size, scale=0.7), up)
+    comp = gl._upsample(buf, *size, base=base, scale=0.7, out=np.empty_like(base))
+    np.testing.assert_allclose(comp[..., :3], base[..., :3] + up, rtol=1e-6)
+    if channels == 4:
+        np.testing.assert_array_equal(comp[..., 3], base[..., 3])
+    # The order of the sums: (a[i0] + base) + frac * (a[i0 + 1] - a[i0]).
+    wide = im.bilinear_upsample(scaled, small[0], size[1])
+    i0, i1, frac = im.bilinear_taps(small[0], size[0])
+    step = (wide[i1] - wide[i0]) * frac.astype(np.float32)[:, None, None]
+    np.testing.assert_array_equal(comp[..., :3], (wide[i0] + base[..., :3]) + step)
+
+
 def test_strength_zero_and_dim_images_change_nothing(scene540):
     np.testing.assert_array_equal(gl.apply(scene540, {}, strength=0.0), scene540)
     dim = np.clip(scene540, 0, 1)

@@ -103,6 +103,19 @@ def test_area_downsample_fractional_ratio_weights_overlap():
     np.testing.assert_allclose(out[0, :, 0], [(0 + 1.5) / 1.5, (1.5 + 6) / 1.5], rtol=1e-6)
 
 
+@pytest.mark.parametrize("n_in, n_out", [(1920, 360), (1080, 202), (7, 3), (5, 5), (3, 1), (90, 22)])
+def test_area_taps_are_the_area_downsample_weights(n_in, n_out):
+    start, weights = im.area_taps(n_in, n_out)
+    assert weights.dtype == np.float32 and weights.shape[1] == n_out
+    # Every output's weights sum to 1 and no tap reaches past the axis with weight.
+    np.testing.assert_allclose(weights.sum(axis=0), 1.0, rtol=1e-6)
+    cols = start[None, :] + np.arange(weights.shape[0])[:, None]
+    assert not np.any(weights[cols >= n_in])
+    x = np.random.default_rng(2).random((n_in, 1, 1), dtype=np.float32) * 100
+    taps = sum(w[:, None, None] * x[np.minimum(c, n_in - 1)] for w, c in zip(weights, cols, strict=True))
+    np.testing.assert_allclose(taps, im.area_downsample(x, n_out, 1), rtol=1e-6)
+
+
 def test_bilinear_upsample_constant_and_ramp():
     const = np.full((3, 4, 3), 2.5, np.float32)
     np.testing.assert_allclose(im.bilinear_upsample(const, 12, 16), 2.5, rtol=1e-6)
