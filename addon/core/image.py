@@ -6,6 +6,8 @@ or 4); single-channel passes such as depth may also be ``(H, W)``. Nothing here
 modifies its input.
 """
 
+import functools
+
 import numpy as np
 
 from .threads import run_bands
@@ -77,20 +79,25 @@ def _area_matrix(n_in, n_out):
     return (overlap / (hi - lo)).astype(np.float32)
 
 
+@functools.lru_cache(maxsize=32)
 def area_taps(n_in, n_out):
     """The exact box resample of an axis of ``n_in`` texels to ``n_out`` as a few
     taps per output: ``(start, weights)`` with output i equal to
     ``sum_k weights[k, i] * x[start[i] + k]`` (the weights of
     :func:`area_downsample`, overlap over interval, float32 ``(K, n_out)``, K the
     most texels one output overlaps); a tap past the end has weight 0 (clamp its
-    index)."""
-    m = _area_matrix(n_in, n_out)
-    nonzero = m > 0
-    start = np.argmax(nonzero, axis=1)
-    cols = start[:, None] + np.arange(int(nonzero.sum(axis=1).max()))[None, :]
-    weights = np.take_along_axis(m, np.minimum(cols, n_in - 1), axis=1)
+    index). Kept for the sizes last used (read-only arrays)."""
+    edges = np.arange(n_out + 1, dtype=np.float64) * (n_in / n_out)
+    lo, hi = edges[:-1], edges[1:]
+    start = np.minimum(np.floor(lo).astype(np.intp), n_in - 1)
+    cols = start[None, :] + np.arange(int(np.ceil(n_in / n_out)) + 1)[:, None]
+    overlap = np.clip(np.minimum(hi, cols + 1) - np.maximum(lo, cols), 0.0, None)
+    weights = (overlap / (hi - lo)).astype(np.float32)
     weights[cols >= n_in] = 0.0
-    return start, np.ascontiguousarray(weights.T)
+    weights = weights[: int(np.flatnonzero(weights.any(axis=1)).max()) + 1]
+    for arr in (start, weights):
+        arr.flags.writeable = False
+    return start, weights
 
 
 def _area_axis(arr, n_out, axis):
