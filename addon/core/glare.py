@@ -624,10 +624,11 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     if out is None:
         out = np.empty((height, width, 3), np.float32)
     channels = out.shape[2]
-    small = _hwc(small) * np.float32(scale)
-    if channels > 3:
-        small = np.concatenate([small, np.zeros(small.shape[:2] + (channels - 3,), np.float32)], 2)
-    h, w = small.shape[:2]
+    _, h, w = small.shape
+    scaled = np.zeros((h, w, channels), np.float32)
+    for c in range(3):
+        np.multiply(small[c], np.float32(scale), out=scaled[..., c])
+    small = scaled
     i0, _, frac = bilinear_taps(h, height)
     frac = frac.astype(np.float32)[:, None, None]
     if w != width:
@@ -638,6 +639,17 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     starts = np.flatnonzero(np.r_[True, i0[1:] != i0[:-1]])
     ends = np.r_[starts[1:], height]
     per_band = max(1, round(UP_BAND * len(starts) / height))
+    # A whole upscale factor repeats a few patterns of row weights: those become
+    # whole (rows, W, C) arrays, so that the step's product runs numpy's fast
+    # array-by-array loop rather than one weight broadcast per row.
+    patterns = {frac[r0:r1].tobytes(): (r0, r1) for r0, r1 in zip(starts, ends, strict=True)}
+    if len(patterns) <= 8:
+        patterns = {
+            key: np.ascontiguousarray(np.broadcast_to(frac[r0:r1], (r1 - r0, width, channels)))
+            for key, (r0, r1) in patterns.items()
+        }
+    else:
+        patterns = None
 
     def widened(lo, hi):
         rows = small[lo:hi]
@@ -666,7 +678,8 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
                 band[...] = a[i]
             else:
                 np.add(a[i], base[r0:r1], out=band)
-            st = np.multiply(diff[i], frac[r0:r1], out=step[: r1 - r0])
+            weights = frac[r0:r1] if patterns is None else patterns[frac[r0:r1].tobytes()]
+            st = np.multiply(diff[i], weights, out=step[: r1 - r0])
             band += st
 
     run_bands(work, range(0, len(starts), per_band))
