@@ -17,10 +17,9 @@ from . import hdr_alpha
 from .image import (
     CEILING,
     LUMA,
-    area_downsample,
     area_taps,
+    bilinear_axis,
     bilinear_taps,
-    bilinear_upsample,
     buffer_size,
     check_image,
     sanitize,
@@ -280,11 +279,18 @@ def glow_pass(buf, d):
 
 
 def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
-    # canvas: (C, h + 2 margin, w + 2 margin), zero outside the buffer (light from
-    # outside the frame is black). Output pixel p gathers p - s*b*direction.
-    _, h, w = acc.shape
+    # canvas: (C, H2, W2) = (C, h + 2 margin, w + 2 margin), zero outside the
+    # buffer (light from outside the frame is black), flattened per channel.
+    # Output pixel p gathers p - s*b*direction. A whole offset (cy, cx) of every
+    # pixel of the buffer's rows is one contiguous run of the flat canvas,
+    # starting at (margin + cy) * W2 + cx; the margin columns of the result
+    # gather garbage (their neighbouring rows) and are cleared by the caller.
+    # The first tap (s = 0, no offset) starts the sum.
+    width2 = canvas.shape[2]
+    flat = canvas.reshape(canvas.shape[0], -1)
+    count = acc.shape[1]
     dx, dy = direction
-    acc[...] = 0.0
+    first = True
     for s in range(4):
         # Rows grow upwards (row 0 is the bottom), columns to the right.
         oy, ox = -s * b * dy, -s * b * dx
@@ -294,10 +300,58 @@ def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
             for cx, wx in ((ix, 1.0 - fx), (ix + 1, fx)):
                 if wy * wx < 1e-7:
                     continue
-                sl = canvas[:, margin + cy : margin + cy + h, margin + cx : margin + cx + w]
-                np.multiply(sl, (weights[:, s] * (wy * wx)).astype(np.float32), out=tmp)
-                acc += tmp
+                start = (margin + cy) * width2 + cx
+                sl = flat[:, start : start + count]
+                weight = (weights[:, s, 0] * (wy * wx)).astype(np.float32)
+                if first:
+                    np.multiply(sl, weight, out=acc)
+                    first = False
+                else:
+                    np.multiply(sl, weight, out=tmp)
+                    acc += tmp
     return acc
+
+
+class _StreakCanvas:
+    """Working arrays of the streaks of one ``(C, h, w)`` buffer: a canvas that
+    holds the buffer inside a zero margin (shared by every direction) and two
+    more whose insides receive each pass's result, so that a pass writes straight
+    into the next one's canvas (whole rows, then its margin columns cleared)."""
+
+    def __init__(self, buf, passes, step):
+        c, h, w = buf.shape
+        self.size = (c, h, w)
+        self.margin = m = int(math.ceil(3 * 4 ** (passes - 1) * step)) + 2
+        self.canvases = np.zeros((3, c, h + 2 * m, w + 2 * m), np.float32)
+        self.canvases[0][:, m : m + h, m : m + w] = buf
+        self.acc = np.empty((c, h * (w + 2 * m)), np.float32)
+        self.tmp = np.empty_like(self.acc)
+
+    def streak(self, rows, direction, step):
+        """The streak along ``direction`` with per-pass tap weights ``rows``, a
+        ``(C, h, w)`` view of working memory (overwritten by the next call)."""
+        (c, h, w), m = self.size, self.margin
+        passes = len(rows)
+        for n in range(passes):
+            src = self.canvases[0 if n == 0 else 1 + (n - 1) % 2]
+            if n == passes - 1:
+                out = self.acc
+            else:
+                nxt = self.canvases[1 + n % 2]
+                out = nxt.reshape(c, -1)[:, m * nxt.shape[2] : (m + h) * nxt.shape[2]]
+            _streak_pass(src, m, rows[n], 4**n * step, direction, out, self.tmp)
+            if n < passes - 1:
+                nxt[:, m : m + h, :m] = 0.0
+                nxt[:, m : m + h, m + w :] = 0.0
+        return self.acc.reshape(c, h, w + 2 * m)[:, :, m : m + w]
+
+
+def _streak_rows(attenuation, passes):
+    return np.stack([streak_weights(a, passes) for a in attenuation], axis=1)[:, :, :, None, None]
+
+
+def _direction(direction):
+    return tuple(0.0 if abs(v) < 1e-12 else float(v) for v in direction)
 
 
 def streak(buf, *, direction, attenuation, passes=STREAK_PASSES, step=1.0):
@@ -308,19 +362,10 @@ def streak(buf, *, direction, attenuation, passes=STREAK_PASSES, step=1.0):
     c, h, w = buf.shape
     if len(attenuation) != c:
         raise ValueError(f"attenuation: expected {c} values (one per channel), got {attenuation!r}")
-    direction = tuple(0.0 if abs(v) < 1e-12 else float(v) for v in direction)
-    rows = np.stack([streak_weights(a, passes) for a in attenuation], axis=1)  # (N, C, 4)
-    rows = rows[:, :, :, None, None]
+    rows = _streak_rows(attenuation, passes)  # (N, C, 4, 1, 1)
     if not 0.0 < step <= 64.0:
         raise ValueError(f"step: must be in (0, 64] texels, got {step!r}")
-    margin = int(math.ceil(3 * 4 ** (passes - 1) * step)) + 2
-    canvas = np.zeros((c, h + 2 * margin, w + 2 * margin), np.float32)
-    acc, tmp = np.empty((c, h, w), np.float32), np.empty((c, h, w), np.float32)
-    cur = buf
-    for n in range(passes):
-        canvas[:, margin : margin + h, margin : margin + w] = cur
-        cur = _streak_pass(canvas, margin, rows[n], 4**n * step, direction, acc, tmp)
-    return cur.copy()
+    return _StreakCanvas(buf, passes, step).streak(rows, _direction(direction), step).copy()
 
 
 def glow_start(height, h0, glow_size, glow_passes):
@@ -339,16 +384,16 @@ def _glow_buffer(buf, height, s):
     hg = glow_start(height, h0, s["glow_size"], s["glow_passes"])
     wg = max(1, round(w0 * hg / h0))
     glow = np.zeros_like(buf)
-    lev = buf if hg == h0 else _chw(area_downsample(_hwc(buf), hg, wg))
+    lev = buf if hg == h0 else _area_planes(buf, hg, wg)
     for level in range(GLOW_LEVELS):
         u, h_r = glow_offsets(height, hg, level, s["glow_size"], s["glow_passes"])
         w_r = max(1, round(wg / 2**level))
         if level:
             # Each level continues from the previous one: its tail is the
             # convolution of all earlier passes, rounder than one short series.
-            lev = _chw(area_downsample(_hwc(lev), h_r, w_r))
+            lev = _area_planes(lev, h_r, w_r)
         lev = np.concatenate([_glow_passes(lev[c : c + 1], series, u) for c in range(len(lev))])
-        up = lev if lev.shape == buf.shape else _chw(bilinear_upsample(_hwc(lev), h0, w0))
+        up = _bilinear_planes(lev, h0, w0)
         glow += np.float32(GLOW_WEIGHTS[level]) * up
     return glow
 
@@ -368,17 +413,30 @@ def _star_buffer(buf, s):
     src = buf
     if h0 > STREAK_STEPS:
         # At most one texel per step, or the taps would leave gaps: a dotted streak.
-        src = _chw(area_downsample(_hwc(buf), STREAK_STEPS, max(1, round(w0 * STREAK_STEPS / h0))))
+        src = _area_planes(buf, STREAK_STEPS, max(1, round(w0 * STREAK_STEPS / h0)))
     step = src.shape[1] / STREAK_STEPS
     star = np.zeros_like(src)
-    for direction in dirs:
-        for c, a in enumerate(att):  # one plane at a time, as for the glow
-            star[c : c + 1] += streak(src[c : c + 1], direction=direction, attenuation=(a,),
-                                      step=step)
+    for c, a in enumerate(att):  # one plane at a time, as for the glow
+        canvas = _StreakCanvas(src[c : c + 1], STREAK_PASSES, step)
+        rows = _streak_rows((a,), STREAK_PASSES)
+        for direction in dirs:
+            star[c : c + 1] += canvas.streak(rows, _direction(direction), step)
     star *= np.float32(1.0 / len(dirs))
     if src is not buf:
-        star = _chw(bilinear_upsample(_hwc(star), h0, w0))
+        star = _bilinear_planes(star, h0, w0)
     return star
+
+
+def _area_planes(planes, height, width):
+    """:func:`~addon.core.image.area_downsample` of a channel-first buffer (rows
+    first, then columns), without moving its channels."""
+    return _shrink(_shrink(planes, height, 1), width, 2)
+
+
+def _bilinear_planes(planes, height, width):
+    """:func:`~addon.core.image.bilinear_upsample` of a channel-first buffer
+    (columns first, then rows), bit for bit, without moving its channels."""
+    return bilinear_axis(bilinear_axis(planes, width, 2), height, 1)
 
 
 def _chw(arr):

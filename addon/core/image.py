@@ -172,7 +172,10 @@ def sample_bilinear(image, x, y, *, wrap_x=False):
     return bottom * (1 - fy) + top * fy
 
 
-def _bilinear_axis(arr, n_out, axis):
+def bilinear_axis(arr, n_out, axis):
+    """Bilinear resample of ``arr`` (any shape) along one ``axis`` to ``n_out``
+    texels, pixel centres and clamping as :func:`bilinear_taps`:
+    ``a + (b - a) * frac`` of the two nearest texels."""
     n_in = arr.shape[axis]
     if n_out == n_in:
         return arr
@@ -181,6 +184,11 @@ def _bilinear_axis(arr, n_out, axis):
     shape = [1] * arr.ndim
     shape[axis] = n_out
     frac = frac.reshape(shape)
+    inner = arr.shape[axis + 1 :]
+    if 1 < int(np.prod(inner)) <= 16:
+        # A weight broadcast over a short inner axis (the channels) runs numpy's
+        # slowest loops: the same weights as a whole array.
+        frac = np.ascontiguousarray(np.broadcast_to(frac, frac.shape[: axis + 1] + inner))
     a = np.take(arr, i0, axis=axis)
     b = np.take(arr, i1, axis=axis)
     return a + (b - a) * frac
@@ -195,7 +203,7 @@ def bilinear_upsample(image, height, width):
     if arr.size == 0:
         return np.zeros((height, width) + arr.shape[2:], np.float32)
     # Width first while there are few rows, then whole rows are gathered (fast).
-    return _bilinear_axis(_bilinear_axis(arr, width, 1), height, 0)
+    return bilinear_axis(bilinear_axis(arr, width, 1), height, 0)
 
 
 def resample(image, height, width):
@@ -206,7 +214,7 @@ def resample(image, height, width):
     if arr.size == 0:
         return np.zeros((height, width) + arr.shape[2:], np.float32)
     for axis, n in ((1, width), (0, height)):
-        arr = _area_axis(arr, n, axis) if n < arr.shape[axis] else _bilinear_axis(arr, n, axis)
+        arr = _area_axis(arr, n, axis) if n < arr.shape[axis] else bilinear_axis(arr, n, axis)
     return arr
 
 

@@ -386,6 +386,40 @@ def test_upsample_is_the_bilinear_upsample_bit_for_bit(small, size, channels, mo
     np.testing.assert_array_equal(comp[..., :3], (wide[i0] + base[..., :3]) + step)
 
 
+#: The glow cascade and the star's 270-row buffer resample channel-first with
+#: a few area taps per output instead of image.area_downsample's matrix product
+#: (the same weights, summed in another order): within float32 rounding.
+AREA_RTOL = 1e-6
+
+
+@pytest.mark.parametrize("small, size", [((270, 480), (135, 240)), ((135, 240), (68, 120)),
+                                         ((300, 500), (270, 450)), ((7, 5), (1, 1)), ((4, 4), (4, 4))])
+def test_channel_first_resamples_match_the_image_ones(small, size):
+    rng = np.random.default_rng(11)
+    buf = rng.random((3,) + small, dtype=np.float32) * 100
+    down = gl._area_planes(buf, *size)
+    ref = gl._chw(im.area_downsample(gl._hwc(buf), *size))
+    factors = [n // m if n % m == 0 else 3 for n, m in zip(small, size, strict=True)]
+    if all(f & (f - 1) == 0 for f in factors):
+        # Whole power-of-two factors (the halvings of the cascade): the same sums,
+        # times 1/f where the mean divides by f, exactly.
+        np.testing.assert_array_equal(down, ref)
+    np.testing.assert_allclose(down, ref, rtol=AREA_RTOL)
+    up = gl._bilinear_planes(down, *small)
+    np.testing.assert_array_equal(up, gl._chw(im.bilinear_upsample(gl._hwc(down), *small)))
+
+
+def test_star_canvases_give_each_streak_alone(scene540):
+    # The star reuses one set of canvases per channel for every direction: each
+    # direction's streak must be what streak() gives on its own.
+    s = gl.EFFECT.settings({"streaks": 6, "streak_angle": 17.0})
+    buf = gl._bright_buffer(scene540[:200, :300], None, s, 50, 75)
+    att = gl.channel_attenuation(s["streak_length"], s["color_shift"])
+    alone = sum(gl.streak(buf, direction=d, attenuation=att, step=50 / gl.STREAK_STEPS)
+                for d in gl.streak_directions(6, 17.0))
+    np.testing.assert_allclose(gl._star_buffer(buf, s), alone / 6, rtol=1e-6, atol=1e-9)
+
+
 def test_strength_zero_and_dim_images_change_nothing(scene540):
     np.testing.assert_array_equal(gl.apply(scene540, {}, strength=0.0), scene540)
     dim = np.clip(scene540, 0, 1)
