@@ -665,6 +665,37 @@ def _bright_buffer(arr, weight, s, h0, w0):
 UP_BAND = 32
 
 
+def _blocks(i0, frac, per_band):
+    """The output rows of a vertical upsample as blocks ``(r0, runs, length)``: a
+    block is ``runs`` consecutive runs of ``length`` rows each, run j reading
+    buffer rows ``i0[r0] + j`` and the next one, all with the same row weights
+    (the interior of a whole upscale factor repeats one pattern), at most
+    ``per_band`` runs; anything else is a block of one run."""
+    rows, weights = i0.tolist(), frac.tolist()
+    blocks = []
+    r0 = 0
+    while r0 < len(rows):
+        r1 = r0 + 1
+        while r1 < len(rows) and rows[r1] == rows[r0]:
+            r1 += 1
+        if blocks:
+            b0, runs, length = blocks[-1]
+            last = b0 + (runs - 1) * length
+            if (runs < per_band and r1 - r0 == length and rows[r0] == rows[last] + 1
+                    and weights[r0:r1] == weights[last : last + length]):
+                blocks[-1] = (b0, runs + 1, length)
+                r0 = r1
+                continue
+        blocks.append((r0, 1, r1 - r0))
+        r0 = r1
+    return blocks
+
+
+#: Rows of the output written at a time within a block: the output rows, the
+#: frame rows they add and their step stay in a 1 MiB L2 cache at 1920 wide RGBA.
+UP_CHUNK_BYTES = 256 * 1024
+
+
 def _upsample(small, height, width, base=None, scale=1.0, out=None):
     """``base + scale * up(small)``: bilinear upsample of a channel-first
     ``(3, h, w)`` buffer to ``(H, W, C)``, written band by band into ``out`` (a
@@ -672,13 +703,15 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     This and the bright pass are the only full-resolution work of the glare.
 
     The output rows come in runs that read the same two buffer rows i0, i0 + 1
-    (four rows per buffer row at a quarter-size buffer). A band of runs widens the
-    few buffer rows it reads to full width (with as many channels as ``out``, a
-    zero alpha), so every full-resolution operation runs on whole contiguous rows,
-    never on the strided RGB of an RGBA frame, and nothing of frame size is
-    allocated; then each run is ``out = (a[i0] + base) + frac * (a[i0 + 1] -
-    a[i0])`` with ``a[i0]`` broadcast over the run's rows, in that order for every
-    channel: the sums of :func:`bilinear_upsample` (width first), bit for bit."""
+    (four rows per buffer row at a quarter-size buffer), and runs with the same
+    row weights form blocks (:func:`_blocks`). A block widens the few buffer rows
+    it reads to full width (with as many channels as ``out``, a zero alpha), so
+    every full-resolution operation runs on whole contiguous rows, never on the
+    strided RGB of an RGBA frame, and nothing of frame size is allocated; then
+    ``out = (a[i0] + base) + frac * (a[i0 + 1] - a[i0])`` with ``a[i0]``
+    broadcast over each run's rows (a few whole-block operations), in that order
+    for every channel: the sums of :func:`bilinear_upsample` (width first), bit
+    for bit."""
     if out is None:
         out = np.empty((height, width, 3), np.float32)
     channels = out.shape[2]
@@ -688,26 +721,13 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         np.multiply(small[c], np.float32(scale), out=scaled[..., c])
     small = scaled
     i0, _, frac = bilinear_taps(h, height)
-    frac = frac.astype(np.float32)[:, None, None]
+    frac = frac.astype(np.float32)
     if w != width:
         c0, c1, fx = bilinear_taps(w, width)
         # The column weights as a whole (W, C) array: a weight broadcast over an
         # inner axis of 3 or 4 runs numpy's slowest loops.
         fx = np.repeat(fx.astype(np.float32), channels).reshape(width, channels)
-    starts = np.flatnonzero(np.r_[True, i0[1:] != i0[:-1]])
-    ends = np.r_[starts[1:], height]
-    per_band = max(1, round(UP_BAND * len(starts) / height))
-    # A whole upscale factor repeats a few patterns of row weights: those become
-    # whole (rows, W, C) arrays, so that the step's product runs numpy's fast
-    # array-by-array loop rather than one weight broadcast per row.
-    patterns = {frac[r0:r1].tobytes(): (r0, r1) for r0, r1 in zip(starts, ends, strict=True)}
-    if len(patterns) <= 8:
-        patterns = {
-            key: np.ascontiguousarray(np.broadcast_to(frac[r0:r1], (r1 - r0, width, channels)))
-            for key, (r0, r1) in patterns.items()
-        }
-    else:
-        patterns = None
+    blocks = _blocks(i0, frac, max(1, round(UP_BAND * h / height)))
 
     def widened(lo, hi):
         rows = small[lo:hi]
@@ -720,27 +740,31 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         step += left
         return step
 
-    def work(j0):
-        runs = range(j0, min(len(starts), j0 + per_band))
-        lo = int(i0[starts[runs[0]]])
-        a = widened(lo, min(int(i0[starts[runs[-1]]]) + 2, h))
+    def work(block):
+        r0, runs, length = block
+        lo = int(i0[r0])
+        a = widened(lo, min(lo + runs + 1, h))
         diff = np.empty_like(a)
         np.subtract(a[1:], a[:-1], out=diff[:-1])
         diff[-1] = 0.0  # used only for the last buffer row: no step beyond it
-        step = np.empty((int((ends[runs] - starts[runs]).max()),) + a.shape[1:], np.float32)
-        for j in runs:
-            r0, r1 = int(starts[j]), int(ends[j])
-            i = int(i0[r0]) - lo
-            band = out[r0:r1]
+        # The run's row weights as a whole (length, W, C) array: the product
+        # then runs numpy's fast array-by-array loop, not one weight per row.
+        weights = np.empty((length, width, channels), np.float32)
+        weights[...] = frac[r0 : r0 + length, None, None]
+        per_chunk = max(1, UP_CHUNK_BYTES // weights.nbytes)
+        step = np.empty((min(runs, per_chunk),) + weights.shape, np.float32)
+        for j0 in range(0, runs, per_chunk):
+            j1 = min(runs, j0 + per_chunk)
+            rows = slice(r0 + j0 * length, r0 + j1 * length)
+            shape = (j1 - j0, length, width, channels)
+            band = out[rows].reshape(shape)
             if base is None:
-                band[...] = a[i]
+                band[...] = a[j0:j1, None]
             else:
-                np.add(a[i], base[r0:r1], out=band)
-            weights = frac[r0:r1] if patterns is None else patterns[frac[r0:r1].tobytes()]
-            st = np.multiply(diff[i], weights, out=step[: r1 - r0])
-            band += st
+                np.add(a[j0:j1, None], base[rows].reshape(shape), out=band)
+            band += np.multiply(diff[j0:j1, None], weights, out=step[: j1 - j0])
 
-    run_bands(work, range(0, len(starts), per_band))
+    run_bands(work, blocks)
     return out
 
 
