@@ -13,7 +13,7 @@ Illustration / Camera / Projector`` groups rebuild) and the settings:
 
 import numpy as np
 
-from .image import CEILING, LUMA, check_image
+from .image import CEILING, LUMA, check_image, clamp, constant
 from .params import Effect, Param
 from .threads import run_bands
 
@@ -170,8 +170,7 @@ def _shift_whole(arr, k, axis):
 
 def _clip01(x):
     """``clamp01(x)`` as a new float32 array."""
-    out = np.maximum(x, np.float32(0.0), out=np.empty(np.shape(x), np.float32))
-    return np.minimum(out, np.float32(1.0), out=out)
+    return clamp(x, 0.0, 1.0)
 
 
 def shifted(arr, offset, axis):
@@ -247,24 +246,65 @@ def _pair_difference(c, offset, axis):
     return _pair_blend(c, offset, axis, np.subtract)
 
 
-def _edge_value(image, thickness):
-    """e of the module docstring from a sanitised ``(H, W, 3+)`` image. The pair
-    differences run on the clamped image as one array (whole rows of memory,
-    never an inner axis of 3 or 4); e adds the squares in the order R (h, v),
-    G (h, v), B (h, v)."""
-    height, width = image.shape[:2]
+def _planes01(image):
+    """``clamp01`` of an ``(n, W, 3+)`` image's R, G and B as contiguous planes
+    ``(3, n, W)``: the channels are read once (strided) and every later operation
+    runs on whole contiguous rows, alpha never touched."""
+    n, width = image.shape[:2]
+    c = np.empty((3, n, width), np.float32)
+    zero, one = constant((n, width), 0.0), constant((n, width), 1.0)
+    for ch in range(3):
+        np.maximum(image[..., ch], zero, out=c[ch])
+        np.minimum(c[ch], one, out=c[ch])
+    return c
+
+
+def _row_pair_difference(plane, offset, halo):
+    """:func:`_pair_difference` along the rows (axis 0) of a plane for its rows
+    ``halo .. n - halo`` only, which have ``halo`` >= offset + 1 neighbours above
+    and below in the plane itself: plain slices, no border gathers."""
+    n = plane.shape[0] - 2 * halo
+    k = int(np.floor(offset))
+    f = np.float32(offset - k)
+
+    def pair(j):
+        return np.subtract(plane[halo + j : halo + j + n], plane[halo - j : halo - j + n])
+
+    if f == 0:
+        return pair(k)
+    d = pair(k + 1)
+    d *= f
+    if k:  # P_0 is 0 for a difference
+        near = pair(k)
+        near *= np.float32(1.0) - f
+        d += near
+    return d
+
+
+def _edge_value(c, thickness, halo=0):
+    """e of the module docstring from clamped planes ``c`` (:func:`_planes01`),
+    for the rows ``halo .. n - halo`` (the rows outside are the vertical samples'
+    neighbours: border rows repeated at the frame's edges); e adds the squares in
+    the order R (h, v), G (h, v), B (h, v)."""
+    _, n, width = c.shape
+    n -= 2 * halo
     half = thickness * width / 2.0
     if half == 0:
-        return np.zeros((height, width), np.float32)
-    c = _clip01(image)  # every channel: whole rows; the alpha's are not used
-    dh = _pair_difference(c, half, 1)
-    dh *= dh
-    dv = _pair_difference(c, half, 0)
-    dv *= dv
-    e = dh[..., 0] + dv[..., 0]
-    for ch in (1, 2):
-        e += dh[..., ch]
-        e += dv[..., ch]
+        return np.zeros((n, width), np.float32)
+    e = None
+    for ch in range(3):
+        dh = _pair_difference(c[ch, halo : halo + n], half, 1)
+        dh *= dh
+        if halo:
+            dv = _row_pair_difference(c[ch], half, halo)
+        else:
+            dv = _pair_difference(c[ch], half, 0)
+        dv *= dv
+        if e is None:
+            e = dh
+        else:
+            e += dh
+        e += dv
     return e
 
 
@@ -275,9 +315,10 @@ def _power(c, exponent):
     return np.power(c, np.float32(exponent), out=c)
 
 
-def _ink(image, thickness, threshold):
-    """``1 - m``: 0 where a full line is drawn, 1 away from edges."""
-    e = _edge_value(image, thickness)
+def _ink(c, thickness, threshold, halo=0):
+    """``1 - m`` from clamped planes (as :func:`_edge_value`): 0 where a full line
+    is drawn, 1 away from edges."""
+    e = _edge_value(c, thickness, halo)
     e -= np.float32(threshold)
     m = _clip01(e)
     return np.subtract(np.float32(1.0), m, out=m)
@@ -292,14 +333,14 @@ def edge_strength(rgb, *, thickness):
     the frame width, [0, 0.02].
     """
     thickness = THICKNESS.check(thickness, effect="edges")
-    return _edge_value(_sanitised(rgb), thickness)
+    return _edge_value(_planes01(_sanitised(rgb)), thickness)
 
 
 def edge_mask(rgb, *, thickness, threshold):
     """``m = clamp01(e - threshold)``: 1 where a full line is drawn."""
     thickness = THICKNESS.check(thickness, effect="edges")
     threshold = THRESHOLD.check(threshold, effect="edges")
-    ink = _ink(_sanitised(rgb), thickness, threshold)
+    ink = _ink(_planes01(_sanitised(rgb)), thickness, threshold)
     return np.subtract(np.float32(1.0), ink, out=ink)
 
 
@@ -321,14 +362,17 @@ BAND_ROWS = 64
 
 
 def _banded(image, halo, look, strength):
-    """``mix(image.rgb, look(band), strength)`` computed band by band: each band of
+    """``mix(image.rgb, look, strength)`` computed band by band: each band of
     :data:`BAND_ROWS` output rows is taken with ``halo`` rows above and below
-    (border rows repeated, as the vertical samples' Extend does) and sanitised
-    (:func:`_sanitised`); ``look`` maps it to an ``(rows, W, 3)`` look, of which
-    the inner rows are mixed into the output. The sums per pixel are those of the
-    whole-frame computation, so the result is the same for any band size and
-    any number of threads (:mod:`addon.core.threads`), provided ``halo`` covers
-    the look's vertical reach."""
+    (border rows repeated, as the vertical samples' Extend does; a view of the
+    frame where no row is repeated) and sanitised only where a value is bad
+    (:func:`_sanitised`). ``look(band, halo)`` gives the look of the band's inner
+    rows as ``(channels, ink)``: R, G and B as three ``(rows, W)`` arrays, and
+    None or an ``(rows, W)`` plane that multiplies them (the look is then
+    ``channels * ink``, written straight into the output). The sums per pixel
+    are those of the whole-frame computation, so the result is the same for any
+    band size and any number of threads (:mod:`addon.core.threads`), provided
+    ``halo`` covers the look's vertical reach."""
     arr = check_image(image, channels=(3, 4))
     height = arr.shape[0]
     out = np.empty(arr.shape, np.float32)
@@ -338,32 +382,31 @@ def _banded(image, halo, look, strength):
 
     def work(r0):
         r1 = min(height, r0 + rows)
-        index = np.clip(np.arange(r0 - halo, r1 + halo), 0, height - 1)
-        band = _sanitised(np.take(arr, index, axis=0))
+        if r0 - halo >= 0 and r1 + halo <= height:
+            band = arr[r0 - halo : r1 + halo]
+        else:
+            band = np.take(arr, np.clip(np.arange(r0 - halo, r1 + halo), 0, height - 1), axis=0)
+        if not (band.min() >= -CEILING and band.max() <= CEILING):
+            band = _sanitised(band)  # NaN fails both tests
         inner = slice(halo, halo + r1 - r0)
-        result = look(band)[inner]
-        rgb = band[inner, :, :3]
-        for ch in range(3):  # channel by channel: see _times
+        channels, ink = look(band, halo)
+        rgb = band[inner]
+        for ch in range(3):  # channel by channel: an inner axis of 3 or 4 is slow
+            dest = out[r0:r1, :, ch]
             if strength == 1.0:
-                out[r0:r1, :, ch] = result[..., ch]
-            else:
-                look_ch = result[..., ch]
-                look_ch -= rgb[..., ch]
-                look_ch *= np.float32(strength)
-                np.add(rgb[..., ch], look_ch, out=out[r0:r1, :, ch])
+                if ink is None:
+                    dest[...] = channels[ch]
+                else:
+                    np.multiply(channels[ch], ink, out=dest)
+                continue
+            look_ch = channels[ch].copy() if ink is None else channels[ch] * ink
+            look_ch -= rgb[..., ch]
+            look_ch *= np.float32(strength)
+            np.add(rgb[..., ch], look_ch, out=dest)
         if arr.shape[2] == 4:
-            out[r0:r1, :, 3] = band[inner, :, 3]
+            out[r0:r1, :, 3] = rgb[..., 3]
 
     run_bands(work, range(0, height, rows))
-    return out
-
-
-def _times(image, plane):
-    """``image.rgb * plane`` as an ``(H, W, 3)`` array, one channel at a time (a
-    broadcast over an inner axis of 3 or 4 runs numpy's slowest loops)."""
-    out = np.empty(image.shape[:2] + (3,), np.float32)
-    for ch in range(3):
-        np.multiply(image[..., ch], plane, out=out[..., ch])
     return out
 
 
@@ -377,8 +420,10 @@ def apply_edges(image, passes=None, **settings):
     s = EDGES.settings(settings)
     width = np.shape(image)[1] if np.ndim(image) == 3 else 0
 
-    def look(band):
-        return _times(band, _ink(band, s["thickness"], s["threshold"]))
+    def look(band, halo):
+        ink = _ink(_planes01(band), s["thickness"], s["threshold"], halo)
+        rgb = band[halo : band.shape[0] - halo]
+        return [rgb[..., ch] for ch in range(3)], ink
 
     return _banded(image, _reach(s["thickness"], width), look, s["strength"])
 
@@ -388,8 +433,10 @@ def apply_illustration(image, passes=None, **settings):
     s = ILLUSTRATION.settings(settings)
     width = np.shape(image)[1] if np.ndim(image) == 3 else 0
 
-    def look(band):
-        return _times(pale(band, paleness=s["paleness"]), _ink(band, s["thickness"], s["threshold"]))
+    def look(band, halo):
+        c = _planes01(band)
+        ink = _ink(c, s["thickness"], s["threshold"], halo)
+        return pale(c[:, halo : c.shape[1] - halo], paleness=s["paleness"]), ink
 
     return _banded(image, _reach(s["thickness"], width), look, s["strength"])
 
@@ -398,8 +445,9 @@ def apply_camera(image, passes=None, **settings):
     """Jitter-softened, contrast-boosted over-exposed look (module docstring, step 3)."""
     s = CAMERA.settings(settings)
 
-    def look(band):
-        # Every channel (alpha too, unused) on whole rows: see _times.
+    def look(band, halo):
+        # Every channel (alpha too, unused) on whole rows: an inner axis of 3 or
+        # 4 runs numpy's slowest loops.
         j = s["jitter"] * band.shape[1]
         soft = _pair_blend(band, j, 1, np.add)
         soft += band
@@ -412,7 +460,7 @@ def apply_camera(image, passes=None, **settings):
         for ch in range(3):
             c[..., ch] *= lum
         c += boost
-        return c
+        return [c[..., ch] for ch in range(3)], None
 
     return _banded(image, 0, look, s["strength"])
 
@@ -421,15 +469,10 @@ def apply_projector(image, passes=None, **settings):
     """R, G and B shifted horizontally by their offsets (module docstring, step 4)."""
     s = PROJECTOR.settings(settings)
 
-    def look(band):
+    def look(band, halo):
         width = band.shape[1]
-        return np.stack(
-            [
-                shifted(band[..., ch], -s[name] * width, 1)
-                for ch, name in enumerate(("red_offset", "green_offset", "blue_offset"))
-            ],
-            axis=-1,
-        )
+        names = ("red_offset", "green_offset", "blue_offset")
+        return [shifted(band[..., ch], -s[name] * width, 1) for ch, name in enumerate(names)], None
 
     return _banded(image, 0, look, s["strength"])
 

@@ -22,6 +22,7 @@ from .image import (
     bilinear_taps,
     buffer_size,
     check_image,
+    constant,
     sanitize,
 )
 from .params import Effect, Param
@@ -550,29 +551,11 @@ def _gain(lum, a, s, own):
 
 
 def _excess(lum):
-    # max(1 - 1/max(lum, EPS), 0). numpy's maximum against a scalar runs a loop
-    # about 3x slower than against an array, so the bounds are arrays.
-    eps, zero = _constant(lum.shape, hdr_alpha.EPS), _constant(lum.shape, 0.0)
-    a = np.maximum(lum, eps)
+    # max(1 - 1/max(lum, EPS), 0), with the bounds as arrays (image.constant).
+    a = np.maximum(lum, constant(lum.shape, hdr_alpha.EPS))
     np.divide(np.float32(1.0), a, out=a)
     np.subtract(np.float32(1.0), a, out=a)
-    return np.maximum(a, zero, out=a)
-
-
-_constants = {}
-
-
-def _constant(shape, value):
-    """A read-only float32 array of ``shape`` filled with ``value`` (kept)."""
-    key = (shape, value)
-    arr = _constants.get(key)
-    if arr is None:
-        if len(_constants) > 64:
-            _constants.clear()
-        arr = np.full(shape, value, np.float32)
-        arr.flags.writeable = False
-        _constants[key] = arr
-    return arr
+    return np.maximum(a, constant(lum.shape, 0.0), out=a)
 
 
 def _shrink(arr, n_out, axis, out=None):

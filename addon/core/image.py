@@ -7,6 +7,7 @@ modifies its input.
 """
 
 import functools
+import threading
 
 import numpy as np
 
@@ -19,6 +20,35 @@ CEILING = 65504.0
 
 #: Rec. 709 / sRGB luminance weights for linear RGB.
 LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+_constants = {}
+_constants_lock = threading.Lock()
+
+
+def constant(shape, value):
+    """A read-only float32 array of ``shape`` filled with ``value`` (a view of one
+    kept buffer per value, grown to the largest shape asked for).
+
+    numpy's maximum and minimum against a scalar run a loop 3-8x slower than
+    against an array of the same shape, so clamps on large arrays use these."""
+    size = int(np.prod(shape))
+    key = float(value)
+    with _constants_lock:
+        flat = _constants.get(key)
+        if flat is None or flat.size < size:
+            flat = np.full(max(size, 1), key, np.float32)
+            flat.flags.writeable = False
+            _constants[key] = flat
+    return flat[:size].reshape(shape)
+
+
+def clamp(x, lo, hi, out=None):
+    """``min(max(x, lo), hi)`` into ``out`` (a new float32 array when None), with
+    the bounds as :func:`constant` arrays (fast loops); NaN stays NaN."""
+    shape = np.shape(x)
+    out = np.maximum(x, constant(shape, lo), out=np.empty(shape, np.float32) if out is None else out)
+    return np.minimum(out, constant(shape, hi), out=out)
 
 
 def check_image(image, name="image", *, channels=(1, 3, 4), allow_2d=False):

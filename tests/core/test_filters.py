@@ -223,8 +223,9 @@ def test_sobel_hard_cases():
     assert filters.luminance_sobel(np.full((1, 1, 3), np.nan)).tolist() == [[0.0]]
 
 
+@pytest.mark.parametrize("strength", [0.7, 1.0])
 @pytest.mark.parametrize("name", ["edges", "illustration", "camera", "projector"])
-def test_banded_filters_give_the_same_result_for_any_band_size(monkeypatch, name):
+def test_banded_filters_give_the_same_result_for_any_band_size(monkeypatch, name, strength):
     # One band holding the whole frame against bands of 3 rows (the halo of the
     # thick edges then spans several bands), bit for bit, with a NaN and an Inf.
     rng = np.random.default_rng(7)
@@ -232,7 +233,7 @@ def test_banded_filters_give_the_same_result_for_any_band_size(monkeypatch, name
     image[3, 5, 1], image[20, 7, 0] = np.nan, np.inf
     fn = getattr(filters, "apply_" + name)
     settings = {"thickness": 0.02} if name in ("edges", "illustration") else {}  # 4 px
-    settings["strength"] = 0.7
+    settings["strength"] = strength
     monkeypatch.setattr(filters, "BAND_ROWS", 1 << 20)
     whole = fn(image, {}, **settings)
     monkeypatch.setattr(filters, "BAND_ROWS", 3)

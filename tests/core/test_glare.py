@@ -369,6 +369,7 @@ def test_upsample_is_the_bilinear_upsample_bit_for_bit(small, size, channels, mo
     # rows, widened band by band) does the sums of bilinear_upsample, width first,
     # and the composite adds the frame before the vertical step, for any band.
     monkeypatch.setattr(gl, "UP_BAND", 3)
+    monkeypatch.setattr(gl, "UP_CHUNK_BYTES", 1)
     rng = np.random.default_rng(8)
     buf = rng.random((3,) + small, dtype=np.float32) * 10
     base = rng.random(size + (channels,), dtype=np.float32)

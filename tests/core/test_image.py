@@ -116,6 +116,21 @@ def test_area_taps_are_the_area_downsample_weights(n_in, n_out):
     np.testing.assert_allclose(taps, im.area_downsample(x, n_out, 1), rtol=1e-6)
 
 
+def test_constant_arrays_and_clamp():
+    small = im.constant((2, 3), 0.5)
+    big = im.constant((40, 50), 0.5)  # grows the kept buffer
+    assert small.dtype == np.float32 and small.shape == (2, 3) and np.all(small == 0.5)
+    assert big.shape == (40, 50) and np.all(big == 0.5) and np.all(im.constant((2, 3), 0.5) == 0.5)
+    with pytest.raises(ValueError):
+        big[0, 0] = 1.0  # read-only: shared by every caller
+    x = np.array([[-1.0, 0.25, 2.0, np.nan]], np.float32)
+    got = im.clamp(x, 0.0, 1.0)
+    np.testing.assert_array_equal(got, [[0.0, 0.25, 1.0, np.nan]])
+    out = np.empty_like(x)
+    assert im.clamp(x, -0.5, 0.5, out=out) is out
+    np.testing.assert_array_equal(out, np.minimum(np.maximum(x, -0.5), 0.5))
+
+
 def test_bilinear_upsample_constant_and_ramp():
     const = np.full((3, 4, 3), 2.5, np.float32)
     np.testing.assert_allclose(im.bilinear_upsample(const, 12, 16), 2.5, rtol=1e-6)
