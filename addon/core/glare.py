@@ -380,6 +380,12 @@ def glow_start(height, h0, glow_size, glow_passes):
 
 
 def _glow_buffer(buf, height, s):
+    return np.concatenate([_glow_plane(buf[c : c + 1], height, s) for c in range(len(buf))])
+
+
+def _glow_plane(buf, height, s):
+    """The glow of one ``(1, h0, w0)`` channel plane of the glare buffer (the
+    channels are independent: each can run on its own thread)."""
     _, h0, w0 = buf.shape
     series = GLOW_SERIES[: s["glow_passes"]]
     hg = glow_start(height, h0, s["glow_size"], s["glow_passes"])
@@ -393,7 +399,7 @@ def _glow_buffer(buf, height, s):
             # Each level continues from the previous one: its tail is the
             # convolution of all earlier passes, rounder than one short series.
             lev = _area_planes(lev, h_r, w_r)
-        lev = np.concatenate([_glow_passes(lev[c : c + 1], series, u) for c in range(len(lev))])
+        lev = _glow_passes(lev, series, u)
         up = _bilinear_planes(lev, h0, w0)
         glow += np.float32(GLOW_WEIGHTS[level]) * up
     return glow
@@ -408,22 +414,28 @@ def _glow_passes(plane, series, u):
 
 
 def _star_buffer(buf, s):
+    return np.concatenate([_star_plane(buf, c, s) for c in range(len(buf))])
+
+
+def _star_plane(buf, c, s):
+    """The star of channel ``c`` of the ``(3, h0, w0)`` glare buffer, ``(1, h0,
+    w0)``: the mean of the streaks of every direction (channels independent, as
+    for the glow)."""
     dirs = streak_directions(s["streaks"], s["streak_angle"])
-    att = channel_attenuation(s["streak_length"], s["color_shift"])
+    a = channel_attenuation(s["streak_length"], s["color_shift"])[c]
     _, h0, w0 = buf.shape
-    src = buf
+    src = buf[c : c + 1]
     if h0 > STREAK_STEPS:
         # At most one texel per step, or the taps would leave gaps: a dotted streak.
-        src = _area_planes(buf, STREAK_STEPS, max(1, round(w0 * STREAK_STEPS / h0)))
+        src = _area_planes(src, STREAK_STEPS, max(1, round(w0 * STREAK_STEPS / h0)))
     step = src.shape[1] / STREAK_STEPS
     star = np.zeros_like(src)
-    for c, a in enumerate(att):  # one plane at a time, as for the glow
-        canvas = _StreakCanvas(src[c : c + 1], STREAK_PASSES, step)
-        rows = _streak_rows((a,), STREAK_PASSES)
-        for direction in dirs:
-            star[c : c + 1] += canvas.streak(rows, _direction(direction), step)
+    canvas = _StreakCanvas(src, STREAK_PASSES, step)
+    rows = _streak_rows((a,), STREAK_PASSES)
+    for direction in dirs:
+        star += canvas.streak(rows, _direction(direction), step)
     star *= np.float32(1.0 / len(dirs))
-    if src is not buf:
+    if star.shape[1:] != (h0, w0):
         star = _bilinear_planes(star, h0, w0)
     return star
 
@@ -781,9 +793,21 @@ def _glare_buffer(arr, weight, s, state):
     buf = _bright_buffer(arr, weight, s, h0, w0)
     if s["afterimage"] > 0 and state is not None:
         buf = state.accumulate(buf, s["afterimage"])
-    out = _glow_buffer(buf, height, s)
+    # The glow and the star of each channel are six independent tasks for the
+    # thread pool (each its own result, summed in a fixed order afterwards).
+    tasks = [(_glow_plane, (buf[c : c + 1], height, s)) for c in range(3)]
     if s["streaks"]:
-        out += _star_buffer(buf, s)
+        tasks += [(_star_plane, (buf, c, s)) for c in range(3)]
+    parts = [None] * len(tasks)
+
+    def work(i):
+        fn, args = tasks[i]
+        parts[i] = fn(*args)
+
+    run_bands(work, range(len(tasks)))
+    out = np.concatenate(parts[:3])
+    if s["streaks"]:
+        out += np.concatenate(parts[3:])
     return out
 
 
