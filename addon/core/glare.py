@@ -22,6 +22,7 @@ from .image import (
     bilinear_taps,
     buffer_size,
     check_image,
+    clamp,
     constant,
     sanitize,
 )
@@ -613,8 +614,11 @@ def _bright_buffer(arr, weight, s, h0, w0):
     small buffer (the exact pass clamps them per pixel).
 
     Each band's R, G and B are first copied into contiguous planes (one strided
-    read, in cache): luminance, gain, weighting and the horizontal shrink then run
-    on whole contiguous rows, and alpha is never touched."""
+    read, in cache): luminance, gain, weighting and the vertical shrink then run
+    on whole contiguous rows, and alpha is never touched. The area sums run rows
+    first where the frame height is a whole number of glare rows (within float32
+    rounding of :func:`~addon.core.image.area_downsample`, which sums columns
+    first)."""
     height, width = arr.shape[:2]
     if weight is not None:
         weight = check_image(weight, "glare_weight", channels=(1,), allow_2d=True)
@@ -624,34 +628,35 @@ def _bright_buffer(arr, weight, s, h0, w0):
                 f"glare_weight: expected shape {(height, width)} to match the image, "
                 f"got {weight.shape}"
             )
-    rows = np.empty((3, height, w0), np.float32)
-    # A whole factor f of the width: the planes are laid out (f, 3, rows, w0), so
-    # that pixel p of each run of f is one contiguous block and the horizontal
-    # shrink adds f whole blocks (in the order p = 0 .. f - 1).
-    f = width // w0 if width % w0 == 0 else 1
+    # A whole vertical factor fv: each band (a whole number of glare rows) is
+    # shrunk vertically first, adding whole rows, so that the horizontal shrink
+    # (strided) reads a quarter of the data; other ratios shrink each band
+    # horizontally and the collected rows vertically at the end.
+    fv = height // h0 if height % h0 == 0 else 0
+    rows = max(fv, BAND // fv * fv) if fv else BAND
+    small = np.empty((3, h0, w0), np.float32)
+    full = None if fv else np.empty((3, height, w0), np.float32)
 
     def work(r0):
-        band = arr[r0 : r0 + BAND]
+        band = arr[r0 : r0 + rows]
         n = band.shape[0]
-        pixels = band.reshape(n, width // f, f, band.shape[2]).transpose(2, 3, 0, 1)
-        planes = np.empty((f, 3, n, width // f), np.float32)
-        np.copyto(planes, pixels[:, :3])
-        lum = planes[:, 0] * LUMA[0]
-        lum += planes[:, 1] * LUMA[1]
-        lum += planes[:, 2] * LUMA[2]
-        if weight is None:
-            a = _excess(lum)
+        planes = np.empty((3, n, width), np.float32)
+        for c in range(3):
+            planes[c] = band[..., c]
+        lum = planes[0] * LUMA[0]
+        lum += planes[1] * LUMA[1]
+        lum += planes[2] * LUMA[2]
+        a = _excess(lum) if weight is None else weight[r0 : r0 + n]
+        planes *= _gain(lum, a, s, own=weight is None)
+        if fv:
+            _shrink(_shrink(planes, n // fv, 1), w0, 2, out=small[:, r0 // fv : (r0 + n) // fv])
         else:
-            a = weight[r0 : r0 + n].reshape(n, width // f, f).transpose(2, 0, 1)
-        planes *= _gain(lum, a, s, own=weight is None)[:, None]
-        if f > 1:
-            _shrink(planes, 1, 0, out=rows[None, :, r0 : r0 + n])
-        else:
-            _shrink(planes[0], w0, 2, out=rows[:, r0 : r0 + n])
+            _shrink(planes, w0, 2, out=full[:, r0 : r0 + n])
 
-    run_bands(work, range(0, height, BAND))
-    small = _shrink(rows, h0, 1)
-    return np.clip(small, 0.0, CEILING, out=small)
+    run_bands(work, range(0, height, rows))
+    if not fv:
+        small = _shrink(full, h0, 1)
+    return clamp(small, 0.0, CEILING, out=small)
 
 
 #: Output rows per step of the full-resolution upsample (about: a step takes whole
