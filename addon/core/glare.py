@@ -608,10 +608,12 @@ def _shrink(arr, n_out, axis, out=None):
     return out
 
 
-def _bright_buffer(arr, weight, s, h0, w0):
+def _bright_buffer(arr, weight, s, h0, w0, check=False):
     """The bright pass, computed band by band at full resolution and area-averaged
     to the ``(3, h0, w0)`` glare buffer. Negative channels are clamped to 0 in the
-    small buffer (the exact pass clamps them per pixel).
+    small buffer (the exact pass clamps them per pixel). With ``check``, None
+    when a band of the frame holds NaN, Inf or a value beyond the ceiling (any
+    channel: the caller then sanitises the frame and calls again).
 
     Each band's R, G and B are first copied into contiguous planes (one strided
     read, in cache): luminance, gain, weighting and the vertical shrink then run
@@ -632,6 +634,7 @@ def _bright_buffer(arr, weight, s, h0, w0):
     # shrunk vertically first, adding whole rows, so that the horizontal shrink
     # (strided) reads a quarter of the data; other ratios shrink each band
     # horizontally and the collected rows vertically at the end.
+    bad = []
     fv = height // h0 if height % h0 == 0 else 0
     rows = max(fv, BAND // fv * fv) if fv else BAND
     small = np.empty((3, h0, w0), np.float32)
@@ -639,6 +642,9 @@ def _bright_buffer(arr, weight, s, h0, w0):
 
     def work(r0):
         band = arr[r0 : r0 + rows]
+        if check and not (band.min() >= -CEILING and band.max() <= CEILING):
+            bad.append(r0)  # NaN fails both tests
+            return
         n = band.shape[0]
         planes = np.empty((3, n, width), np.float32)
         for c in range(3):
@@ -654,6 +660,8 @@ def _bright_buffer(arr, weight, s, h0, w0):
             _shrink(planes, w0, 2, out=full[:, r0 : r0 + n])
 
     run_bands(work, range(0, height, rows))
+    if bad:
+        return None
     if not fv:
         small = _shrink(full, h0, 1)
     return clamp(small, 0.0, CEILING, out=small)
@@ -785,17 +793,22 @@ def glare(image, *, glare_weight=None, state=None, composite=True, **settings):
     height, width = arr.shape[:2]
     if arr.size == 0:
         return arr.copy() if composite else None, np.zeros((height, width, 3), np.float32)
-    arr = _finite(arr)
     weight = _weight_from(arr, glare_weight, s["weight_source"])
-    buf = _glare_buffer(arr, weight, s, state)
+    buf, arr = _glare_buffer(arr, weight, s, state)
     glare_only = _upsample(buf, height, width)
     return (_composite(arr, buf, s) if composite else None), glare_only
 
 
 def _glare_buffer(arr, weight, s, state):
+    """``(glare buffer, arr)``: the glow + star buffer of ``arr`` and ``arr``
+    itself, or a sanitised copy when it holds NaN, Inf or values beyond the
+    ceiling (found by the bright pass's bands as they read the frame)."""
     height, width = arr.shape[:2]
     h0, w0 = buffer_size(height, width, s["buffer_size"])
-    buf = _bright_buffer(arr, weight, s, h0, w0)
+    buf = _bright_buffer(arr, weight, s, h0, w0, check=True)
+    if buf is None:
+        arr = sanitize(arr)
+        buf = _bright_buffer(arr, weight, s, h0, w0)
     if s["afterimage"] > 0 and state is not None:
         buf = state.accumulate(buf, s["afterimage"])
     # The glow and the star of each channel are six independent tasks for the
@@ -813,7 +826,7 @@ def _glare_buffer(arr, weight, s, state):
     out = np.concatenate(parts[:3])
     if s["streaks"]:
         out += np.concatenate(parts[3:])
-    return out
+    return out, arr
 
 
 def _composite(arr, buf, s):
@@ -837,9 +850,9 @@ def apply(image, passes=None, *, state=None, **settings):
     s = _settings(settings)
     if arr.size == 0 or s["strength"] == 0:
         return sanitize(arr)
-    arr = _finite(arr)
     weight = _weight_from(arr, (passes or {}).get("glare_weight"), s["weight_source"])
-    return _composite(arr, _glare_buffer(arr, weight, s, state), s)
+    buf, arr = _glare_buffer(arr, weight, s, state)
+    return _composite(arr, buf, s)
 
 
 # --------------------------------------------------------------------------- references

@@ -539,6 +539,21 @@ def test_one_bad_pixel_does_not_poison_the_glare(scene540):
     np.testing.assert_allclose(g[far], clean[far], atol=1e-3 * clean.max())
 
 
+@pytest.mark.parametrize("row", [0, 250, 539])
+@pytest.mark.parametrize("bad", [np.nan, -np.inf, 1e30, -1e30])
+def test_a_bad_value_in_any_band_gives_the_glare_of_the_sanitised_frame(scene540, row, bad):
+    # The bright pass's bands find the bad value as they read the frame (any
+    # channel, alpha too); the glare and the composite are then those of the
+    # sanitised frame, bit for bit.
+    img = np.concatenate([scene540, np.full(scene540.shape[:2] + (1,), 0.5, np.float32)], 2)
+    img[row, 77, 1 if row != 250 else 3] = bad
+    comp, g = gl.glare(img)
+    ref_comp, ref_g = gl.glare(im.sanitize(img))
+    np.testing.assert_array_equal(g, ref_g)
+    np.testing.assert_array_equal(comp, ref_comp)
+    np.testing.assert_array_equal(gl.apply(img, {}), ref_comp)
+
+
 def test_alpha_zero_and_all_zero():
     img = np.zeros((9, 16, 4), np.float32)
     comp, g = gl.glare(img)
