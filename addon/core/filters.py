@@ -11,6 +11,8 @@ Illustration / Camera / Projector`` groups rebuild) and the settings:
 ``docs/effects/filters.md``.
 """
 
+import threading
+
 import numpy as np
 
 from .image import CEILING, LUMA, check_image, clamp, constant
@@ -215,7 +217,7 @@ def _pair(c, k, axis, op):
 
     if 2 * k < n:
         op(c[at(slice(2 * k, None))], c[at(slice(None, n - 2 * k))], out=out[at(slice(k, n - k))])
-        border = np.r_[0:k, n - k : n]
+        border = np.concatenate([np.arange(k), np.arange(n - k, n)])
     else:
         border = np.arange(n)
     hi = np.minimum(border + k, n - 1)
@@ -367,9 +369,9 @@ def _banded(image, halo, look, strength):
     (border rows repeated, as the vertical samples' Extend does; a view of the
     frame where no row is repeated) and sanitised only where a value is bad
     (:func:`_sanitised`). ``look(band, halo)`` gives the look of the band's inner
-    rows as ``(channels, ink)``: R, G and B as three ``(rows, W)`` arrays, and
-    None or an ``(rows, W)`` plane that multiplies them (the look is then
-    ``channels * ink``, written straight into the output). The sums per pixel
+    rows as ``(channels, ink)``: R, G and B as three ``(rows, W)`` arrays (None:
+    the band's own), and None or an ``(rows, W)`` plane that multiplies them
+    (the look is then ``channels * ink``, written straight into the output). The sums per pixel
     are those of the whole-frame computation, so the result is the same for any
     band size and any number of threads (:mod:`addon.core.threads`), provided
     ``halo`` covers the look's vertical reach."""
@@ -391,6 +393,13 @@ def _banded(image, halo, look, strength):
         inner = slice(halo, halo + r1 - r0)
         channels, ink = look(band, halo)
         rgb = band[inner]
+        if channels is None and strength == 1.0:
+            # The band's own colour times the ink: one contiguous product over
+            # every channel with the ink in the R, G and B lanes and 1 in alpha's.
+            np.multiply(rgb, _ink_lanes(ink, arr.shape[2]), out=out[r0:r1])
+            return
+        if channels is None:
+            channels = [rgb[..., ch] for ch in range(3)]
         for ch in range(3):  # channel by channel: an inner axis of 3 or 4 is slow
             dest = out[r0:r1, :, ch]
             if strength == 1.0:
@@ -410,6 +419,22 @@ def _banded(image, halo, look, strength):
     return out
 
 
+_lanes = threading.local()
+
+
+def _ink_lanes(ink, channels):
+    """An ``(rows, W, channels)`` array (per thread, kept) with ``ink`` in the
+    R, G and B lanes and 1 in the alpha lane."""
+    n, width = ink.shape
+    buf = getattr(_lanes, "buf", None)
+    if buf is None or buf.shape[1:] != (width, channels) or len(buf) < n:
+        buf = _lanes.buf = np.ones((max(n, BAND_ROWS), width, channels), np.float32)
+    lanes = buf[:n]
+    for ch in range(3):
+        lanes[..., ch] = ink
+    return lanes
+
+
 def _reach(thickness, width):
     """Rows a vertical sample pair at ``+-thickness * width / 2`` reaches."""
     return int(np.floor(thickness * width / 2.0)) + 1
@@ -421,9 +446,7 @@ def apply_edges(image, passes=None, **settings):
     width = np.shape(image)[1] if np.ndim(image) == 3 else 0
 
     def look(band, halo):
-        ink = _ink(_planes01(band), s["thickness"], s["threshold"], halo)
-        rgb = band[halo : band.shape[0] - halo]
-        return [rgb[..., ch] for ch in range(3)], ink
+        return None, _ink(_planes01(band), s["thickness"], s["threshold"], halo)
 
     return _banded(image, _reach(s["thickness"], width), look, s["strength"])
 

@@ -7,6 +7,7 @@ modifies its input.
 """
 
 import functools
+import math
 import threading
 
 import numpy as np
@@ -32,7 +33,7 @@ def constant(shape, value):
 
     numpy's maximum and minimum against a scalar run a loop 3-8x slower than
     against an array of the same shape, so clamps on large arrays use these."""
-    size = int(np.prod(shape))
+    size = math.prod(shape)
     key = float(value)
     with _constants_lock:
         flat = _constants.get(key)
