@@ -19,11 +19,13 @@ import numpy as np
 from .image import (
     CEILING,
     area_downsample,
-    bilinear_upsample,
     check_image,
+    double_axis,
     kawase_pass,
     kawase_variance,
+    pixel_view,
     sanitize,
+    upsample,
 )
 from .params import Effect, Param
 from .threads import run_bands
@@ -45,51 +47,49 @@ QUALITIES = ("fast", "bokeh")
 
 PARAMS = (
     Param("focal_length", "float", 50.0, 1.0, 5000.0, "mm",
-          "Lens focal length (the camera's Focal Length)"),
+          "Lens focal length (the camera's Focal Length)", camera="lens"),
     Param("sensor_width", "float", 36.0, 1.0, 500.0, "mm",
-          "Sensor size along the fitted axis (the camera's Sensor Width)"),
+          "Sensor size along the fitted axis (the camera's Sensor Width)",
+          camera="sensor_width"),
     Param("f_stop", "float", 2.8, 0.1, 1000.0, "",
-          "Aperture f-number: smaller is more blur (the camera's F-Stop)", label="F-Stop"),
+          "Aperture f-number: smaller is more blur (the camera's F-Stop)", label="F-Stop",
+          camera="dof.aperture_fstop"),
     Param("focus_distance", "float", 10.0, 0.0, 1e10, "m",
-          "Distance of the plane in focus from the camera"),
+          "Distance of the plane in focus from the camera", camera="dof.focus_distance"),
     Param("max_blur", "float", 0.01, 0.0, 0.25, "fraction of frame width",
-          "Largest blur radius; 0 turns the effect off"),
+          "Largest blur radius; 0 turns the effect off", variant=True),
     Param("near_blur", "float", 0.0, 0.0, 1.0, "",
-          "Spread foreground blur over the sharp background behind it (beyond the talk)"),
+          "Spread foreground blur over the sharp background behind it (beyond the talk)",
+          variant=True, socket_when="near"),
     Param("debug_view", "bool", False, doc="Tint near blur purple and far blur green"),
-    Param("blur_lookup", "enum", "exact", choices=("exact", "table_z", "table_w"),
+    Param("blur_lookup", "enum", "exact", choices=("exact", "table_z", "table_w"), socket=False,
           doc="How depth becomes blur: the exact thin-lens formula, or the talk's "
           "256-entry table even in the z-buffer value (table_z: exact but in the entry "
           "holding the focus) or in view depth (table_w: the talk's mistake, the far "
           "background blurred too much)"),
     Param("table_near", "float", 0.1, 0.001, 1e6, "m",
-          "Nearest depth the table covers (the talk: the near clip); nearer clamps"),
+          "Nearest depth the table covers (the talk: the near clip); nearer clamps",
+          socket=False),
     Param("table_far", "float", 1000.0, 0.002, 1e10, "m",
-          "Farthest depth the table covers (the far clip); farther clamps"),
-    Param("quality", "enum", "fast", choices=QUALITIES,
+          "Farthest depth the table covers (the far clip); farther clamps", socket=False),
+    Param("quality", "enum", "fast", choices=QUALITIES, socket=False, variant=True,
           doc="fast: the talk's blend of blur levels; bokeh: layers blurred with the "
           "aperture's shape and highlight sprites (hard-edged bokeh, a few times slower)"),
-    Param("aperture_blades", "int", 0, 0, 16, "",
+    Param("aperture_blades", "int", 0, 0, 16, "", socket=False, camera="dof.aperture_blades",
           doc="Aperture polygon sides (the camera's Blades): 0 is a circle, 3 or more "
           "a polygon; shapes the bokeh quality and the reference"),
     Param("aperture_rotation", "float", 0.0, -180.0, 180.0, "degrees",
-          "Rotation of the aperture polygon (the camera's Rotation)"),
+          "Rotation of the aperture polygon (the camera's Rotation)", socket=False,
+          camera="dof.aperture_rotation"),
     Param("aperture_ratio", "float", 1.0, 0.01, 100.0, "",
-          "Anamorphic ratio (the camera's Ratio): the bokeh is 1 / ratio as wide as tall"),
+          "Anamorphic ratio (the camera's Ratio): the bokeh is 1 / ratio as wide as tall",
+          socket=False, camera="dof.aperture_ratio"),
     Param("use_camera", "bool", True,
           doc="In Blender, take focal length, sensor, f-stop and focus distance from the "
           "scene camera at each frame (off: use the values here)",
-          label="Use Scene Camera"),
+          label="Use Scene Camera", socket=False),
 )
 
-EFFECT = Effect(
-    name="dof",
-    label="Depth of Field",
-    params=PARAMS,
-    passes=("depth",),
-    strength="max_blur",
-    doc="Thin-lens depth of field from the Z pass, blended from Kawase blur levels",
-)
 
 
 def level_spec(i):
@@ -397,7 +397,7 @@ def _downsample(arr, height, width):
     def work(r0):
         r1 = min(height, r0 + HALVE_BAND)
         rows = arr[2 * r0 : 2 * r1]
-        pixels = _pixels(np.add(rows[0::2], rows[1::2]))
+        pixels = pixel_view(np.add(rows[0::2], rows[1::2]))
         even = np.ascontiguousarray(pixels[:, 0::2]).view(np.float32)
         odd = np.ascontiguousarray(pixels[:, 1::2]).view(np.float32)
         band = out[r0:r1]
@@ -406,50 +406,6 @@ def _downsample(arr, height, width):
 
     run_bands(work, range(0, height, HALVE_BAND))
     return out
-
-
-def _pixels(arr):
-    """``arr`` (C-contiguous, ``(H, W)`` or ``(H, W, C)``) viewed as ``(H, W)`` whole
-    pixels: interleaving columns then moves 4 C bytes at a time instead of running
-    numpy's loops over an inner axis of C."""
-    if arr.ndim == 2:
-        return arr
-    size = arr.itemsize * arr.shape[2]
-    # 16 bytes (RGBA) as complex128, whose strided copies numpy runs faster than a
-    # void type's; the bytes are moved, never computed on.
-    return arr.view(np.complex128 if size == 16 else np.dtype((np.void, size)))[..., 0]
-
-
-def _double_axis(arr, axis):
-    # Bilinear x2 with GPU pixel centres: output 2i samples a[i] - (a[i] - a[i-1]) / 4,
-    # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp). The even and odd
-    # outputs are computed on whole rows, then interleaved.
-    n = arr.shape[axis]
-
-    def part(lo, hi):
-        return (slice(None),) * axis + (slice(lo, hi),)
-
-    arr = np.ascontiguousarray(arr)
-    step = arr[part(1, None)] - arr[part(None, -1)]
-    step *= np.float32(0.25)
-    even, odd = np.empty_like(arr), np.empty_like(arr)
-    np.subtract(arr[part(1, None)], step, out=even[part(1, None)])
-    np.add(arr[part(None, -1)], step, out=odd[part(None, -1)])
-    even[part(0, 1)] = arr[part(0, 1)]
-    odd[part(n - 1, n)] = arr[part(n - 1, n)]
-    out = np.empty(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :], np.float32)
-    pixels, every = _pixels(out), (slice(None),) * axis
-    pixels[every + (slice(0, None, 2),)] = _pixels(even)
-    pixels[every + (slice(1, None, 2),)] = _pixels(odd)
-    return out
-
-
-def _upsample(arr, height, width):
-    """Bilinear upsample; exact doubling takes a faster path with the same result."""
-    h, w = arr.shape[:2]
-    if (2 * h, 2 * w) == (height, width):
-        return np.ascontiguousarray(_double_axis(_double_axis(arr, 1), 0))
-    return bilinear_upsample(arr, height, width)
 
 
 def _min_axis(arr, n_out, axis):
@@ -613,7 +569,7 @@ def _blend_down(levels, radii, sizes, n, last):
             break
         while octave > level_spec(j)[0]:
             octave -= 1
-            blend = _upsample(blend, *sizes[octave])
+            blend = upsample(blend, *sizes[octave])
         blend = _mix_into(blend, levels[j], _mix_t(radii[octave], j))
     return blend
 
@@ -656,7 +612,7 @@ def _double_rows(a, i0, i1, out):
     """Rows ``2 i0 .. 2 i1 - 1`` of the x2 bilinear doubling of ``a`` along its rows into
     ``out``, from the rows of ``a`` they read: output row 2i samples
     ``a[i] - (a[i] - a[i-1]) / 4``, row 2i+1 ``a[i] + (a[i+1] - a[i]) / 4`` (edges clamp;
-    the sums of :func:`_double_axis`)."""
+    the sums of :func:`double_axis`)."""
     h = a.shape[0]
     s0, s1 = max(i0 - 1, 0), min(i1, h - 1)
     step = a[s0 + 1 : s1 + 1] - a[s0:s1]  # step[i - s0] = (a[i+1] - a[i]) / 4
@@ -685,7 +641,7 @@ def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
     fine = [j for j in range(min(n - 1, 3), 0, -1)]
     for j in set(fine) | ({n} if coarse is None else set()):
         levels.prepare(j)
-    wide = None if coarse is None else _double_axis(coarse, 1)
+    wide = None if coarse is None else double_axis(coarse, 1)
     out = np.empty(sharp.shape, np.float32)
     rows = max(1, TAIL_BAND // 2)
 
@@ -701,7 +657,7 @@ def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
                                           np.float32))[lo - 2 * j0 : hi - 2 * j0]
         for j in fine:
             _mix_into(blend, levels.rows(j, lo, hi), _mix_t(radius_1[lo:hi], j))
-        band = _double_rows(_double_axis(blend, 1), i0 - lo, i1 - lo,
+        band = _double_rows(double_axis(blend, 1), i0 - lo, i1 - lo,
                             out[2 * i0 : 2 * i1])
         base = sharp[2 * i0 : 2 * i1]
         band -= base
@@ -718,7 +674,7 @@ def _sharp_mix(blend, sharp, radius):
     """The full-resolution tail: ``blend`` (octave 1) doubled to the frame's size and
     mixed with the sharp frame by ``t = (1 - SHARP_FLOOR) * min(radius / R_1, 1)``."""
     height, width = sharp.shape[:2]
-    return _mix_into(_upsample(blend, height, width), sharp, _sharp_t(radius))
+    return _mix_into(upsample(blend, height, width), sharp, _sharp_t(radius))
 
 
 def hat_weight(radius, j, n):
@@ -746,7 +702,7 @@ def _near_layer(near, sizes, scaled):
     total = None
     for octave in range(top, 0, -1):
         if total is not None:
-            total = tuple(None if a is None else _upsample(a, *sizes[octave]) for a in total)
+            total = tuple(None if a is None else upsample(a, *sizes[octave]) for a in total)
         for j in range(1, n + 1):
             if level_spec(j)[0] != octave:
                 continue
@@ -758,7 +714,7 @@ def _near_layer(near, sizes, scaled):
                 for acc, add in zip(total, pair, strict=True):
                     if acc is not None:
                         acc += add
-    colour, weight = (None if a is None else _upsample(a, *sizes[0]) for a in total)
+    colour, weight = (None if a is None else upsample(a, *sizes[0]) for a in total)
     if weight is None:
         return colour[..., :3], colour[..., 3]
     return colour, weight
@@ -905,6 +861,23 @@ def _px(x):
     return f"{x:.0f}" if x >= 100 else f"{x:.2g}"
 
 
+def bokeh_radius(depth, settings, **camera):
+    """Signed radius the bokeh quality blurs with (:func:`signed_radius`, ``camera``
+    its keywords), of the 3x3 minimum ``depth``, so that the anti-aliased edge pixels
+    of a small light blur with the light; except where that would make a pixel
+    blurred by its own depth (radius >= :data:`addon.core.dof_bokeh.SHARP_RADIUS`)
+    sharp: the edge of an in-focus subject does not take the blurred background's
+    pixels beside it into the subject."""
+    from . import dof_bokeh
+
+    signed = signed_radius(dof_bokeh.min_filter3(depth), settings, **camera)
+    own = signed_radius(depth, settings, **camera)
+    sharp = dof_bokeh.SHARP_RADIUS
+    pulled = (np.abs(signed) < sharp) & (np.abs(own) >= sharp)
+    signed[pulled] = own[pulled]
+    return signed
+
+
 def notes(settings, *, width, height, sensor_fit="AUTO"):
     """Lines for the artist about ``settings`` at a ``width x height`` render: with a
     table lookup, its error against the exact formula (:func:`table_error`) as blur
@@ -960,8 +933,11 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
     if s["quality"] == "bokeh":
         from . import dof_bokeh
 
-        out = dof_bokeh.bokeh(arr, depth, s, sensor_fit=sensor_fit, ortho=bool(ortho),
-                              curve=curve, aperture=aperture(s))
+        z = depth
+        if not np.isfinite(float(depth.min())):  # NaN (a miss) is far; -Inf is at the lens
+            z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
+        signed = bokeh_radius(z, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
+        out = dof_bokeh.bokeh(arr, signed, s["near_blur"], aperture=aperture(s))
         if s["debug_view"]:
             r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
             debug_tint(out, r, s["max_blur"] * arr.shape[1])
@@ -1070,3 +1046,16 @@ def reference(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **se
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
     z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
     return reference_gather(arr, z, np.abs(r), aperture=aperture(s), near=r < 0)
+
+
+EFFECT = Effect(
+    name="dof",
+    label="Depth of Field",
+    params=PARAMS,
+    passes=("depth",),
+    strength="max_blur",
+    doc="Thin-lens depth of field from the Z pass, blended from Kawase blur levels",
+    group="RTFX Z Defocus",
+    entry=apply,
+    notes=notes,
+)

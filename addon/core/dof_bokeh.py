@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from . import dof as _dof
 from . import threads
+from .image import upsample
 
 #: Radius (px) from which a pixel counts as blurred: sprites start there, and the 3x3
 #: minimum depth does not make such a pixel sharp.
@@ -218,19 +218,6 @@ def min_filter3(depth):
     h, w = depth.shape
     rows = np.minimum(np.minimum(p[:, :w], p[:, 1 : w + 1]), p[:, 2:])
     return np.minimum(np.minimum(rows[:h], rows[1 : h + 1]), rows[2:])
-
-
-def blur_radius(depth, settings, **camera):
-    """Signed radius (:func:`addon.core.dof.signed_radius`, ``camera`` its keywords)
-    of the 3x3 minimum ``depth``, so that the anti-aliased edge pixels of a small
-    light blur with the light; except where that would make a pixel blurred by its
-    own depth (radius >= :data:`SHARP_RADIUS`) sharp: the edge of an in-focus subject
-    does not take the blurred background's pixels beside it into the subject."""
-    signed = _dof.signed_radius(min_filter3(depth), settings, **camera)
-    own = _dof.signed_radius(depth, settings, **camera)
-    pulled = (np.abs(signed) < SHARP_RADIUS) & (np.abs(own) >= SHARP_RADIUS)
-    signed[pulled] = own[pulled]
-    return signed
 
 
 def bin_radii(largest):
@@ -611,17 +598,14 @@ def _extend_border(arr, pads):
     arr[top + h :] = arr[top + h - 1 : top + h]
 
 
-def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
-          aperture=(0, 0.0, 1.0)):
-    """The bokeh quality (module docstring). ``image`` (H, W, C) finite float32,
-    ``depth`` (H, W) metres, ``settings`` the dof settings (Max Blur, near_blur, lens),
+def bokeh(image, signed, near_blur, *, aperture=(0, 0.0, 1.0)):
+    """The bokeh quality (module docstring). ``image`` (H, W, C) finite float32;
+    ``signed`` (H, W) the signed blur radius in pixels (near negative) to blur with
+    (:func:`addon.core.dof.bokeh_radius`, which the caller computes: the lens model is
+    depth of field's); ``near_blur`` the dof setting;
     ``aperture`` ``(blades, rotation_rad, ratio)``. Returns a new (H, W, C) float32
     image (debug tint not applied)."""
     h, w, c = image.shape
-    z = depth
-    if not np.isfinite(float(depth.min())):  # NaN (a miss) is far; -Inf is at the lens
-        z = np.nan_to_num(depth, nan=np.inf, posinf=np.inf, neginf=0.0)
-    signed = blur_radius(z, settings, sensor_fit=sensor_fit, ortho=ortho, curve=curve)
     largest = float(np.abs(signed).max())
     if not largest > 0:
         return image.copy()
@@ -658,10 +642,10 @@ def bokeh(image, depth, settings, *, sensor_fit="AUTO", ortho=False, curve=None,
     for _ in range(levels):
         recv.append(_down(recv[-1], 1))
     acc = [np.zeros((ph >> o, pw >> o, 4), np.float32) for o in range(levels + 1)]
-    _layers(premult, signed, recv, aperture, float(settings["near_blur"]), acc, levels,
+    _layers(premult, signed, recv, aperture, float(near_blur), acc, levels,
             sprites)
     for o in range(levels, 0, -1):
-        acc[o - 1] += _dof._upsample(acc[o], *acc[o - 1].shape[:2])
+        acc[o - 1] += upsample(acc[o], *acc[o - 1].shape[:2])
     total = acc[0][frame]
     out_rgb = total[..., :3] / np.maximum(total[..., 3:], np.float32(1e-12))
     if c == 3:

@@ -48,101 +48,6 @@ THRESHOLD = Param(
 )
 
 
-EDGES = Effect(
-    name="edges",
-    label="Edges",
-    params=(STRENGTH, THICKNESS, THRESHOLD),
-    strength="strength",
-    doc="Colour-difference edges drawn as dark lines (green/magenta counts)",
-)
-
-ILLUSTRATION = Effect(
-    name="illustration",
-    label="Illustration",
-    params=(
-        STRENGTH,
-        Param(
-            "paleness",
-            "float",
-            0.5,
-            0.0,
-            1.0,
-            unit="fraction",
-            doc="How far colours are lifted towards pale pastel tones",
-        ),
-        THICKNESS,
-        THRESHOLD,
-    ),
-    strength="strength",
-    doc="Illustration look: pale colours with colour-difference edges",
-)
-
-CAMERA = Effect(
-    name="camera",
-    label="Camera",
-    params=(
-        STRENGTH,
-        Param(
-            "contrast",
-            "float",
-            1.0,
-            0.0,
-            3.0,
-            unit="exponent - 1",
-            doc="Gamma-like contrast boost: colours are raised to the power 1 + Contrast, times 2",
-        ),
-        Param(
-            "jitter",
-            "float",
-            0.0005,
-            0.0,
-            0.01,
-            unit="fraction of frame width",
-            doc="Horizontal offset of the two side taps that soften edges",
-        ),
-    ),
-    strength="strength",
-    doc="Through-a-camera look: over-exposed contrast with soft horizontal edges",
-)
-
-PROJECTOR = Effect(
-    name="projector",
-    label="Projector",
-    params=(
-        STRENGTH,
-        Param(
-            "red_offset",
-            "float",
-            0.0015,
-            -0.02,
-            0.02,
-            unit="fraction of frame width",
-            doc="Horizontal shift of the red channel (positive: to the right)",
-        ),
-        Param(
-            "green_offset",
-            "float",
-            0.0,
-            -0.02,
-            0.02,
-            unit="fraction of frame width",
-            doc="Horizontal shift of the green channel (positive: to the right)",
-        ),
-        Param(
-            "blue_offset",
-            "float",
-            -0.0015,
-            -0.02,
-            0.02,
-            unit="fraction of frame width",
-            doc="Horizontal shift of the blue channel (positive: to the right)",
-        ),
-    ),
-    strength="strength",
-    doc="Projector look: R, G and B slightly out of register",
-)
-
-EFFECTS = (EDGES, ILLUSTRATION, CAMERA, PROJECTOR)
 
 
 # --------------------------------------------------------------------------- sampling
@@ -513,3 +418,108 @@ def luminance_sobel(image):
     gx = (p[:-2, 2:] + 2 * p[1:-1, 2:] + p[2:, 2:]) - (p[:-2, :-2] + 2 * p[1:-1, :-2] + p[2:, :-2])
     gy = (p[2:, :-2] + 2 * p[2:, 1:-1] + p[2:, 2:]) - (p[:-2, :-2] + 2 * p[:-2, 1:-1] + p[:-2, 2:])
     return (np.sqrt(gx * gx + gy * gy) / 4.0).astype(np.float32)
+
+
+EDGES = Effect(
+    name="edges",
+    label="Edges",
+    group="RTFX Edges",
+    entry=apply_edges,
+    params=(STRENGTH, THICKNESS, THRESHOLD),
+    strength="strength",
+    doc="Colour-difference edges drawn as dark lines (green/magenta counts)",
+)
+
+ILLUSTRATION = Effect(
+    name="illustration",
+    label="Illustration",
+    group="RTFX Illustration",
+    entry=apply_illustration,
+    params=(
+        STRENGTH,
+        Param(
+            "paleness",
+            "float",
+            0.5,
+            0.0,
+            1.0,
+            unit="fraction",
+            doc="How far colours are lifted towards pale pastel tones",
+        ),
+        THICKNESS,
+        THRESHOLD,
+    ),
+    strength="strength",
+    doc="Illustration look: pale colours with colour-difference edges",
+)
+
+CAMERA = Effect(
+    name="camera",
+    label="Camera",
+    group="RTFX Camera",
+    entry=apply_camera,
+    params=(
+        STRENGTH,
+        Param(
+            "contrast",
+            "float",
+            1.0,
+            0.0,
+            3.0,
+            unit="exponent - 1",
+            doc="Gamma-like contrast boost: colours are raised to the power 1 + Contrast, times 2",
+        ),
+        Param(
+            "jitter",
+            "float",
+            0.0005,
+            0.0,
+            0.01,
+            unit="fraction of frame width",
+            doc="Horizontal offset of the two side taps that soften edges",
+        ),
+    ),
+    strength="strength",
+    doc="Through-a-camera look: over-exposed contrast with soft horizontal edges",
+)
+
+PROJECTOR = Effect(
+    name="projector",
+    label="Projector",
+    group="RTFX Projector",
+    entry=apply_projector,
+    params=(
+        STRENGTH,
+        Param(
+            "red_offset",
+            "float",
+            0.0015,
+            -0.02,
+            0.02,
+            unit="fraction of frame width",
+            doc="Horizontal shift of the red channel (positive: to the right)",
+        ),
+        Param(
+            "green_offset",
+            "float",
+            0.0,
+            -0.02,
+            0.02,
+            unit="fraction of frame width",
+            doc="Horizontal shift of the green channel (positive: to the right)",
+        ),
+        Param(
+            "blue_offset",
+            "float",
+            -0.0015,
+            -0.02,
+            0.02,
+            unit="fraction of frame width",
+            doc="Horizontal shift of the blue channel (positive: to the right)",
+        ),
+    ),
+    strength="strength",
+    doc="Projector look: R, G and B slightly out of register",
+)
+
+EFFECTS = (EDGES, ILLUSTRATION, CAMERA, PROJECTOR)

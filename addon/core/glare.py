@@ -54,7 +54,7 @@ STREAK_SHIFT = (-0.5, 0.0, 0.5)
 PARAMS = (
     Param(
         "weight_source", "enum", "image",
-        choices=("image", "aov", "alpha"),
+        choices=("image", "aov", "alpha"), socket=False, variant=True,
         doc="Where the glare weight comes from: the image's own HDR excess, the "
         "rtfx_luminance AOV pass, or the image alpha (luminance-in-alpha encoded inputs)",
     ),
@@ -79,11 +79,12 @@ PARAMS = (
         doc="Radius (sigma) of the smallest glow level; the others are 2x and 4x",
     ),
     Param(
-        "glow_passes", "int", 5, 1, len(GLOW_SERIES), unit="passes",
+        "glow_passes", "int", 5, 1, len(GLOW_SERIES), unit="passes", socket=False,
+        variant=True,
         doc="Passes of the 4-tap jittered filter per glow level (5: the classic 0,1,2,2,3)",
     ),
     Param(
-        "streaks", "int", 4, 0, 8, unit="directions", choices=(0, 2, 4, 6, 8),
+        "streaks", "int", 4, 0, 8, unit="directions", choices=(0, 2, 4, 6, 8), variant=True,
         doc="Number of star streak directions (0: no streaks)",
     ),
     Param(
@@ -100,24 +101,16 @@ PARAMS = (
         doc="Diffraction colours along the streaks: red reaches further, blue less",
     ),
     Param(
-        "buffer_size", "float", 0.25, 0.01, 1.0, unit="fraction of frame",
+        "buffer_size", "float", 0.25, 0.01, 1.0, unit="fraction of frame", variant=True,
         doc="Size of the glare buffer on each axis (the talk: about 200x150 of 640x480)",
     ),
     Param(
-        "afterimage", "float", 0.0, 0.0, 0.99, unit="fraction per frame",
+        "afterimage", "float", 0.0, 0.0, 0.99, unit="fraction per frame", socket=False,
         doc="Render-pass operator only: fraction of earlier frames' bright pass kept "
         "per frame (0: no afterimage)",
     ),
 )
 
-EFFECT = Effect(
-    name="glare",
-    label="Glare",
-    params=PARAMS,
-    optional_passes={"glare_weight": ("weight_source", "aov")},
-    strength="strength",
-    doc="Kawase's HDR-alpha glare: glow and star streaks from a small buffer",
-)
 
 
 # --------------------------------------------------------------------------- settings
@@ -975,3 +968,16 @@ def reference(image, passes=None, **settings):
     out = sanitize(arr)
     out[..., :3] += np.float32(s["strength"]) * glare_only
     return out, glare_only
+
+
+EFFECT = Effect(
+    name="glare",
+    label="Glare",
+    params=PARAMS,
+    optional_passes={"glare_weight": ("weight_source", "aov")},
+    strength="strength",
+    doc="Kawase's HDR-alpha glare: glow and star streaks from a small buffer",
+    group="RTFX Glare",
+    entry=apply,
+    stateful=True,
+)

@@ -49,13 +49,6 @@ PARAMS = (
           "mixes the last pass in part"),
 )
 
-EFFECT = Effect(
-    name="heat_haze",
-    label="Heat Haze",
-    params=PARAMS,
-    strength="amount",
-    doc="Heat-haze refraction: a blurred copy of the frame shifted by an animated noise",
-)
 
 
 def _waves(angles, phases):
@@ -143,3 +136,14 @@ def apply(image, passes, **settings):
 def reference(image, mask=None, **settings):
     """The recipe in float64 (the blur passes in float32, as the fast path)."""
     return _run(image, mask, settings, np.float64)
+
+
+EFFECT = Effect(
+    name="heat_haze",
+    label="Heat Haze",
+    params=PARAMS,
+    strength="amount",
+    doc="Heat-haze refraction: a blurred copy of the frame shifted by an animated noise",
+    group="RTFX Heat Haze",
+    entry=apply,
+)

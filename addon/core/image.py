@@ -237,6 +237,52 @@ def bilinear_upsample(image, height, width):
     return bilinear_axis(bilinear_axis(arr, width, 1), height, 0)
 
 
+def pixel_view(arr):
+    """``arr`` (C-contiguous, ``(H, W)`` or ``(H, W, C)``) viewed as ``(H, W)`` whole
+    pixels: interleaving columns then moves 4 C bytes at a time instead of running
+    numpy's loops over an inner axis of C."""
+    if arr.ndim == 2:
+        return arr
+    size = arr.itemsize * arr.shape[2]
+    # 16 bytes (RGBA) as complex128, whose strided copies numpy runs faster than a
+    # void type's; the bytes are moved, never computed on.
+    return arr.view(np.complex128 if size == 16 else np.dtype((np.void, size)))[..., 0]
+
+
+def double_axis(arr, axis):
+    """Bilinear x2 along ``axis`` (0 rows, 1 columns), float32."""
+    # Bilinear x2 with GPU pixel centres: output 2i samples a[i] - (a[i] - a[i-1]) / 4,
+    # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp). The even and odd
+    # outputs are computed on whole rows, then interleaved.
+    n = arr.shape[axis]
+
+    def part(lo, hi):
+        return (slice(None),) * axis + (slice(lo, hi),)
+
+    arr = np.ascontiguousarray(arr)
+    step = arr[part(1, None)] - arr[part(None, -1)]
+    step *= np.float32(0.25)
+    even, odd = np.empty_like(arr), np.empty_like(arr)
+    np.subtract(arr[part(1, None)], step, out=even[part(1, None)])
+    np.add(arr[part(None, -1)], step, out=odd[part(None, -1)])
+    even[part(0, 1)] = arr[part(0, 1)]
+    odd[part(n - 1, n)] = arr[part(n - 1, n)]
+    out = np.empty(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :], np.float32)
+    pixels, every = pixel_view(out), (slice(None),) * axis
+    pixels[every + (slice(0, None, 2),)] = pixel_view(even)
+    pixels[every + (slice(1, None, 2),)] = pixel_view(odd)
+    return out
+
+
+def upsample(arr, height, width):
+    """:func:`bilinear_upsample`; exact doubling takes a faster path (the same
+    sampling, within float rounding)."""
+    h, w = arr.shape[:2]
+    if (2 * h, 2 * w) == (height, width):
+        return np.ascontiguousarray(double_axis(double_axis(arr, 1), 0))
+    return bilinear_upsample(arr, height, width)
+
+
 def resample(image, height, width):
     """Resize each axis with :func:`area_downsample` where it shrinks and
     :func:`bilinear_upsample` where it grows."""

@@ -6,8 +6,12 @@ keyword arguments, the node groups take their socket names, ranges and tooltips
 from it, the scene's effect chain and the preset files are validated against it,
 and the CLI's ``--set effect.param=value`` is parsed with it. Pure Python data.
 
-Each effect module of the core declares one :class:`Effect` named ``EFFECT``;
-:data:`EFFECTS` collects them in pipeline order.
+Each row also says where it goes on the node group: a socket (named by its label), a
+structural choice that selects which variant of the group is built, both, or
+neither (a setting of the render path only); and, for lens settings, the field of
+the scene camera that fills it. Each effect module of the core declares its
+:class:`Effect` (rows, node group, passes, entry point);
+:data:`addon.core.effects.REGISTRY` lists them in pipeline order.
 """
 
 import math
@@ -38,6 +42,16 @@ class Param:
     doc: one line for the tooltip.
     choices: allowed values for ``"enum"`` (for ints too, when only some are allowed).
     label: the plain name shown to artists (node socket name); derived from ``name``.
+    socket: the effect's node group has an input socket for it, named ``label``.
+    variant: its value selects the structure of the node group (which variant is
+      built: streak branches, glow passes, blur levels); with ``socket`` off it is
+      not on the node at all once the group is built.
+    socket_when: the variant key that must be true for the socket to be built
+      ("" : always).
+    camera: the scene camera field that fills it when the effect takes the lens
+      from the camera ("lens", "dof.aperture_fstop", ...; "" : none).
+    A row with neither ``socket`` nor ``variant`` is a setting of the render path
+    only (glare's afterimage, depth of field's Use Scene Camera).
     """
 
     name: str
@@ -49,6 +63,10 @@ class Param:
     doc: str = ""
     choices: tuple = ()
     label: str = ""
+    socket: bool = True
+    variant: bool = False
+    socket_when: str = ""
+    camera: str = ""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -130,6 +148,17 @@ class Effect:
       pass is needed when that parameter has that value (glare's weight source).
     strength: name of the parameter whose zero value makes the effect a no-op, or "".
     doc: one line.
+    group: the name of its node group ("RTFX Glare"), or "" when it has none.
+    ports: the group's inputs that are not settings (:class:`Port`: the image, the
+      passes that feed it, camera facts), each placed before the settings or after
+      the setting it names.
+    entry: the core function that applies it, ``entry(image, passes, **settings)``
+      returning the new image (a chain effect has one; a table of settings that is
+      not a chain effect, such as the reduced-buffer render's, has none).
+    stateful: it keeps state across the frames of a shot: ``entry`` takes
+      ``state=`` (glare's afterimage).
+    notes: optional ``notes(settings, width=, height=)`` giving lines of text about
+      the settings at a render size (the chain panel shows them), or None.
     """
 
     name: str
@@ -139,6 +168,21 @@ class Effect:
     optional_passes: dict = field(default_factory=dict)
     strength: str = ""
     doc: str = ""
+    group: str = ""
+    ports: tuple = ()
+    entry: object = field(default=None, compare=False, repr=False)
+    stateful: bool = False
+    notes: object = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        names = [p.name for p in self.params]
+        dup = next((n for n in names if names.count(n) > 1), None)
+        if dup:
+            raise ValueError(f"{self.name}: setting {dup!r} is listed twice")
+        for port in self.ports:
+            if port.after and port.after not in names:
+                raise ValueError(f"{self.name}: port {port.label!r} follows unknown setting "
+                                 f"{port.after!r}")
 
     def param(self, name):
         for p in self.params:
@@ -157,6 +201,35 @@ class Effect:
             out[key] = self.param(key).check(value, effect=self.name)
         return out
 
+    def sockets(self, variant=None):
+        """The rows that are inputs of the node group, in interface order: the ports
+        placed first, then each socket setting followed by the ports placed after it.
+        With ``variant`` (the built group's structure), a setting whose socket is
+        built only for some variants (``socket_when``) is left out where it is not."""
+        if not self.group:
+            return ()
+        out = [p for p in self.ports if not p.after]
+        for param in self.params:
+            if param.socket and (variant is None or not param.socket_when
+                                 or variant.get(param.socket_when)):
+                out.append(param)
+            out += [p for p in self.ports if p.after == param.name]
+        return tuple(out)
+
+    def socket(self, name):
+        """The input row (setting or port) called ``name``, for a node spec; a
+        ValueError naming it when the group has no such socket."""
+        for row in self.sockets():
+            if row.name == name:
+                return row
+        known = ", ".join(r.name for r in self.sockets())
+        raise ValueError(f"{self.group or self.name}: {name!r} is not a socket of the group "
+                         f"(sockets: {known})")
+
+    def variant_settings(self):
+        """Names of the settings that select the group's structure."""
+        return tuple(p.name for p in self.params if p.variant)
+
     def is_active(self, settings):
         """False when the strength parameter is zero (the effect changes nothing)."""
         return not self.strength or settings.get(self.strength, 1) != 0
@@ -172,38 +245,30 @@ class Effect:
         return out
 
 
-def modules():
-    """The core modules that declare effects (``EFFECT`` or ``EFFECTS``), in
-    pipeline order."""
-    from . import dof, filters, glare, haze
+@dataclass(frozen=True)
+class Port:
+    """An input of an effect's node group that is not one of its settings: the
+    image, a render pass, or a fact of the scene camera.
 
-    return (dof, haze, glare, filters)
+    name: snake_case identifier (``"depth"``, ``"sensor_fit"``).
+    label: the socket name (``"Depth"``).
+    kind: the socket type: ``"RGBA"``, ``"VALUE"``, ``"INT"``, ``"BOOLEAN"``, ``"VECTOR"``.
+    default, min, max: the socket's default value and range (None: not set).
+    doc: the socket's tooltip.
+    feed: the render pass that feeds it (``"depth"``, ``"glare_weight"``,
+      ``"normal"``), or "".
+    camera: the camera fact that fills it (``"sensor_fit"``, ``"ortho"``), or "".
+    after: the setting whose socket it follows; "" puts it before the settings.
+    """
 
+    name: str
+    label: str
+    kind: str = "VALUE"
+    default: object = None
+    min: float | None = None
+    max: float | None = None
+    doc: str = ""
+    feed: str = ""
+    camera: str = ""
+    after: str = ""
 
-def declared(module):
-    """The :class:`Effect` objects ``module`` declares."""
-    single = getattr(module, "EFFECT", None)
-    return ([single] if single is not None else []) + list(getattr(module, "EFFECTS", ()))
-
-
-def _collect():
-    return {e.name: e for m in modules() for e in declared(m)}
-
-
-def effects():
-    """All effects by name, in their natural pipeline order."""
-    global _EFFECTS
-    if _EFFECTS is None:
-        _EFFECTS = _collect()
-    return _EFFECTS
-
-
-_EFFECTS = None
-
-
-def effect(name):
-    """The :class:`Effect` called ``name``, or a ValueError listing the known ones."""
-    table = effects()
-    if name not in table:
-        raise ValueError(f"unknown effect {name!r} (known: {', '.join(table)})")
-    return table[name]

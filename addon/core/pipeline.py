@@ -3,7 +3,9 @@
 A *chain* is a list of items ``(effect_name, settings)`` or
 ``(effect_name, settings, enabled)``, in the order the effects run. ``settings`` is a
 dict of the effect's parameters (see :mod:`addon.core.params`); it may be partial,
-missing values take their defaults. ``enabled`` defaults to True.
+missing values take their defaults. ``enabled`` defaults to True. Effect names are
+looked up in a :class:`~addon.core.effects.Registry` (``registry=``; the real
+:data:`~addon.core.effects.REGISTRY` when not given).
 
 *Passes* is a dict of arrays that share one ``(H, W)`` frame size:
 
@@ -21,21 +23,13 @@ settings need (so a pass that is not needed can never change the result), and
 write just those.
 """
 
-import inspect
-
 import numpy as np
 
-from . import params
+from . import effects
 from .image import CEILING, check_image, sanitize
 
 #: Passes with one value per pixel: given as (H, W) or (H, W, 1), handed on as (H, W).
 SCALAR_PASSES = ("depth", "glare_weight")
-
-#: Effect name -> callable ``fn(image, passes, **settings)`` returning the new image.
-#: Filled lazily from the effect modules (see :func:`runner`); an entry here wins, so
-#: an effect whose entry point has another shape is adapted in this one place.
-RUNNERS = {}
-
 
 def chain_items(chain):
     """Yield ``(index, name, settings, enabled)`` for each item of ``chain``, checking
@@ -63,77 +57,56 @@ def chain_items(chain):
         yield i, name, settings, enabled
 
 
-def _full_settings(i, name, settings):
+def _registry(registry):
+    return effects.REGISTRY if registry is None else registry
+
+
+def _full_settings(i, name, settings, registry):
     try:
-        return params.effect(name).settings(settings)
+        return registry.effect(name).settings(settings)
     except ValueError as exc:
         raise ValueError(f"chain[{i}]: {exc}") from None
 
 
-def normalise(chain):
+def normalise(chain, *, registry=None):
     """Validate ``chain`` and return the enabled items as ``[(name, full_settings)]``.
 
     Every item is checked, disabled ones included (a chain that is wrong is wrong even
     where it is switched off); disabled items are then left out, since they do nothing.
     Raises ValueError naming the item, the effect and the bad setting.
     """
+    registry = _registry(registry)
     out = []
     for i, name, settings, enabled in chain_items(chain):
-        full = _full_settings(i, name, settings)
+        full = _full_settings(i, name, settings, registry)
         if enabled:
             out.append((name, full))
     return out
 
 
-def active(chain):
+def active(chain, *, registry=None):
     """The items of ``chain`` that change the image: enabled, strength not zero,
     as ``[(name, full_settings)]``."""
-    return [(n, s) for n, s in normalise(chain) if params.effect(n).is_active(s)]
+    registry = _registry(registry)
+    return [(n, s) for n, s in normalise(chain, registry=registry)
+            if registry.effect(n).is_active(s)]
 
 
-def needed_passes(chain):
+def needed_passes(chain, *, registry=None):
     """The passes ``chain`` needs, as an ordered dict ``pass -> [reasons]``.
 
     ``"image"`` is always needed (and comes first); other passes only for active
     effects (DOF: ``depth``; glare with the per-material weight: ``glare_weight``).
     Effects that are disabled or at zero strength ask for nothing.
     """
+    registry = _registry(registry)
     out = {"image": []}
-    for name, settings in active(chain):
-        for pass_name, reason in params.effect(name).needs(settings).items():
+    for name, settings in active(chain, registry=registry):
+        for pass_name, reason in registry.effect(name).needs(settings).items():
             out.setdefault(pass_name, []).append(reason)
     if not out["image"]:
         out["image"].append("the rendered colour is always read")
     return out
-
-
-def runner(name):
-    """The callable that applies effect ``name``: ``fn(image, passes, **settings)``."""
-    if name not in RUNNERS:
-        RUNNERS[name] = _find_runner(name)
-    return RUNNERS[name]
-
-
-def _find_runner(name):
-    # Each core effect module declares EFFECT (or EFFECTS) and an apply() entry point;
-    # a module holding several effects names them apply_<effect>.
-    for module in params.modules():
-        if any(e.name == name for e in params.declared(module)):
-            fn = getattr(module, f"apply_{name}", None) or getattr(module, "apply", None)
-            if fn is None:
-                raise RuntimeError(f"{module.__name__} declares {name!r} but has no apply()")
-            return fn
-    raise ValueError(f"no entry point for effect {name!r}")
-
-
-def _takes_state(fn):
-    # Effects that carry state across frames (glare's afterimage) take it as
-    # ``state=``; "afterimage" itself is a glare setting (the decay), not the state.
-    try:
-        sig = inspect.signature(fn)
-    except (TypeError, ValueError):
-        return False
-    return "state" in sig.parameters
 
 
 def _read_only(arr):
@@ -186,14 +159,14 @@ def _check_passes(passes, needed):
     return image, others
 
 
-def _check_extra(extra):
+def _check_extra(extra, registry):
     """Validate ``extra``: effect name -> keyword arguments that are not settings."""
     if extra is None:
         return {}
     if not isinstance(extra, dict):
         raise ValueError(f"extra: expected a dict effect -> keyword arguments, got {extra!r}")
     for name, kwargs in extra.items():
-        effect = params.effect(name)
+        effect = registry.effect(name)
         if not isinstance(kwargs, dict):
             raise ValueError(f"extra[{name!r}]: expected a dict of keyword arguments")
         clash = [k for k in kwargs if k in effect.defaults() or k == "state"]
@@ -204,7 +177,7 @@ def _check_extra(extra):
     return extra
 
 
-def run(chain, passes, *, afterimage=None, extra=None):
+def run(chain, passes, *, afterimage=None, extra=None, registry=None):
     """Apply the active effects of ``chain`` in order and return the new image.
 
     chain: see the module doc; validated first (:func:`normalise`).
@@ -213,7 +186,8 @@ def run(chain, passes, *, afterimage=None, extra=None):
       naming it and the effect that needs it.
     afterimage: optional state carried across the frames of an animation (a
       :class:`addon.core.glare.Afterimage`); handed as ``state=`` to the effects
-      whose entry point takes it. Use one object per shot, frames in order.
+      that keep state across frames (``Effect.stateful``). Use one object per shot,
+      frames in order.
     extra: optional ``{effect: {keyword: value}}`` of entry-point arguments that are
       scene data rather than settings (DOF: ``sensor_fit``, ``ortho``, ``curve``
       from the camera); given to every item of that effect, checked by the effect.
@@ -224,20 +198,20 @@ def run(chain, passes, *, afterimage=None, extra=None):
     modified (every pass, the image included, reaches the effects as a read-only
     view), and the result never shares memory with them.
     """
-    items = active(chain)
-    extra = _check_extra(extra)
-    image, others = _check_passes(passes, needed_passes(items))
+    registry = _registry(registry)
+    items = active(chain, registry=registry)
+    extra = _check_extra(extra, registry)
+    image, others = _check_passes(passes, needed_passes(items, registry=registry))
     if image.size == 0 or not items:
         return image.copy()  # a new, writable array, as after any effect
     shape = image.shape
     for name, settings in items:
-        fn = runner(name)
-        effect = params.effect(name)
+        effect = registry.effect(name)
         given = {p: others[p] for p in effect.needs(settings) if p != "image"}
         kwargs = {**settings, **extra.get(name, {})}
-        if afterimage is not None and _takes_state(fn):
+        if afterimage is not None and effect.stateful:
             kwargs["state"] = afterimage
-        result = np.asarray(fn(image, given, **kwargs), dtype=np.float32)
+        result = np.asarray(effect.entry(image, given, **kwargs), dtype=np.float32)
         if result.shape != shape:
             raise RuntimeError(f"{name}: returned shape {result.shape}, expected {shape}")
         image = result
@@ -246,7 +220,7 @@ def run(chain, passes, *, afterimage=None, extra=None):
     return image
 
 
-def parse_effects(text):
+def parse_effects(text, *, registry=None):
     """Parse ``--effects glare,dof`` into ``["glare", "dof"]``.
 
     Names are separated by commas (spaces around them are ignored); empty text means
@@ -258,20 +232,21 @@ def parse_effects(text):
     if not text.strip():
         return []
     names = [n.strip() for n in text.split(",")]
-    known = params.effects()
+    known = _registry(registry)
     seen = set()
     for n in names:
         if not n:
             raise ValueError(f"--effects: empty effect name in {text!r}")
         if n not in known:
-            raise ValueError(f"--effects: unknown effect {n!r} (known: {', '.join(known)})")
+            raise ValueError(
+                f"--effects: unknown effect {n!r} (known: {', '.join(known.names())})")
         if n in seen:
             raise ValueError(f"--effects: {n!r} is listed twice")
         seen.add(n)
     return names
 
 
-def parse_set(items, chain):
+def parse_set(items, chain, *, registry=None):
     """Apply ``--set effect.setting=value`` overrides to ``chain``; return a new chain.
 
     items: list of ``"glare.strength=0.6"`` strings; values are parsed with
@@ -280,6 +255,7 @@ def parse_set(items, chain):
     bad item: malformed text, unknown effect, an effect not in the chain, unknown
     setting or bad value. ``chain`` itself is not modified.
     """
+    registry = _registry(registry)
     out = [(name, dict(settings), enabled) for _, name, settings, enabled in chain_items(chain)]
     if isinstance(items, str):
         items = [items]
@@ -291,7 +267,7 @@ def parse_set(items, chain):
             raise ValueError(f"--set {text!r}: expected effect.setting=value")
         effect_name, setting = (part.strip() for part in key.split("."))
         try:
-            effect = params.effect(effect_name)
+            effect = registry.effect(effect_name)
             parsed = effect.param(setting).parse(value, effect=effect_name)
         except ValueError as exc:
             raise ValueError(f"--set {text!r}: {exc}") from None
@@ -307,11 +283,12 @@ def parse_set(items, chain):
     return [(n, s) if e else (n, s, e) for n, s, e in out]
 
 
-def describe_passes(chain):
+def describe_passes(chain, *, registry=None):
     """Lines of text for ``passes``: each needed pass and why."""
-    return [f"{name}: {'; '.join(why)}" for name, why in needed_passes(chain).items()]
+    return [f"{name}: {'; '.join(why)}"
+            for name, why in needed_passes(chain, registry=registry).items()]
 
 
-def is_identity(chain):
+def is_identity(chain, *, registry=None):
     """True when ``chain`` has no active effect (run() only sanitises the image)."""
-    return not active(chain)
+    return not active(chain, registry=registry)

@@ -29,6 +29,7 @@ SETTINGS = Effect(
     name="water_reflection",
     label="Water Reflection",
     doc="Offset planar reflection on the water, mixed by the talk's Fresnel term",
+    group="RTFX Water Reflection",
     params=(
         Param("strength", "float", 0.03, 0.0, 1.0, "fraction of frame width per unit tilt",
               "How far the water's normals move the reflection"),

@@ -18,6 +18,9 @@ from .threads import run_bands, scratch
 
 EDGES = ("wrap", "clamp")
 
+#: Largest stable k = (c dt/dx)^2 of the two-frame recurrence on a square grid.
+K_LIMIT = 0.5
+
 #: Heights smaller than this are set to 0 every :data:`FLUSH_EVERY` steps. The tails
 #: of the discrete waves ahead of each front and a long-damped field shrink towards
 #: float32's subnormal range (below 1.2e-38), where arithmetic is tens of times
@@ -52,7 +55,7 @@ def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
 
 def _check_k(k):
     k = _number("k", k)
-    if k > 0.5:
+    if k > K_LIMIT:
         raise ValueError(
             f"k: must be in (0, 0.5], got {k!r}. k = (c dt/dx)^2 and the 2-D wave "
             "recurrence is stable only for k <= 1/2 (the CFL limit: the highest "

@@ -14,7 +14,7 @@ import os
 import re
 import sys
 
-from ..core import params, reduced, reflection
+from ..core import effects as registry
 from ..util.atomic import write_text
 from . import REPO
 
@@ -54,10 +54,7 @@ def _cell(text):
 def tables():
     """Every table of settings by name: the chain's effects, then the settings that
     are not effects of the chain (the reduced buffer, the water reflection)."""
-    out = dict(params.effects())
-    for extra in (reduced.SETTINGS, reflection.SETTINGS):
-        out[extra.name] = extra
-    return out
+    return {e.name: e for e in (*registry.REGISTRY, *registry.TABLES)}
 
 
 def table(effect):

@@ -162,7 +162,8 @@ def _value_text(value):
 
 
 def _show(args):
-    from ..core import params, pipeline
+    from ..core import pipeline
+    from ..core.effects import REGISTRY
     from . import schema
 
     preset = _load(args.file)
@@ -171,7 +172,7 @@ def _show(args):
         print(f"description: {preset['description']}")
     print(f"chain: {len(preset['chain'])} effects")
     for i, item in enumerate(preset["chain"]):
-        effect = params.effect(item["effect"])
+        effect = REGISTRY.effect(item["effect"])
         state = "" if item["enabled"] else " (disabled)"
         print(f"  {i}. {item['effect']}: {effect.label}{state}")
         for p in effect.params:

@@ -46,7 +46,7 @@ def _int(text):
     return int(text)
 
 
-def parse(text):
+def parse(text, *, registry=None):
     """Parse preset JSON text and validate it; ValueError on any problem."""
     if len(text.encode("utf-8")) > MAX_BYTES:
         raise ValueError(f"larger than {MAX_BYTES} bytes")
@@ -57,19 +57,19 @@ def parse(text):
         raise ValueError(f"not valid JSON: {exc}") from None
     except RecursionError:
         raise ValueError("not a preset: nested too deeply") from None
-    return schema.validate(data)
+    return schema.validate(data, registry=registry)
 
 
-def dumps(preset):
+def dumps(preset, *, registry=None):
     """The JSON text of ``preset`` (validated first): UTF-8, indented, one final newline."""
-    preset = schema.validate(preset)
+    preset = schema.validate(preset, registry=registry)
     text = json.dumps(preset, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     if len(text.encode("utf-8")) > MAX_BYTES:
         raise ValueError(f"preset: larger than {MAX_BYTES} bytes")
     return text
 
 
-def load_preset(path):
+def load_preset(path, *, registry=None):
     """Read and validate the preset file at ``path``.
 
     Returns the canonical preset dict (see :func:`addon.presets.schema.validate`).
@@ -84,7 +84,7 @@ def load_preset(path):
         raise ValueError(f"{path}: larger than {MAX_BYTES} bytes, not a preset")
     try:
         text = raw.decode("utf-8")
-        return parse(text)
+        return parse(text, registry=registry)
     except UnicodeDecodeError:
         raise ValueError(f"{path}: not UTF-8 text, not a preset") from None
     except ValueError as exc:
@@ -108,10 +108,10 @@ def _read_regular(path, limit):
             os.close(fd)
 
 
-def save_preset(path, preset):
+def save_preset(path, preset, *, registry=None):
     """Validate ``preset`` and write it to ``path`` atomically (nothing is written
     when it is invalid). Returns the path."""
-    text = dumps(preset)
+    text = dumps(preset, registry=registry)
     try:
         write_text(path, text)
     except OSError as exc:
@@ -119,14 +119,16 @@ def save_preset(path, preset):
     return path
 
 
-def export_chain(path, chain, *, name, description=""):
+def export_chain(path, chain, *, name, description="", registry=None):
     """Write ``chain`` as a preset file with every setting in full."""
-    return save_preset(path, schema.from_chain(chain, name=name, description=description))
+    preset = schema.from_chain(chain, name=name, description=description, registry=registry)
+    return save_preset(path, preset, registry=registry)
 
 
-def import_chain(path, *, include_disabled=False):
+def import_chain(path, *, include_disabled=False, registry=None):
     """Read a preset file and return its chain (see :func:`schema.to_chain`)."""
-    return schema.to_chain(load_preset(path), include_disabled=include_disabled)
+    return schema.to_chain(load_preset(path, registry=registry),
+                           include_disabled=include_disabled, registry=registry)
 
 
 def library():

@@ -19,7 +19,7 @@ type (JSON numbers for floats, integers for ints, true/false for switches, text
 for choices) and range; errors name the path, e.g. ``chain[1].settings.strength``.
 """
 
-from ..core import params, pipeline
+from ..core import effects, pipeline
 
 FORMAT_KEY = "rtfx_preset"
 #: The format version written, and the newest one read.
@@ -92,13 +92,13 @@ def _setting(param, value, where):
         raise ValueError(f"{where}: {str(exc).removeprefix(param.name + ': ')}") from None
 
 
-def _item(obj, where):
+def _item(obj, where, registry):
     _keys(obj, ITEM_KEYS, ("effect",), where)
     name = obj["effect"]
     if not isinstance(name, str):
         raise ValueError(f"{where}.effect: expected text, got {_kind(name)}")
     try:
-        effect = params.effect(name)
+        effect = registry.effect(name)
     except ValueError as exc:
         raise ValueError(f"{where}.effect: {exc}") from None
     enabled = obj.get("enabled", True)
@@ -118,9 +118,10 @@ def _item(obj, where):
     return {"effect": name, "enabled": enabled, "settings": settings}
 
 
-def validate(data):
+def validate(data, *, registry=None):
     """Return the canonical form of preset ``data`` (a dict, as parsed from JSON), or
-    raise ValueError naming the path of the first problem.
+    raise ValueError naming the path of the first problem. Effects are those of
+    ``registry`` (default :data:`addon.core.effects.REGISTRY`).
 
     The canonical form has every top-level key, ``enabled`` on every item and the
     settings as given (converted: ints stay ints, floats become floats)."""
@@ -140,25 +141,29 @@ def validate(data):
         raise ValueError(f"chain: expected a list, got {_kind(chain)}")
     if len(chain) > MAX_ITEMS:
         raise ValueError(f"chain: {len(chain)} effects, at most {MAX_ITEMS} allowed")
-    items = [_item(obj, f"chain[{i}]") for i, obj in enumerate(chain)]
+    registry = effects.REGISTRY if registry is None else registry
+    items = [_item(obj, f"chain[{i}]", registry) for i, obj in enumerate(chain)]
     return {FORMAT_KEY: VERSION, "name": name, "description": description, "chain": items}
 
 
-def to_chain(preset, *, include_disabled=False):
+def to_chain(preset, *, include_disabled=False, registry=None):
     """The pipeline chain of a preset: ``[(effect, settings)]`` of its enabled items,
     or with ``include_disabled`` every item as ``(effect, settings, enabled)``."""
-    items = validate(preset)["chain"]
+    items = validate(preset, registry=registry)["chain"]
     if include_disabled:
         return [(i["effect"], dict(i["settings"]), i["enabled"]) for i in items]
     return [(i["effect"], dict(i["settings"])) for i in items if i["enabled"]]
 
 
-def from_chain(chain, *, name, description=""):
+def from_chain(chain, *, name, description="", registry=None):
     """A preset holding ``chain`` (items ``(effect, settings[, enabled])``) with every
     setting written out in full, so the look does not move if a default changes."""
-    pipeline.normalise(chain)  # every item checked, with its index in the errors
+    registry = effects.REGISTRY if registry is None else registry
+    pipeline.normalise(chain, registry=registry)  # every item checked, with its index
     items = [
-        {"effect": effect, "enabled": enabled, "settings": params.effect(effect).settings(settings)}
+        {"effect": effect, "enabled": enabled,
+         "settings": registry.effect(effect).settings(settings)}
         for _, effect, settings, enabled in pipeline.chain_items(chain)
     ]
-    return validate({FORMAT_KEY: VERSION, "name": name, "description": description, "chain": items})
+    return validate({FORMAT_KEY: VERSION, "name": name, "description": description,
+                     "chain": items}, registry=registry)

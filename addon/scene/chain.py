@@ -11,6 +11,10 @@ table adds the property here.
 
 :func:`chain_from_scene` and :func:`chain_to_scene` convert to and from the plain
 chain the pipeline, the presets and the CLI use: ``[(effect, settings)]``.
+
+The properties are made at register time from a registry of effects
+(:data:`addon.core.effects.REGISTRY`, or one given to :func:`register`); the
+functions here use the registry the chain was registered with (:func:`registry`).
 """
 
 import math
@@ -18,7 +22,7 @@ import math
 import bpy
 import numpy as np
 
-from ..core import params, pipeline
+from ..core import effects, pipeline
 from ..util.registration import registrar
 
 CHAIN = "rtfx_chain"
@@ -29,6 +33,12 @@ _RESERVED = {"name", "rna_type", "effect", "enabled"}
 _ACRONYMS = {"aov": "AOV", "rgb": "RGB", "rgba": "RGBA", "hdr": "HDR"}
 
 _made = []  # the classes made at register time (settings groups, then the item)
+_registered = [effects.REGISTRY]  # the registry those classes were made from
+
+
+def registry():
+    """The registry of effects the scene chain's properties were made from."""
+    return _registered[0]
 
 
 def _settings_attr(effect_name):
@@ -80,7 +90,7 @@ def _settings_class(effect):
 
 
 def _item_class(table, settings_classes):
-    items = [(e.name, e.label, e.doc) for e in table.values()]
+    items = [(e.name, e.label, e.doc) for e in table]
     annotations = {
         "effect": bpy.props.EnumProperty(
             name="Effect", description="Which effect this step of the chain applies", items=items
@@ -127,18 +137,19 @@ def settings_group(item):
 def item_settings(item):
     """The full settings dict of one chain item."""
     group = settings_group(item)
-    effect = params.effect(item.effect)
+    effect = registry().effect(item.effect)
     return {p.name: _from_blender(p, getattr(group, p.name)) for p in effect.params}
 
 
 def set_item(item, name, settings=None, enabled=True):
     """Make ``item`` effect ``name`` with ``settings`` (partial: the rest default)."""
-    full = params.effect(name).settings(settings)
+    effect = registry().effect(name)
+    full = effect.settings(settings)
     item.effect = name
     item.enabled = enabled
-    item.name = params.effect(name).label
+    item.name = effect.label
     group = settings_group(item)
-    for p in params.effect(name).params:
+    for p in effect.params:
         setattr(group, p.name, _to_blender(p, full[p.name]))
 
 
@@ -159,7 +170,7 @@ def chain_to_scene(scene, chain):
     """Replace the scene's chain with ``chain`` (items ``(effect, settings[,
     enabled])``). The whole chain is checked first: on a ValueError the scene's
     chain is left as it was."""
-    pipeline.normalise(chain)
+    pipeline.normalise(chain, registry=registry())
     items = [(n, s, e) for _, n, s, e in pipeline.chain_items(chain)]
     collection = getattr(scene, CHAIN)
     collection.clear()
@@ -170,7 +181,7 @@ def chain_to_scene(scene, chain):
 
 def add_effect(scene, name, settings=None):
     """Append effect ``name`` to the scene's chain, make it active, return the item."""
-    params.effect(name).settings(settings)  # check before adding anything
+    registry().effect(name).settings(settings)  # check before adding anything
     collection = getattr(scene, CHAIN)
     item = collection.add()
     set_item(item, name, settings)
@@ -182,8 +193,8 @@ def add_effect(scene, name, settings=None):
 
 
 def _classes():
-    table = params.effects()
-    settings_classes = {name: _settings_class(e) for name, e in table.items()}
+    table = registry()
+    settings_classes = {e.name: _settings_class(e) for e in table}
     _made[:] = [*settings_classes.values(), _item_class(table, settings_classes)]
     return tuple(_made)
 
@@ -195,4 +206,16 @@ def _properties():
     }
 
 
-register, unregister = registrar(_classes, properties=_properties)
+_register, _unregister = registrar(_classes, properties=_properties)
+
+
+def register(table=None):
+    """Register the chain's properties, made from ``table`` (a registry of effects;
+    default :data:`addon.core.effects.REGISTRY`)."""
+    _registered[0] = effects.REGISTRY if table is None else table
+    _register()
+
+
+def unregister():
+    _unregister()
+    _registered[0] = effects.REGISTRY

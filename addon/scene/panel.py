@@ -9,7 +9,6 @@ import bpy
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from .. import presets
-from ..core import params
 from ..util.registration import registrar
 from . import camera, chain
 
@@ -19,7 +18,7 @@ _enum_cache = {}
 
 
 def _effect_items(self, context):
-    _enum_cache["effects"] = [(e.name, e.label, e.doc) for e in params.effects().values()]
+    _enum_cache["effects"] = [(e.name, e.label, e.doc) for e in chain.registry()]
     return _enum_cache["effects"]
 
 
@@ -138,7 +137,8 @@ class RTFX_OT_chain_import_preset(_ChainOperator, ImportHelper, bpy.types.Operat
     def execute(self, context):
         path = bpy.path.abspath(self.filepath)
         return _replace_chain(
-            self, context, lambda: presets.import_chain(path, include_disabled=True)
+            self, context, lambda: presets.import_chain(path, include_disabled=True,
+                                                   registry=chain.registry())
         )
 
 
@@ -156,7 +156,8 @@ class RTFX_OT_chain_load_preset(_ChainOperator, bpy.types.Operator):
         return _replace_chain(
             self,
             context,
-            lambda: presets.to_chain(presets.load_library(name), include_disabled=True),
+            lambda: presets.to_chain(presets.load_library(name), include_disabled=True,
+                                     registry=chain.registry()),
         )
 
 
@@ -181,7 +182,8 @@ class RTFX_OT_chain_export_preset(_ChainOperator, ExportHelper, bpy.types.Operat
         name = self.preset_name.strip() or os.path.splitext(os.path.basename(path))[0]
         try:
             current = chain.chain_from_scene(context.scene, include_disabled=True)
-            presets.export_chain(path, current, name=name, description=self.description)
+            presets.export_chain(path, current, name=name, description=self.description,
+                                 registry=chain.registry())
         except (ValueError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -195,7 +197,7 @@ class RTFX_UL_chain(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0):
         row = layout.row(align=True)
         row.prop(item, "enabled", text="")
-        label = params.effects().get(item.effect)
+        label = chain.registry().get(item.effect)
         row.label(text=label.label if label else item.effect)
 
 
@@ -235,7 +237,7 @@ class RTFX_PT_chain(bpy.types.Panel):
         if not 0 <= index < len(items):
             return
         item = items[index]
-        effect = params.effects().get(item.effect)
+        effect = chain.registry().get(item.effect)
         if effect is None:
             return
         box = layout.box()
@@ -264,9 +266,8 @@ def _notes(item, scene):
     """What the effect's core module says about these settings at the scene's render
     size (``notes(settings, width=, height=)``, e.g. the depth-to-blur table's error);
     a problem with the settings is shown instead."""
-    module = next((m for m in params.modules()
-                   if any(e.name == item.effect for e in params.declared(m))), None)
-    notes = getattr(module, "notes", None)
+    effect = chain.registry().get(item.effect)
+    notes = effect.notes if effect is not None else None
     if notes is None:
         return []
     render = scene.render

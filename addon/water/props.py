@@ -14,10 +14,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.water import K_LIMIT
 from ..util.registration import registrar
-
-#: Largest stable wave speed of the two-frame recurrence on a square grid.
-K_LIMIT = 0.5
 
 K_DESCRIPTION = (
     "Wave speed k = (c*dt/dx)^2, in squared grid cells per frame (0.25: a ring grows by "
@@ -32,7 +30,7 @@ _RELATIVE = {"PATH_SUPPORTS_BLEND_RELATIVE"}
 
 
 def _invalidate(self, _context):
-    from . import sim  # sim imports this module; import here to avoid a cycle
+    from . import sim
 
     sim.invalidate(self.id_data)
 

@@ -22,7 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..core import water as core
-from . import colliders, image, props
+from . import colliders, image
 
 #: object name -> _Cache
 _CACHES = {}
@@ -157,7 +157,7 @@ def cache(obj, depsgraph=None):
     """The object's simulation cache, rebuilt when its settings changed.
     Raises ValueError with a readable message for settings the core refuses."""
     s = obj.rtfx_water
-    if s.wave_speed > props.K_LIMIT:
+    if s.wave_speed > core.K_LIMIT:
         raise ValueError(
             f"Wave speed k = {s.wave_speed:.7g} is refused: above 1/2 the wave recurrence is "
             "unstable and the waves grow without bound. Use k <= 0.5"

@@ -5,8 +5,13 @@ import json
 
 import pytest
 
-from addon.core import params, pipeline
+from addon.core import effects, pipeline
 from addon.core.params import Effect, Param
+
+
+def _unchanged(image, passes, **settings):
+    return image
+
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -24,6 +29,7 @@ SPARK = Effect(
     ),
     optional_passes={"glare_weight": ("source", "aov")},
     strength="strength",
+    entry=_unchanged,
 )
 BLUR = Effect(
     "blur",
@@ -31,17 +37,18 @@ BLUR = Effect(
     (Param("radius", "float", 0.01, 0.0, 0.25, doc="Radius"),),
     passes=("depth",),
     strength="radius",
+    entry=_unchanged,
 )
+FAKE = effects.Registry((SPARK, BLUR))
 
 
 @pytest.fixture
-def registered(bpy, monkeypatch, empty_scene):
+def registered(bpy, empty_scene):
     """chain and chain_ui registered over a small fake effect table."""
     from addon.scene import chain
     from addon.scene import panel as chain_ui
 
-    monkeypatch.setattr(params, "_EFFECTS", {"spark": SPARK, "blur": BLUR})
-    chain.register()
+    chain.register(FAKE)
     chain_ui.register()
     yield empty_scene
     chain_ui.unregister()
@@ -90,7 +97,7 @@ def test_round_trip_to_the_plain_chain(registered):
     assert isinstance(back[0][1]["count"], int) and isinstance(back[0][1]["passes"], int)
     enabled = chain.chain_from_scene(registered)
     assert [n for n, _ in enabled] == ["spark", "spark"]
-    assert pipeline.normalise(enabled) == pipeline.normalise(given)
+    assert pipeline.normalise(enabled, registry=FAKE) == pipeline.normalise(given, registry=FAKE)
     # and back into the scene once more: nothing drifts
     chain.chain_to_scene(registered, back)
     assert chain.chain_from_scene(registered, include_disabled=True) == back
@@ -156,13 +163,12 @@ def test_preset_export_and_import_operators(registered, bpy, tmp_path):
         bpy.ops.rtfx.chain_import_preset(filepath=str(tmp_path / "missing.json"))
 
 
-def test_register_twice_leaves_nothing_behind(bpy, monkeypatch):
+def test_register_twice_leaves_nothing_behind(bpy):
     from addon.scene import chain
     from addon.scene import panel as chain_ui
 
-    monkeypatch.setattr(params, "_EFFECTS", {"spark": SPARK, "blur": BLUR})
     for _ in range(2):
-        chain.register()
+        chain.register(FAKE)
         chain_ui.register()
         assert hasattr(bpy.types.Scene, "rtfx_chain")
         assert hasattr(bpy.ops.rtfx, "chain_add")
@@ -238,13 +244,12 @@ def test_panel_draws_the_active_effects_settings(registered, bpy):
     assert not [entry for entry in log if entry[0] == "prop"]
 
 
-def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene, monkeypatch):
+def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene):
     from addon import presets
     from addon.scene import chain
     from addon.scene import panel as chain_ui
 
-    monkeypatch.setattr(params, "_EFFECTS", None)  # the real table
-    chain.register()
+    chain.register()  # the real registry
     chain_ui.register()
     try:
         for name in presets.library():
@@ -253,7 +258,7 @@ def test_real_table_round_trip_and_shipped_presets(bpy, empty_scene, monkeypatch
             got = chain.chain_from_scene(empty_scene, include_disabled=True)
             assert [(n, e) for n, _, e in got] == [(n, e) for n, _, e in want]
             for (n, full, _), (_, partial, _) in zip(got, want, strict=True):
-                assert full == params.effect(n).settings(partial), (name, n)
+                assert full == effects.REGISTRY.effect(n).settings(partial), (name, n)
     finally:
         chain_ui.unregister()
         chain.unregister()

@@ -9,7 +9,7 @@ import os
 import pytest
 
 from addon import cli, presets
-from addon.core import params
+from addon.core.effects import REGISTRY
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -39,7 +39,7 @@ def digest(path):
 
 def full(chain):
     """A chain with every setting written out, for comparing."""
-    return [(n, params.effect(n).settings(s), e) for n, s, e in chain]
+    return [(n, REGISTRY.effect(n).settings(s), e) for n, s, e in chain]
 
 
 def scene_chain(bpy, path):
@@ -91,7 +91,7 @@ def test_export_gives_back_the_preset_and_round_trips_byte_for_byte(bpy, capsys,
     assert [i["enabled"] for i in exported["chain"]] == [i[2] for i in shipped]
     # every setting is written out, so the look does not move if a default changes
     for item in exported["chain"]:
-        assert set(item["settings"]) == {p.name for p in params.effect(item["effect"]).params}
+        assert set(item["settings"]) == {p.name for p in REGISTRY.effect(item["effect"]).params}
 
     assert rtfx(capsys, "apply-to", shot, folder / "one" / "look.json", "-o",
                 folder / "b.blend")[0] == 0

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from addon.core import params
+from addon.core import effects, params
 from addon.dev import REPO, docs
 
 PAGES = docs.pages(docs.DEFAULT_DIR)
@@ -25,20 +25,20 @@ def test_every_effect_of_the_table_has_a_settings_block():
     text = "".join(open(p, encoding="utf-8").read() for p in PAGES)
     blocks = re.findall(r"<!-- settings: ([a-z0-9_]+) -->", text)
     assert sorted(blocks) == sorted(docs.tables())
-    assert set(params.effects()) < set(docs.tables())
+    assert set(effects.REGISTRY.names()) < set(docs.tables())
 
 
 def test_table_rows_come_from_the_parameter_rows():
-    table = docs.table(params.effect("glare")).splitlines()
+    table = docs.table(effects.REGISTRY.effect("glare")).splitlines()
     rows = [r for r in table if r.startswith("| `")]
-    assert [r.split("|")[1].strip() for r in rows] == [f"`{p.name}`" for p in params.effect("glare").params]
+    assert [r.split("|")[1].strip() for r in rows] == [f"`{p.name}`" for p in effects.REGISTRY.effect("glare").params]
     streaks = next(r for r in rows if r.startswith("| `streaks`"))
     assert [c.strip() for c in streaks.split("|")[1:-1]] == [
         "`streaks`", "Streaks", "int", "4", "0, 2, 4, 6, 8", "directions",
         "Number of star streak directions (0: no streaks)"]
-    debug = next(r for r in docs.table(params.effect("dof")).splitlines() if "`debug_view`" in r)
+    debug = next(r for r in docs.table(effects.REGISTRY.effect("dof")).splitlines() if "`debug_view`" in r)
     assert "| bool | off | on, off |" in debug
-    far = next(r for r in docs.table(params.effect("dof")).splitlines() if "`table_far`" in r)
+    far = next(r for r in docs.table(effects.REGISTRY.effect("dof")).splitlines() if "`table_far`" in r)
     assert "| 0.002 to 1e10 | m |" in far
 
 

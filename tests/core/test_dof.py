@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from addon.core import dof
-from addon.core.image import area_downsample, bilinear_upsample
+from addon.core.image import area_downsample, bilinear_upsample, double_axis, upsample
 from addon.dev.bench import dof as bench
 
 CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", image_width=1920,
@@ -432,14 +432,14 @@ def test_full_resolution_tail_is_the_plain_doubling_and_mix(monkeypatch):
     radius = rng.uniform(0.0, 6.0, (22, 30)).astype(np.float32)
     t = np.clip(radius * np.float32((1.0 - dof.SHARP_FLOOR) / dof.level_radius(1)),
                 0.0, 1.0 - dof.SHARP_FLOOR)
-    up = dof._upsample(blend, 22, 30)
+    up = upsample(blend, 22, 30)
     expected = sharp + (up - sharp) * t[..., None]
     assert np.allclose(dof._sharp_mix(blend, sharp, radius), expected, rtol=1e-6, atol=1e-6)
     assert np.allclose(up, bilinear_upsample(blend, 22, 30), atol=1e-6)
     for rows in (1, 2, 3, 11):
         for i0 in range(0, 11 - rows + 1):
             got = dof._double_rows(blend, i0, i0 + rows, np.empty((2 * rows, 15, 4), np.float32))
-            assert np.array_equal(got, dof._double_axis(blend, 0)[2 * i0 : 2 * i0 + 2 * rows])
+            assert np.array_equal(got, double_axis(blend, 0)[2 * i0 : 2 * i0 + 2 * rows])
 
 
 @pytest.mark.parametrize(("shape", "largest"), [

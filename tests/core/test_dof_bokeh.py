@@ -141,7 +141,7 @@ def test_the_edge_of_an_in_focus_subject_keeps_the_backgrounds_blur():
     depth = np.full((20, 60), 40.0, np.float32)
     depth[5:15, 10:20] = 5.0  # at the focus distance: sharp
     depth[2, 2] = 10.0  # a small far light on the farther background
-    r = dof_bokeh.blur_radius(depth, settings)
+    r = dof.bokeh_radius(depth, settings)
     far = float(dof.signed_radius(depth, settings)[0, 0])
     assert far > 1.0 and r[10, 15] == 0.0
     assert r[10, 9] == pytest.approx(far)  # beside the subject: the background's blur

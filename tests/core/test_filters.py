@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from addon.core import filters, params
+from addon.core import effects, filters
 from addon.core.image import LUMA
 
 APPLY = {
@@ -33,7 +33,7 @@ def _step(left, right, height=8, width=200):
 def test_effects_are_declared_for_the_pipeline():
     assert [e.name for e in filters.EFFECTS] == list(APPLY)
     for effect in filters.EFFECTS:
-        assert params.effect(effect.name) is effect
+        assert effects.REGISTRY.effect(effect.name) is effect
         assert effect.strength == "strength"
         assert effect.param("strength").label == "Strength"
 

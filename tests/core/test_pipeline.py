@@ -1,16 +1,28 @@
 """The pipeline: chain validation, the passes a chain needs, running effects in order,
-and the --effects / --set parsers. Fake effects registered here keep these tests
-independent of the real effect modules; the last tests use the real table."""
+and the --effects / --set parsers. A registry of fake effects keeps these tests
+independent of the real effect modules (``fake`` is the pipeline over it); the last
+tests use the real registry."""
 
 import importlib.util
+from functools import partial
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from addon.core import params, pipeline
+from addon.core import effects, pipeline
 from addon.core.params import Effect, Param
 
 EXACT = 1e-6  # float32 arithmetic on values near 1
+
+CALLS = []
+#: Effect name -> the function its entry point calls (a test may swap one).
+RUN = {}
+
+
+def _entry(name):
+    return lambda image, passes, /, **kwargs: RUN[name](image, passes, **kwargs)
+
 
 TINT = Effect(
     "tint",
@@ -20,14 +32,17 @@ TINT = Effect(
         Param("offset", "float", 0.1, -1.0, 1.0, doc="added value"),
     ),
     strength="strength",
+    entry=_entry("tint"),
 )
-SCALE = Effect("scale", "Scale", (Param("factor", "float", 2.0, 0.0, 100.0, doc="gain"),))
+SCALE = Effect("scale", "Scale", (Param("factor", "float", 2.0, 0.0, 100.0, doc="gain"),),
+               entry=_entry("scale"))
 DEPTHY = Effect(
     "depthy",
     "Depthy",
     (Param("amount", "float", 1.0, 0.0, 5.0, doc="depth mix"),),
     passes=("depth",),
     strength="amount",
+    entry=_entry("depthy"),
 )
 GLOW = Effect(
     "glow",
@@ -40,10 +55,9 @@ GLOW = Effect(
     ),
     optional_passes={"glare_weight": ("weight_source", "aov")},
     strength="strength",
+    entry=_entry("glow"),
+    stateful=True,
 )
-
-CALLS = []
-
 
 def run_tint(image, passes, *, strength, offset):
     CALLS.append(("tint", sorted(passes)))
@@ -68,12 +82,19 @@ def run_glow(image, given, /, *, strength, weight_source, passes, wrap, state=No
     return image * (1 + np.float32(strength) * w)
 
 
+FAKE = effects.Registry((TINT, SCALE, DEPTHY, GLOW))
+#: The pipeline's functions over the fake registry.
+fake = SimpleNamespace(**{
+    name: partial(getattr(pipeline, name), registry=FAKE)
+    for name in ("normalise", "active", "needed_passes", "run", "parse_effects", "parse_set",
+                 "describe_passes", "is_identity")
+})
+
+
 @pytest.fixture(autouse=True)
-def fake_effects(monkeypatch):
-    table = {e.name: e for e in (TINT, SCALE, DEPTHY, GLOW)}
-    monkeypatch.setattr(params, "_EFFECTS", table)
-    runners = {"tint": run_tint, "scale": run_scale, "depthy": run_depthy, "glow": run_glow}
-    monkeypatch.setattr(pipeline, "RUNNERS", runners)
+def fake_effects():
+    RUN.clear()
+    RUN.update(tint=run_tint, scale=run_scale, depthy=run_depthy, glow=run_glow)
     CALLS.clear()
     yield
 
@@ -86,14 +107,14 @@ def frame(h=4, w=5, c=3, value=0.5):
 
 
 def test_normalise_fills_defaults_and_keeps_order():
-    out = pipeline.normalise([("scale", {}), ("tint", {"offset": 0.25})])
+    out = fake.normalise([("scale", {}), ("tint", {"offset": 0.25})])
     assert out == [("scale", {"factor": 2.0}), ("tint", {"strength": 1.0, "offset": 0.25})]
 
 
 def test_normalise_drops_disabled_but_still_validates_them():
-    assert pipeline.normalise([("tint", {}, False), ("scale", {})]) == [("scale", {"factor": 2.0})]
+    assert fake.normalise([("tint", {}, False), ("scale", {})]) == [("scale", {"factor": 2.0})]
     with pytest.raises(ValueError, match=r"chain\[0\]: tint.strength: must be in \[0.0, 10.0\]"):
-        pipeline.normalise([("tint", {"strength": 11.0}, False)])
+        fake.normalise([("tint", {"strength": 11.0}, False)])
 
 
 @pytest.mark.parametrize(
@@ -114,28 +135,28 @@ def test_normalise_drops_disabled_but_still_validates_them():
 )
 def test_normalise_rejects_bad_chains(chain, message):
     with pytest.raises(ValueError, match=message):
-        pipeline.normalise(chain)
+        fake.normalise(chain)
 
 
 def test_none_settings_mean_defaults():
-    assert pipeline.normalise([("scale", None)]) == [("scale", {"factor": 2.0})]
+    assert fake.normalise([("scale", None)]) == [("scale", {"factor": 2.0})]
 
 
 # --- needed_passes ---------------------------------------------------------------
 
 
 def test_empty_chain_needs_only_the_image():
-    needed = pipeline.needed_passes([])
+    needed = fake.needed_passes([])
     assert list(needed) == ["image"] and needed["image"]
 
 
 def test_needed_passes_follow_settings():
-    assert list(pipeline.needed_passes([("glow", {})])) == ["image"]
-    assert list(pipeline.needed_passes([("depthy", {})])) == ["image", "depth"]
-    aov = pipeline.needed_passes([("glow", {"weight_source": "aov"})])
+    assert list(fake.needed_passes([("glow", {})])) == ["image"]
+    assert list(fake.needed_passes([("depthy", {})])) == ["image", "depth"]
+    aov = fake.needed_passes([("glow", {"weight_source": "aov"})])
     assert list(aov) == ["image", "glare_weight"]
     assert "weight_source" in aov["glare_weight"][0]
-    both = pipeline.needed_passes([("depthy", {}), ("glow", {"weight_source": "aov"})])
+    both = fake.needed_passes([("depthy", {}), ("glow", {"weight_source": "aov"})])
     assert set(both) == {"image", "depth", "glare_weight"}
     assert both["image"] == ["depthy: the rendered colour", "glow: the rendered colour"]
 
@@ -146,12 +167,12 @@ def test_inactive_effects_need_nothing():
         ("glow", {"weight_source": "aov", "strength": 0.0}),
         ("depthy", {}, False),
     ]
-    assert list(pipeline.needed_passes(chain)) == ["image"]
-    assert pipeline.is_identity(chain)
+    assert list(fake.needed_passes(chain)) == ["image"]
+    assert fake.is_identity(chain)
 
 
 def test_describe_passes_lines():
-    lines = pipeline.describe_passes([("depthy", {})])
+    lines = fake.describe_passes([("depthy", {})])
     assert lines[0].startswith("image: ") and lines[1].startswith("depth: depthy")
 
 
@@ -160,8 +181,8 @@ def test_describe_passes_lines():
 
 def test_order_is_respected():
     img = frame(value=0.5)
-    a = pipeline.run([("tint", {"offset": 0.25}), ("scale", {"factor": 2.0})], {"image": img})
-    b = pipeline.run([("scale", {"factor": 2.0}), ("tint", {"offset": 0.25})], {"image": img})
+    a = fake.run([("tint", {"offset": 0.25}), ("scale", {"factor": 2.0})], {"image": img})
+    b = fake.run([("scale", {"factor": 2.0}), ("tint", {"offset": 0.25})], {"image": img})
     np.testing.assert_allclose(a, (0.5 + 0.25) * 2.0, atol=EXACT)
     np.testing.assert_allclose(b, 0.5 * 2.0 + 0.25, atol=EXACT)
     assert [c[0] for c in CALLS] == ["tint", "scale", "scale", "tint"]
@@ -171,10 +192,10 @@ def test_zero_strength_and_disabled_effects_do_not_run(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("an inactive effect ran")
 
-    monkeypatch.setitem(pipeline.RUNNERS, "tint", boom)
-    monkeypatch.setitem(pipeline.RUNNERS, "depthy", boom)
+    monkeypatch.setitem(RUN, "tint", boom)
+    monkeypatch.setitem(RUN, "depthy", boom)
     img = frame(value=0.3)
-    out = pipeline.run(
+    out = fake.run(
         [("tint", {"strength": 0.0}), ("depthy", {}, False), ("scale", {"factor": 3.0})],
         {"image": img},  # no depth: the disabled effect must not ask for it
     )
@@ -183,45 +204,45 @@ def test_zero_strength_and_disabled_effects_do_not_run(monkeypatch):
 
 def test_missing_pass_is_named():
     with pytest.raises(ValueError, match=r"missing the 'depth' pass \(depthy: always uses"):
-        pipeline.run([("depthy", {})], {"image": frame()})
+        fake.run([("depthy", {})], {"image": frame()})
     with pytest.raises(ValueError, match=r"missing the 'glare_weight' pass .*given: depth, image"):
-        pipeline.run(
+        fake.run(
             [("glow", {"weight_source": "aov"})], {"image": frame(), "depth": np.ones((4, 5))}
         )
     with pytest.raises(ValueError, match=r"missing the 'image' pass"):
-        pipeline.run([], {"depth": np.ones((4, 5))})
+        fake.run([], {"depth": np.ones((4, 5))})
     with pytest.raises(ValueError, match=r"missing the 'depth' pass"):
-        pipeline.run([("depthy", {})], {"image": frame(), "depth": None})
+        fake.run([("depthy", {})], {"image": frame(), "depth": None})
 
 
 def test_effects_get_only_the_passes_they_need():
     weight = np.full((4, 5), 2.0, np.float32)
     passes = {"image": frame(value=1.0), "glare_weight": weight, "depth": np.ones((4, 5))}
-    plain = pipeline.run([("glow", {"strength": 0.5})], passes)
+    plain = fake.run([("glow", {"strength": 0.5})], passes)
     np.testing.assert_allclose(plain, 1.5, atol=EXACT)  # the weight was not used
-    weighted = pipeline.run([("glow", {"strength": 0.5, "weight_source": "aov"})], passes)
+    weighted = fake.run([("glow", {"strength": 0.5, "weight_source": "aov"})], passes)
     np.testing.assert_allclose(weighted, 2.0, atol=EXACT)
     assert CALLS[0][1] == [] and CALLS[1][1] == ["glare_weight"]
 
 
 def test_scalar_passes_accept_a_channel_axis_and_sizes_must_match():
     depth = np.arange(20, dtype=np.float32).reshape(4, 5, 1)
-    out = pipeline.run([("depthy", {"amount": 1.0})], {"image": frame(value=0.0), "depth": depth})
+    out = fake.run([("depthy", {"amount": 1.0})], {"image": frame(value=0.0), "depth": depth})
     np.testing.assert_allclose(out[..., 1], depth[..., 0], atol=EXACT)
     with pytest.raises(
         ValueError, match=r"passes\['depth'\]: size 5x4 \(HxW\) does not match the image, 4x5"
     ):
-        pipeline.run([("depthy", {})], {"image": frame(), "depth": np.ones((5, 4))})
+        fake.run([("depthy", {})], {"image": frame(), "depth": np.ones((5, 4))})
     with pytest.raises(
         ValueError, match=r"passes\['depth'\]: expected shape \(H, W\) or \(H, W, 1\)"
     ):
-        pipeline.run([("depthy", {})], {"image": frame(), "depth": np.ones((4, 5, 3))})
+        fake.run([("depthy", {})], {"image": frame(), "depth": np.ones((4, 5, 3))})
     with pytest.raises(
         ValueError, match=r"passes\['image'\]: expected shape \(H, W, C\) with C = 3 or 4"
     ):
-        pipeline.run([], {"image": np.ones((4, 5))})
+        fake.run([], {"image": np.ones((4, 5))})
     with pytest.raises(ValueError, match=r"passes: expected a dict"):
-        pipeline.run([], [frame()])
+        fake.run([], [frame()])
 
 
 def test_inputs_are_never_modified(monkeypatch):
@@ -234,13 +255,13 @@ def test_inputs_are_never_modified(monkeypatch):
         passes["depth"][0, 0] = 99.0  # must fail: passes reach effects read-only
         return image
 
-    out = pipeline.run([("depthy", {}), ("scale", {})], {"image": img, "depth": depth})
+    out = fake.run([("depthy", {}), ("scale", {})], {"image": img, "depth": depth})
     assert out is not img
     np.testing.assert_array_equal(img, before_img)
     np.testing.assert_array_equal(depth, before_depth)
-    monkeypatch.setitem(pipeline.RUNNERS, "depthy", scribbler)
+    monkeypatch.setitem(RUN, "depthy", scribbler)
     with pytest.raises(ValueError, match="read-only"):
-        pipeline.run([("depthy", {})], {"image": img, "depth": depth})
+        fake.run([("depthy", {})], {"image": img, "depth": depth})
     np.testing.assert_array_equal(depth, before_depth)
 
 
@@ -248,7 +269,7 @@ def test_identity_chain_returns_a_sanitised_copy():
     img = frame(value=0.25)
     img[1, 1] = [np.nan, np.inf, -np.inf]
     img[2, 2] = [1e30, -1e30, 7.0]
-    out = pipeline.run([], {"image": img})
+    out = fake.run([], {"image": img})
     assert out.dtype == np.float32 and out.shape == img.shape
     np.testing.assert_array_equal(out[1, 1], [0.0, 65504.0, 0.0])
     np.testing.assert_array_equal(out[2, 2], [65504.0, -65504.0, 7.0])
@@ -262,7 +283,7 @@ def test_hard_sizes(shape):
     img = np.full(shape, 0.5, np.float32)
     depth = np.full(shape[:2], 1e10, np.float32)
     chain = [("tint", {}), ("depthy", {"amount": 0.0}), ("glow", {}), ("scale", {})]
-    out = pipeline.run(chain, {"image": img, "depth": depth})
+    out = fake.run(chain, {"image": img, "depth": depth})
     assert out.shape == shape and out.dtype == np.float32
     assert np.all(np.isfinite(out))
     if out.size:
@@ -274,7 +295,7 @@ def test_nan_and_inf_never_reach_the_output():
     img[0, 0] = np.nan
     img[3, 4] = np.inf
     img[2, 2] = 1e30
-    out = pipeline.run([("glow", {"strength": 10.0}), ("scale", {"factor": 100.0})], {"image": img})
+    out = fake.run([("glow", {"strength": 10.0}), ("scale", {"factor": 100.0})], {"image": img})
     # sanitised to 65504, then x11 x100: still finite in float32
     assert np.all(np.isfinite(out))
     np.testing.assert_allclose(out[0, 0], 0.0)
@@ -283,31 +304,31 @@ def test_nan_and_inf_never_reach_the_output():
 
 def test_rgba_keeps_its_channels():
     img = frame(c=4, value=0.5)
-    out = pipeline.run([("scale", {"factor": 3.0})], {"image": img})
+    out = fake.run([("scale", {"factor": 3.0})], {"image": img})
     assert out.shape == (4, 5, 4)
 
 
 def test_result_never_aliases_the_input(monkeypatch):
     img = frame(value=0.5)
-    monkeypatch.setitem(pipeline.RUNNERS, "scale", lambda image, passes, **k: image)
+    monkeypatch.setitem(RUN, "scale", lambda image, passes, **k: image)
     for chain in ([], [("scale", {})]):
-        out = pipeline.run(chain, {"image": img})
+        out = fake.run(chain, {"image": img})
         assert not np.may_share_memory(out, img) and out.flags.writeable
         out[...] = 7.0
         assert np.all(img == 0.5)
 
 
 def test_wrong_shape_from_an_effect_is_reported(monkeypatch):
-    monkeypatch.setitem(pipeline.RUNNERS, "scale", lambda image, passes, **k: image[:1])
+    monkeypatch.setitem(RUN, "scale", lambda image, passes, **k: image[:1])
     with pytest.raises(RuntimeError, match=r"scale: returned shape \(1, 5, 3\)"):
-        pipeline.run([("scale", {})], {"image": frame()})
+        fake.run([("scale", {})], {"image": frame()})
 
 
 def test_afterimage_goes_only_to_effects_that_take_it():
     state = object()
-    pipeline.run([("glow", {}), ("scale", {})], {"image": frame()}, afterimage=state)
+    fake.run([("glow", {}), ("scale", {})], {"image": frame()}, afterimage=state)
     assert CALLS[0] == ("glow", [], state)
-    pipeline.run([("glow", {})], {"image": frame()})
+    fake.run([("glow", {})], {"image": frame()})
     assert CALLS[-1] == ("glow", [], None)
 
 
@@ -315,19 +336,19 @@ def test_afterimage_goes_only_to_effects_that_take_it():
 
 
 def test_parse_effects():
-    assert pipeline.parse_effects("tint, glow,depthy") == ["tint", "glow", "depthy"]
-    assert pipeline.parse_effects("  ") == []
+    assert fake.parse_effects("tint, glow,depthy") == ["tint", "glow", "depthy"]
+    assert fake.parse_effects("  ") == []
     with pytest.raises(ValueError, match=r"--effects: unknown effect 'blom' \(known: tint"):
-        pipeline.parse_effects("tint,blom")
+        fake.parse_effects("tint,blom")
     with pytest.raises(ValueError, match="empty effect name"):
-        pipeline.parse_effects("tint,,glow")
+        fake.parse_effects("tint,,glow")
     with pytest.raises(ValueError, match="'tint' is listed twice"):
-        pipeline.parse_effects("tint,tint")
+        fake.parse_effects("tint,tint")
 
 
 def test_parse_set_parses_with_the_table_and_leaves_the_chain_alone():
     chain = [("glow", {"strength": 1.0}), ("tint", {}, False), ("glow", {})]
-    out = pipeline.parse_set(
+    out = fake.parse_set(
         ["glow.strength=0.6", "glow.wrap=true", "glow.weight_source=aov", "tint.offset=-0.5"], chain
     )
     assert chain == [("glow", {"strength": 1.0}), ("tint", {}, False), ("glow", {})]
@@ -337,7 +358,7 @@ def test_parse_set_parses_with_the_table_and_leaves_the_chain_alone():
         ("tint", {"offset": -0.5}, False),
         ("glow", expected_glow),
     ]
-    assert pipeline.parse_set("glow.passes=4", chain)[0][1]["passes"] == 4
+    assert fake.parse_set("glow.passes=4", chain)[0][1]["passes"] == 4
 
 
 @pytest.mark.parametrize(
@@ -361,7 +382,7 @@ def test_parse_set_parses_with_the_table_and_leaves_the_chain_alone():
 )
 def test_parse_set_rejects(item, message):
     with pytest.raises(ValueError, match=message) as info:
-        pipeline.parse_set([item], [("glow", {})])
+        fake.parse_set([item], [("glow", {})])
     assert str(info.value).startswith(f"--set {item!r}: ")
 
 
@@ -372,9 +393,9 @@ real_table = pytest.mark.skipif(not REAL, reason="the effect modules are not all
 
 
 @pytest.fixture
-def real(monkeypatch):
-    monkeypatch.setattr(params, "_EFFECTS", None)
-    monkeypatch.setattr(pipeline, "RUNNERS", {})
+def real():
+    """The real registry (the default of every pipeline function)."""
+    return effects.REGISTRY
 
 
 @real_table
@@ -396,17 +417,17 @@ def test_extra_arguments_reach_their_effect(monkeypatch):
         seen.append(bias)
         return image * np.float32(factor) + np.float32(bias)
 
-    monkeypatch.setitem(pipeline.RUNNERS, "scale", scale_with_bias)
+    monkeypatch.setitem(RUN, "scale", scale_with_bias)
     chain = [("scale", {"factor": 1.0}), ("tint", {}), ("scale", {"factor": 1.0})]
-    out = pipeline.run(chain, {"image": frame(value=0.0)}, extra={"scale": {"bias": 1.0}})
+    out = fake.run(chain, {"image": frame(value=0.0)}, extra={"scale": {"bias": 1.0}})
     np.testing.assert_allclose(out, 2.1, atol=EXACT)
     assert seen == [1.0, 1.0]
     with pytest.raises(ValueError, match=r"extra\['scale'\]: 'factor' is a setting of the chain"):
-        pipeline.run(chain, {"image": frame()}, extra={"scale": {"factor": 3.0}})
+        fake.run(chain, {"image": frame()}, extra={"scale": {"factor": 3.0}})
     with pytest.raises(ValueError, match=r"unknown effect 'nope'"):
-        pipeline.run(chain, {"image": frame()}, extra={"nope": {}})
+        fake.run(chain, {"image": frame()}, extra={"nope": {}})
     with pytest.raises(ValueError, match=r"extra: expected a dict"):
-        pipeline.run(chain, {"image": frame()}, extra=[1])
+        fake.run(chain, {"image": frame()}, extra=[1])
 
 
 def scene(h=27, w=48):
@@ -423,7 +444,7 @@ def scene(h=27, w=48):
 
 
 def all_effects():
-    return [(name, {}) for name in params.effects()]
+    return [(name, {}) for name in effects.REGISTRY.names()]
 
 
 @real_table

@@ -4,12 +4,19 @@ and the shipped presets checked against the real parameter table."""
 import importlib.util
 import json
 import os
+from functools import partial
+from types import SimpleNamespace
 
 import pytest
 
 from addon import presets
-from addon.core import params, pipeline
+from addon.core import effects, pipeline
 from addon.core.params import Effect, Param
+
+
+def _unchanged(image, passes, **settings):
+    return image
+
 
 SPARK = Effect(
     "spark",
@@ -23,15 +30,19 @@ SPARK = Effect(
     ),
     optional_passes={"glare_weight": ("source", "aov")},
     strength="strength",
+    entry=_unchanged,
 )
 BLUR = Effect(
-    "blur", "Blur", (Param("radius", "float", 0.01, 0.0, 0.25, doc="r"),), passes=("depth",)
+    "blur", "Blur", (Param("radius", "float", 0.01, 0.0, 0.25, doc="r"),), passes=("depth",),
+    entry=_unchanged,
 )
-
-
-@pytest.fixture(autouse=True)
-def fake_effects(monkeypatch):
-    monkeypatch.setattr(params, "_EFFECTS", {"spark": SPARK, "blur": BLUR})
+FAKE = effects.Registry((SPARK, BLUR))
+#: The presets functions over the fake registry.
+fake = SimpleNamespace(**{
+    name: partial(getattr(presets, name), registry=FAKE)
+    for name in ("validate", "parse", "dumps", "save_preset", "load_preset", "export_chain",
+                 "import_chain", "to_chain", "from_chain")
+})
 
 
 def preset(**over):
@@ -56,7 +67,7 @@ def item(**settings):
 
 
 def test_validate_gives_the_canonical_form():
-    out = presets.validate(preset(description=None) | {"description": "x"})
+    out = fake.validate(preset(description=None) | {"description": "x"})
     assert out == {
         "rtfx_preset": 1,
         "name": "Test look",
@@ -66,9 +77,9 @@ def test_validate_gives_the_canonical_form():
             {"effect": "blur", "enabled": True, "settings": {}},
         ],
     }
-    minimal = presets.validate({"rtfx_preset": 1, "name": "m", "chain": []})
+    minimal = fake.validate({"rtfx_preset": 1, "name": "m", "chain": []})
     assert minimal["description"] == "" and minimal["chain"] == []
-    assert isinstance(presets.validate(item(strength=1))["chain"][0]["settings"]["strength"], float)
+    assert isinstance(fake.validate(item(strength=1))["chain"][0]["settings"]["strength"], float)
 
 
 BAD = [
@@ -119,7 +130,7 @@ BAD = [
 @pytest.mark.parametrize("data, message", BAD)
 def test_bad_presets_name_the_path(data, message):
     with pytest.raises(ValueError, match=message):
-        presets.validate(data)
+        fake.validate(data)
 
 
 def test_second_item_errors_point_at_it():
@@ -128,7 +139,7 @@ def test_second_item_errors_point_at_it():
     with pytest.raises(
         ValueError, match=r"^chain\[1\]\.settings\.radius: must be in \[0.0, 0.25\]"
     ):
-        presets.validate(data)
+        fake.validate(data)
 
 
 # --- parsing text -----------------------------------------------------------------
@@ -154,7 +165,7 @@ def test_second_item_errors_point_at_it():
 )
 def test_parse_rejects(text, message):
     with pytest.raises(ValueError, match=message):
-        presets.parse(text)
+        fake.parse(text)
 
 
 # --- files --------------------------------------------------------------------------
@@ -162,9 +173,9 @@ def test_parse_rejects(text, message):
 
 def test_save_load_round_trip(tmp_path):
     path = tmp_path / "look.json"
-    saved = presets.validate(preset(name="Nuit pluvieuse — 夜"))
-    assert presets.save_preset(str(path), saved) == str(path)
-    assert presets.load_preset(str(path)) == saved
+    saved = fake.validate(preset(name="Nuit pluvieuse — 夜"))
+    assert fake.save_preset(str(path), saved) == str(path)
+    assert fake.load_preset(str(path)) == saved
     assert path.read_text(encoding="utf-8").endswith("}\n")
     assert json.loads(path.read_text(encoding="utf-8"))["name"] == "Nuit pluvieuse — 夜"
     assert os.listdir(tmp_path) == ["look.json"]  # no temporary file left
@@ -173,23 +184,23 @@ def test_save_load_round_trip(tmp_path):
 def test_chain_round_trip_keeps_order_flags_and_full_settings(tmp_path):
     chain = [("blur", {"radius": 0.02}), ("spark", {"count": 2}, False), ("spark", {})]
     path = str(tmp_path / "c.json")
-    presets.export_chain(path, chain, name="c")
-    back = presets.import_chain(path, include_disabled=True)
+    fake.export_chain(path, chain, name="c")
+    back = fake.import_chain(path, include_disabled=True)
     assert [(n, e) for n, _, e in back] == [("blur", True), ("spark", False), ("spark", True)]
     assert back[0][1] == {"radius": 0.02}
     assert back[1][1] == SPARK.settings({"count": 2})  # written in full
-    assert presets.import_chain(path) == [("blur", {"radius": 0.02}), ("spark", SPARK.defaults())]
-    assert pipeline.normalise(back) == pipeline.normalise(chain)
+    assert fake.import_chain(path) == [("blur", {"radius": 0.02}), ("spark", SPARK.defaults())]
+    assert pipeline.normalise(back, registry=FAKE) == pipeline.normalise(chain, registry=FAKE)
 
 
 def test_invalid_preset_is_never_written(tmp_path):
     path = tmp_path / "bad.json"
     path.write_text("old contents", encoding="utf-8")
     with pytest.raises(ValueError, match=r"chain\[0\]\.settings\.strength"):
-        presets.save_preset(str(path), item(strength=99.0))
+        fake.save_preset(str(path), item(strength=99.0))
     assert path.read_text(encoding="utf-8") == "old contents"
     with pytest.raises(ValueError, match=r"chain\[0\]: spark.strength: must be in"):
-        presets.export_chain(str(path), [("spark", {"strength": 99.0})], name="x")
+        fake.export_chain(str(path), [("spark", {"strength": 99.0})], name="x")
     assert path.read_text(encoding="utf-8") == "old contents"
     assert sorted(os.listdir(tmp_path)) == ["bad.json"]
 
@@ -197,26 +208,26 @@ def test_invalid_preset_is_never_written(tmp_path):
 def test_load_errors_start_with_the_path(tmp_path):
     missing = str(tmp_path / "missing.json")
     with pytest.raises(ValueError, match=r"missing\.json: cannot read the preset"):
-        presets.load_preset(missing)
+        fake.load_preset(missing)
     big = tmp_path / "big.json"
     big.write_bytes(b" " * (presets.MAX_BYTES + 1))
     with pytest.raises(ValueError, match=r"big\.json: larger than 262144 bytes"):
-        presets.load_preset(str(big))
+        fake.load_preset(str(big))
     binary = tmp_path / "image.json"
     binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
     with pytest.raises(ValueError, match=r"image\.json: not UTF-8 text"):
-        presets.load_preset(str(binary))
+        fake.load_preset(str(binary))
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(item(count=5)), encoding="utf-8")
     with pytest.raises(ValueError, match=r"bad\.json: chain\[0\]\.settings\.count: must be one of"):
-        presets.load_preset(str(bad))
+        fake.load_preset(str(bad))
     with pytest.raises(ValueError, match=r"a folder, not a preset"):
-        presets.load_preset(str(tmp_path))
+        fake.load_preset(str(tmp_path))
 
 
 def test_to_chain_of_an_invalid_preset_raises():
     with pytest.raises(ValueError, match=r"chain\[0\]\.effect: unknown effect"):
-        presets.to_chain(preset(chain=[{"effect": "nope"}]))
+        fake.to_chain(preset(chain=[{"effect": "nope"}]))
 
 
 def test_library_names_are_checked():
@@ -230,8 +241,7 @@ REAL = all(importlib.util.find_spec(f"addon.core.{m}") for m in ("dof", "glare",
 
 
 @pytest.mark.skipif(not REAL, reason="the effect modules are not all present yet")
-def test_shipped_presets_validate(monkeypatch):
-    monkeypatch.setattr(params, "_EFFECTS", None)  # the real table
+def test_shipped_presets_validate():
     names = presets.library()
     assert {"night_rain_city", "soft_dream", "illustration"} <= set(names)
     for name in names:

@@ -3,16 +3,45 @@ the group's variant (the settings that change its structure, as keyword argument
 and returns the spec data; ``VARIANTS`` maps it to the function that derives that
 variant from effect settings (unknown settings are ignored)."""
 
-from . import dof, filters, glare, gloss, haze, hdr_alpha, shader, water, water_reflection
+from ...core import dof as dof_core
+from . import (
+    dof,
+    dof_bokeh,
+    filters,
+    glare,
+    gloss,
+    haze,
+    hdr_alpha,
+    shader,
+    water,
+    water_reflection,
+)
 
 
 def _no_variant(**settings):
     return {}
 
 
+def _defocus_variant(**settings):
+    """RTFX Z Defocus's structure: the fast quality's blur levels, or the bokeh
+    quality's layers (the aperture shape is structural there)."""
+    quality = dof_core.EFFECT.param("quality").check(settings.get("quality", "fast"))
+    if quality == "bokeh":
+        mb = settings.get("max_blur")
+        keys = ("near_blur", "width", "aperture_blades", "aperture_ratio")
+        return dof_bokeh.variant(
+            max_blur=dof_core.EFFECT.param("max_blur").default if mb is None else mb,
+            **{k: settings[k] for k in keys if k in settings})
+    return dof.variant(**settings)
+
+
+def _defocus_spec(*, quality="fast", **variant):
+    return (dof_bokeh.spec if quality == "bokeh" else dof.spec)(**variant)
+
+
 SPECS = {
     glare.NAME: glare.spec,
-    dof.NAME: dof.spec,
+    dof.NAME: _defocus_spec,
     filters.EDGES: lambda **variant: filters.edges_spec(),
     filters.ILLUSTRATION: lambda **variant: filters.illustration_spec(),
     filters.CAMERA: lambda **variant: filters.camera_spec(),
@@ -32,5 +61,5 @@ SHADER_GROUPS = (shader.GLARE_WEIGHT, shader.FRESNEL, water.NAME, gloss.NAME)
 
 
 VARIANTS = {name: _no_variant for name in SPECS}
-VARIANTS.update({glare.NAME: glare.variant, dof.NAME: dof.variant})
+VARIANTS.update({glare.NAME: glare.variant, dof.NAME: _defocus_variant})
 VARIANTS[gloss.NAME] = gloss.variant

@@ -22,19 +22,11 @@ SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur
 DEFAULT_WIDTH = 1920
 
 
-def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, quality="fast",
-            aperture_blades=0, aperture_ratio=1.0, **_):
-    """The group's structure for these settings: the fast quality's blur levels, or
-    the bokeh quality's layers (:func:`addon.nodes.specs.dof_bokeh.variant`; the
-    aperture shape is structural there and ignored by the fast quality, as in the
-    core)."""
+def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, **_):
+    """The fast quality's structure for these settings: its blur levels (the bokeh
+    quality's is :func:`addon.nodes.specs.dof_bokeh.variant`; :data:`SPECS` picks by
+    quality). The aperture shape is ignored, as the core's fast path does."""
     mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
-    if core.EFFECT.param("quality").check(quality) == "bokeh":
-        from . import dof_bokeh
-
-        return dof_bokeh.variant(max_blur=mb, near_blur=near_blur, width=width,
-                                 aperture_blades=aperture_blades,
-                                 aperture_ratio=aperture_ratio)
     if levels is None:
         levels = core.levels_needed(mb * width)
     return {"levels": max(1, int(levels)), "near": bool(near_blur), "width": int(width)}
@@ -223,13 +215,9 @@ def _near_layer(g, near_r, scaled, n):
     return tuple(_up(g, t, scaled[0]) for t in total)
 
 
-def spec(*, levels=3, near=False, width=DEFAULT_WIDTH, quality="fast", **bokeh):
-    """The group of a variant: the fast quality's levels, or with ``quality`` "bokeh"
-    :func:`addon.nodes.specs.dof_bokeh.spec` (its variant's other keys)."""
-    if quality == "bokeh":
-        from . import dof_bokeh
-
-        return dof_bokeh.spec(near=near, width=width, **bokeh)
+def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
+    """The fast quality's group (the bokeh quality's is
+    :func:`addon.nodes.specs.dof_bokeh.spec`)."""
     g = Graph()
     alpha = g.sanitize(g.separate("in.Image")[3])
     sharp = g.set_alpha(g.vsanitize("in.Image"), alpha)
