@@ -57,20 +57,42 @@ def tables():
     return {e.name: e for e in (*registry.REGISTRY, *registry.TABLES)}
 
 
+def _on_node(p):
+    """Where a row goes on its effect's node group, from its public fields."""
+    if p.socket:
+        where = f"socket (when built with `{p.socket_when}`)" if p.socket_when else "socket"
+        where += "; structural" if p.variant else ""
+    else:
+        where = "structural" if p.variant else "not on the node"
+    return where + (f"; from the camera's `{p.camera}`" if p.camera else "")
+
+
+def _passes(effect):
+    needed = ["the image", *(f"`{name}`" for name in effect.passes)]
+    needed += [f"`{name}` when {param} = `{value}`"
+               for name, (param, value) in effect.optional_passes.items()]
+    return ", ".join(needed)
+
+
 def table(effect):
     """The Markdown settings table of ``effect`` (an :class:`~addon.core.params.Effect`):
-    one row per parameter, in the table's order, from the rows' public fields."""
+    one row per parameter, in the table's order, from the rows' public fields, with
+    where each goes on the effect's node group when it has one."""
+    group = f"node group `{effect.group}`" if effect.group else "no node group"
+    columns = ["setting", "label", "type", "default", "range", "unit"]
+    columns += ["on the node"] * bool(effect.group) + ["what it does"]
     lines = [
-        f"Settings of `{effect.name}` ({effect.label}), from the parameter table "
-        "(`addon/core/params.py`; regenerate with `python -m addon.dev.docs`):",
+        f"Settings of `{effect.name}` ({effect.label}; {group}; passes: "
+        f"{_passes(effect)}), from the parameter rows (regenerate with "
+        "`python -m addon.dev.docs`):",
         "",
-        "| setting | label | type | default | range | unit | what it does |",
-        "|---|---|---|---|---|---|---|",
+        "| " + " | ".join(columns) + " |",
+        "|" + "---|" * len(columns),
     ]
     for p in effect.params:
-        lines.append("| " + " | ".join(_cell(c) for c in (
-            f"`{p.name}`", p.label, p.kind, _value(p, p.default), _range(p), p.unit,
-            p.doc)) + " |")
+        cells = [f"`{p.name}`", p.label, p.kind, _value(p, p.default), _range(p), p.unit]
+        cells += [_on_node(p)] * bool(effect.group) + [p.doc]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
 

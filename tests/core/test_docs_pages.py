@@ -28,18 +28,37 @@ def test_every_effect_of_the_table_has_a_settings_block():
     assert set(effects.REGISTRY.names()) < set(docs.tables())
 
 
+def _row(effect, name):
+    line = next(r for r in docs.table(effects.REGISTRY.effect(effect)).splitlines()
+                if r.startswith(f"| `{name}` |"))
+    return [c.strip() for c in line.split("|")[1:-1]]
+
+
 def test_table_rows_come_from_the_parameter_rows():
-    table = docs.table(effects.REGISTRY.effect("glare")).splitlines()
+    glare = effects.REGISTRY.effect("glare")
+    table = docs.table(glare).splitlines()
+    assert table[0].startswith("Settings of `glare` (Glare; node group `RTFX Glare`; passes: "
+                               "the image, `glare_weight` when weight_source = `aov`)")
     rows = [r for r in table if r.startswith("| `")]
-    assert [r.split("|")[1].strip() for r in rows] == [f"`{p.name}`" for p in effects.REGISTRY.effect("glare").params]
-    streaks = next(r for r in rows if r.startswith("| `streaks`"))
-    assert [c.strip() for c in streaks.split("|")[1:-1]] == [
-        "`streaks`", "Streaks", "int", "4", "0, 2, 4, 6, 8", "directions",
+    assert [r.split("|")[1].strip() for r in rows] == [f"`{p.name}`" for p in glare.params]
+    assert _row("glare", "streaks") == [
+        "`streaks`", "Streaks", "int", "4", "0, 2, 4, 6, 8", "directions", "socket; structural",
         "Number of star streak directions (0: no streaks)"]
-    debug = next(r for r in docs.table(effects.REGISTRY.effect("dof")).splitlines() if "`debug_view`" in r)
-    assert "| bool | off | on, off |" in debug
-    far = next(r for r in docs.table(effects.REGISTRY.effect("dof")).splitlines() if "`table_far`" in r)
-    assert "| 0.002 to 1e10 | m |" in far
+    assert _row("glare", "glow_passes")[6] == "structural"
+    assert _row("glare", "afterimage")[6] == "not on the node"
+    assert _row("dof", "debug_view")[2:5] == ["bool", "off", "on, off"]
+    assert _row("dof", "table_far")[4:6] == ["0.002 to 1e10", "m"]
+    assert _row("dof", "f_stop")[6] == "socket; from the camera's `dof.aperture_fstop`"
+    assert _row("dof", "near_blur")[6] == "socket (when built with `near`); structural"
+    assert "passes: the image, `depth`)" in docs.table(effects.REGISTRY.effect("dof"))
+
+
+def test_a_table_without_node_group_has_no_node_column():
+    reduced = next(t for t in effects.TABLES if t.name == "reduced")
+    table = docs.table(reduced).splitlines()
+    assert "no node group" in table[0]
+    assert table[2] == "| setting | label | type | default | range | unit | what it does |"
+    assert all(r.count(" | ") == 6 for r in table if r.startswith("| `"))
 
 
 def _page(tmp_path, name, text):
@@ -48,7 +67,7 @@ def _page(tmp_path, name, text):
 
 def _one_effect(name="demo"):
     row = params.Param("size", "float", 0.5, 0.0, 1.0, "fraction of frame width", "How big | wide")
-    return {name: params.Effect(name=name, label="Demo", params=(row,))}
+    return {name: params.Effect(name=name, label="Demo", params=(row,), group="RTFX Demo")}
 
 
 def test_generator_fills_a_block_and_keeps_the_rest(tmp_path):
@@ -56,7 +75,8 @@ def test_generator_fills_a_block_and_keeps_the_rest(tmp_path):
     (path, (old, new)), = docs.generate(tmp_path, _one_effect()).items()
     assert new.startswith("# Demo\n\nbefore\n<!-- settings: demo -->\nSettings of `demo`")
     assert new.endswith("<!-- end settings -->\nafter\n")
-    assert "| `size` | Size | float | 0.5 | 0.0 to 1.0 | fraction of frame width | How big \\| wide |" in new
+    assert ("| `size` | Size | float | 0.5 | 0.0 to 1.0 | fraction of frame width | socket | "
+            "How big \\| wide |") in new
     assert "old" not in new
     # Applying it again changes nothing.
     _page(tmp_path, "demo.md", new)
