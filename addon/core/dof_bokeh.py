@@ -467,17 +467,20 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
     opens = [_open_share(signed, u, bins, marks[0], aperture)]
     for _ in range(levels):
         opens.append(_down(opens[-1], 1))
-    done = {}
-
     def work(i):
-        done[i] = sprites() if i < 0 else one(i)
+        return sprites() if i < 0 else one(i)
 
-    # The sprites first: one long task that the bins' tasks run beside.
-    threads.run_bands(work, ([-1] if sprites is not None else []) + list(range(bins.size)))
-    for i in range(bins.size):
-        for o, ob, low in done.pop(i) or ():
+    # The sprites first: one long task that the bins' tasks run beside; each bin is
+    # added (in bin order) while the pool blurs the next ones.
+    order = ([-1] if sprites is not None else []) + list(range(bins.size))
+    spots = ()
+    for i, got in zip(order, threads.map_in_order(work, order), strict=True):
+        if i < 0:
+            spots = got
+            continue
+        for o, ob, low in got or ():
             acc[o][ob] += low
-    for o, rgb in done.pop(-1, ()):
+    for o, rgb in spots:
         acc[o][..., :3] += rgb
 
 

@@ -78,3 +78,14 @@ def run_bands(work, starts):
         return
     for _ in _executor(count).map(work, starts):
         pass
+
+
+def map_in_order(work, items):
+    """``work(item)`` for every item, yielded in the items' order while the pool
+    works ahead on the next ones (in order on the calling thread with one thread)."""
+    items = list(items)
+    count = thread_count()
+    if count == 1 or len(items) < 2 or threading.current_thread().name.startswith("rtfx"):
+        yield from map(work, items)
+        return
+    yield from _executor(count).map(work, items)

@@ -77,3 +77,20 @@ def test_scratch_is_reused_per_thread_and_name(monkeypatch):
     seen = []
     threads.run_bands(lambda start: seen.append(threads.scratch("test a", (40, 50))), range(2))
     assert all(not np.shares_memory(s, mine) for s in seen)
+
+
+def test_map_in_order_yields_every_result_in_order_and_raises_a_tasks_error(monkeypatch):
+    import time
+
+    def slow_first(i):
+        if i == 0:
+            time.sleep(0.05)  # the pool finishes later items first
+        if i == 7:
+            raise ValueError("item 7")
+        return i * i
+
+    for count in ("1", "3"):
+        monkeypatch.setenv(threads.ENV, count)
+        assert list(threads.map_in_order(slow_first, range(7))) == [i * i for i in range(7)]
+        with pytest.raises(ValueError, match="item 7"):
+            list(threads.map_in_order(slow_first, range(9)))
