@@ -40,6 +40,8 @@ TILE_TEXELS = 16
 #: behind it by more than OPEN_JUMP px of radius (:func:`_open_share`).
 OPEN_JUMP = 1.0
 OPEN_LIMIT = 6.0
+#: Rows per band when the octave sums are doubled and divided on the thread pool.
+UP_BAND = 64
 #: Growth of the layer radii beyond 2 px.
 BIN_GROWTH = 1.3
 #: Levels the weights of a kernel are rounded to in the blur (each level multiplies once).
@@ -298,24 +300,32 @@ def _visible(bin_signed, bin_lo, recv_signed, near_blur, open_share=None):
 def _tile_bins(u, nbins, tile):
     """``(tile rows, tile cols, nbins)`` bool: which bins have a pixel of non-zero hat
     weight in each tile of ``tile`` x ``tile`` pixels (bin position ``u``; the last
-    row and column of tiles ragged). Bins are OR-ed into 64-bit words per tile."""
+    row and column of tiles ragged). Bins are OR-ed into 64-bit words per tile, a few
+    rows of tiles per task on the thread pool."""
     h, w = u.shape
-    low = np.floor(u).astype(np.int16)
-    up = u > low  # the pixel also weighs in bin low + 1
     rows, cols = np.arange(0, h, tile), np.arange(0, w, tile)
     out = np.zeros((rows.size, cols.size, nbins), bool)
     one = np.uint64(1)
-    for first in range(0, nbins, 64):
-        rel = low - np.int16(first)
-        bits = np.left_shift(one, np.clip(rel, 0, 63).astype(np.uint64))
-        bits *= (rel >= 0) & (rel < 64)
-        nxt = np.left_shift(one, np.clip(rel + np.int16(1), 0, 63).astype(np.uint64))
-        nxt *= up & (rel >= -1) & (rel < 63)
-        bits |= nxt
-        word = np.bitwise_or.reduceat(np.bitwise_or.reduceat(bits, rows, axis=0), cols,
-                                      axis=1)
-        for j in range(min(64, nbins - first)):
-            out[..., first + j] = (word >> np.uint64(j)) & one
+    step = 4  # rows of tiles per task
+
+    def work(t0):
+        band = u[t0 * tile : (t0 + step) * tile]
+        low = np.floor(band).astype(np.int16)
+        up = band > low  # the pixel also weighs in bin low + 1
+        starts = np.arange(0, band.shape[0], tile)
+        for first in range(0, nbins, 64):
+            rel = low - np.int16(first)
+            bits = np.left_shift(one, np.clip(rel, 0, 63).astype(np.uint64))
+            bits *= (rel >= 0) & (rel < 64)
+            nxt = np.left_shift(one, np.clip(rel + np.int16(1), 0, 63).astype(np.uint64))
+            nxt *= up & (rel >= -1) & (rel < 63)
+            bits |= nxt
+            word = np.bitwise_or.reduceat(np.bitwise_or.reduceat(bits, starts, axis=0),
+                                          cols, axis=1)
+            for j in range(min(64, nbins - first)):
+                out[t0 : t0 + step, :, first + j] = (word >> np.uint64(j)) & one
+
+    threads.run_bands(work, range(0, rows.size, step))
     return out
 
 
@@ -428,7 +438,13 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
     h, w = signed.shape
     bins = bin_radii(float(np.abs(signed).max()))
     # Fractional bin position of every pixel: bin i's hat weight is 1 - |u - i|.
-    u = np.interp(signed, bins, np.arange(bins.size, dtype=np.float64)).astype(np.float32)
+    u = np.empty((h, w), np.float32)
+    index = np.arange(bins.size, dtype=np.float64)
+
+    def position(y0):
+        u[y0 : y0 + UP_BAND] = np.interp(signed[y0 : y0 + UP_BAND], bins, index)
+
+    threads.run_bands(position, range(0, h, UP_BAND))
     marks = {0: _tile_bins(u, bins.size, TILE_TEXELS)}
 
     def one(i):
@@ -576,6 +592,22 @@ def _sum_at(where, adds, size, block=4096):
     return out.reshape(-1, adds.shape[1])[:size]
 
 
+def _add_doubled(fine, coarse):
+    """``fine += `` the bilinear doubling of ``coarse`` (:func:`addon.core.image.upsample`),
+    band by band of :data:`UP_BAND` rows of ``fine`` on the thread pool: each band
+    doubles the coarse rows it needs with one more on each side (the doubling reads
+    one neighbour) and keeps its own rows, so the sums are the same as doubling the
+    whole frame at once."""
+    n = coarse.shape[0]
+
+    def work(y0):
+        lo, hi = max(0, y0 // 2 - 1), min(n, (y0 + UP_BAND) // 2 + 1)
+        part = upsample(coarse[lo:hi], 2 * (hi - lo), fine.shape[1])
+        fine[y0 : y0 + UP_BAND] += part[y0 - 2 * lo : y0 + UP_BAND - 2 * lo]
+
+    threads.run_bands(work, range(0, fine.shape[0], UP_BAND))
+
+
 def border_pads(signed, align):
     """``((top, bottom), (left, right))`` pixels to extend the frame by: on each side
     the largest radius along that edge plus one (what the lens sees past the frame
@@ -648,9 +680,15 @@ def bokeh(image, signed, near_blur, *, aperture=(0, 0.0, 1.0)):
     _layers(premult, signed, recv, aperture, float(near_blur), acc, levels,
             sprites)
     for o in range(levels, 0, -1):
-        acc[o - 1] += upsample(acc[o], *acc[o - 1].shape[:2])
-    total = acc[0][frame]
-    out_rgb = total[..., :3] / np.maximum(total[..., 3:], np.float32(1e-12))
+        _add_doubled(acc[o - 1], acc[o])
+    out_rgb = np.empty((h, w, 3), np.float32)
+
+    def divide(y0):
+        total = acc[0][frame][y0 : y0 + UP_BAND]
+        np.divide(total[..., :3], np.maximum(total[..., 3:], np.float32(1e-12)),
+                  out=out_rgb[y0 : y0 + UP_BAND])
+
+    threads.run_bands(divide, range(0, h, UP_BAND))
     if c == 3:
         return out_rgb
     if c > 3:
