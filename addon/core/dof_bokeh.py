@@ -116,6 +116,12 @@ def aperture_gauge(x, y, aperture):
     return float(g), float(slope)
 
 
+def kernel_reach(radius, aperture):
+    """Half the size (texels) of :func:`aperture_kernel` of ``radius`` texels, centred:
+    the farthest a texel's blur reaches."""
+    return int(math.ceil(max(float(radius), 0.0) * max(1.0, 1.0 / aperture[2]) + 0.5))
+
+
 @functools.lru_cache(maxsize=2048)
 def aperture_kernel(radius, blades=0, rotation=0.0, ratio=1.0, flip=False, offset=(0.0, 0.0)):
     """Normalised anti-aliased aperture of ``radius`` texels (the circle's radius; a
@@ -125,7 +131,7 @@ def aperture_kernel(radius, blades=0, rotation=0.0, ratio=1.0, flip=False, offse
     Coverage is integrated with SUPERSAMPLE x SUPERSAMPLE points per texel."""
     r = max(float(radius), 0.0)
     ox, oy = (float(v) for v in offset)
-    k = int(math.ceil(r * max(1.0, 1.0 / ratio) + 0.5 + max(abs(ox), abs(oy))))
+    k = kernel_reach(r, (blades, rotation, ratio)) + int(math.ceil(max(abs(ox), abs(oy))))
     sub = (np.arange(SUPERSAMPLE) + 0.5) / SUPERSAMPLE - 0.5
     grid = np.arange(-k, k + 1, dtype=np.float64)
     ys = (grid[:, None] + sub[None, :]).ravel() - oy
@@ -395,7 +401,7 @@ def _open_share(signed, u, bins, marks, aperture):
         big = abs(s_b)
         if not marks[..., i].any():
             return ()
-        margin = int(math.ceil(big)) + 2
+        margin = kernel_reach(big, aperture) + 1
         got = []
         for core, box in _bin_boxes(marks[..., i], TILE_TEXELS, margin, (h, w)):
             wt = _hat(u[core], i)
@@ -455,9 +461,9 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
         active = marks[o][..., i]
         if not active.any():
             return None
-        margin = -(-(int(math.ceil(big)) + 2 * n + 2) // n) * n
         inner = abs(bins[i - 1 if s_b > 0 else i + 1]) if big > 0 else 0.0
         rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / n
+        margin = (kernel_reach(rho, aperture) + 1) * n  # all the blur reaches, aligned
         out = []
         for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
             # Only the core's pixels are sources (the margins belong to other boxes):

@@ -23,6 +23,8 @@ REFERENCE_PSNR_DB = 32.5
 ENERGY_RTOL = 0.01
 #: A frame varying along y only: every column within float32 rounding of the middle's.
 BORDER_ATOL = 1e-5
+#: Tiled against one tile: float32 sums in another order.
+TILE_ATOL = 1e-5
 #: Inside a blurred near object, the far background shows by less than this.
 HIDDEN_ATOL = 1e-4
 
@@ -146,6 +148,22 @@ def test_the_edge_of_an_in_focus_subject_keeps_the_backgrounds_blur():
     assert far > 1.0 and r[10, 15] == 0.0
     assert r[10, 9] == pytest.approx(far)  # beside the subject: the background's blur
     assert r[1:4, 1:4] == pytest.approx(np.full((3, 3), r[2, 2]))  # the light's ring
+
+
+@pytest.mark.parametrize("ratio", [0.25, 1.0, 2.5])
+def test_the_tiles_do_not_change_the_result(monkeypatch, ratio):
+    # Tiles only skip work: one tile over the whole frame gives the same picture, also
+    # when a ratio under 1 makes the aperture wider than its radius (a layer's boxes
+    # must reach as far as its blur does).
+    image, depth = bench.scene(64, 160)
+    depth[20:28, 40:52] = 10.0
+    image[20:28, 40:52] = 0.9
+    got = []
+    for tile in (dof_bokeh.TILE_TEXELS, 4096):
+        monkeypatch.setattr(dof_bokeh, "TILE_TEXELS", tile)
+        got.append(dof.apply(image, {"depth": depth}, quality="bokeh",
+                             aperture_ratio=ratio, **WIDE_OPEN))
+    np.testing.assert_allclose(got[0], got[1], atol=TILE_ATOL)
 
 
 def test_layer_tiles_make_disjoint_boxes_over_every_marked_tile():
