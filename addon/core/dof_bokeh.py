@@ -185,12 +185,29 @@ def blur_with_kernel(layer, radius, aperture, flip=False):
     """``layer`` (H, W, C) gathered through the aperture kernel of ``radius`` texels
     (zero outside): per kernel row one run from a prefix sum along x plus its edge taps.
     Returns a new (H, W, C) float32 array."""
+    h, w = layer.shape[:2]
+    pad, inside = padded_for_blur((h, w) + layer.shape[2:], radius, aperture)
+    inside[...] = layer
+    return blur_padded(pad, radius, aperture, flip)
+
+
+def padded_for_blur(shape, radius, aperture):
+    """``(pad, inside)``: the zero buffer :func:`blur_padded` takes for a layer of
+    ``shape`` (H, W, C) and the view of it where the layer goes (so that a layer can
+    be made in place)."""
+    k = kernel_reach(round(float(radius), 3), aperture)
+    h, w = shape[:2]
+    pad = np.zeros((h + 2 * k, w + 2 * k + 1) + tuple(shape[2:]), np.float32)
+    return pad, pad[k : k + h, k + 1 : k + 1 + w]
+
+
+def blur_padded(pad, radius, aperture, flip=False):
+    """:func:`blur_with_kernel` of the layer inside ``pad`` (from
+    :func:`padded_for_blur`, used up: it becomes a prefix sum)."""
     blades, rotation, ratio = aperture
     k, runs, taps = _row_runs(round(float(radius), 3), blades, rotation, ratio, bool(flip))
-    h, w = layer.shape[:2]
-    pad = np.zeros((h + 2 * k, w + 2 * k + 1) + layer.shape[2:], np.float32)
-    pad[k : k + h, k + 1 : k + 1 + w] = layer
-    out = np.zeros_like(layer, dtype=np.float32)
+    h, w = pad.shape[0] - 2 * k, pad.shape[1] - 2 * k - 1
+    out = np.zeros((h, w) + pad.shape[2:], np.float32)
     group = np.empty_like(out)
     # Taps first: they read the padded layer, which then becomes its own prefix sum.
     for weights, add in ((taps, _add_taps), (runs, _add_runs)):
@@ -468,20 +485,28 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
         for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
             # Only the core's pixels are sources (the margins belong to other boxes):
             # the core's layer is made and area-scaled, the margins are zeros.
-            wt = _hat(u[core], i)
-            layer = premult[core] * wt[..., None]  # premult's 4th channel is 1: the weight
-            low = np.zeros(((box[0].stop - box[0].start) >> o,
-                            (box[1].stop - box[1].start) >> o, 4), np.float32)
-            low[(core[0].start - box[0].start) >> o : (core[0].stop - box[0].start) >> o,
-                (core[1].start - box[1].start) >> o : (core[1].stop - box[1].start) >> o] = (
-                _down(layer, o))
-            if big > 0:
-                low = blur_with_kernel(low, rho, aperture, flip=s_b < 0)
+            wt = _hat(u[core], i)[..., None]
+            if big <= 0:  # the sharp bin: not blurred, no margins
+                box = core
+                low = premult[core] * wt  # premult's 4th channel is 1: the weight
+            else:
+                pad, inside = padded_for_blur(
+                    ((box[0].stop - box[0].start) >> o, (box[1].stop - box[1].start) >> o, 4),
+                    rho, aperture)
+                at = inside[(core[0].start - box[0].start) >> o
+                            : (core[0].stop - box[0].start) >> o,
+                            (core[1].start - box[1].start) >> o
+                            : (core[1].stop - box[1].start) >> o]
+                if o == 0:
+                    np.multiply(premult[core], wt, out=at)
+                else:
+                    at[...] = _down(premult[core] * wt, o)
+                low = blur_padded(pad, rho, aperture, flip=s_b < 0)
             ob = tuple(slice(sl.start >> o, sl.stop >> o) for sl in box)
             vis = _visible(s_b, inner, recv[o][ob], near_blur, opens[o][ob])
             if vis is not None:
                 low *= vis[..., None]
-            out.append((o, tuple(slice(sl.start >> o, sl.stop >> o) for sl in box), low))
+            out.append((o, ob, low))
         return out
 
     for o in range(1, levels + 1):
