@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -180,8 +181,10 @@ def measure_scene(name, *, folder=CACHE, quick=False, repeats=3, log=print):
     return rows, pics
 
 
-def timing_rows(*, folder=CACHE, repeats=3, log=print):
-    """RTFX fast and bokeh (core) on the 1920x1080 frame, in the same run."""
+def timing_rows(*, folder=CACHE, repeats=7, log=print):
+    """RTFX fast and bokeh (core) on the 1920x1080 frame, in the same run: one warm-up
+    each, then ``repeats`` rounds of fast then bokeh (interleaved, so that a change in
+    the machine's load falls on both), medians of wall and of CPU seconds."""
     t = truth_scenes.TIMING
     pin_exr, _ = truth_scenes.render_truth(folder, t["name"], width=t["width"],
                                            height=t["height"], pinhole_samples=t["samples"],
@@ -190,17 +193,22 @@ def timing_rows(*, folder=CACHE, repeats=3, log=print):
     h, w = image.shape[:2]
     lens = truth_scenes.lens(t["name"])
     blur_px = math.ceil(largest_radius(depth, lens, w)) + 1
-    rows, secs, cpu = [], {}, {}
-    for key, extra in (("fast", {}), ("bokeh", {"quality": "bokeh", "near_blur": 1.0})):
-        s = settings_of(lens, blur_px, w, **extra)
-        started = time.process_time()
-        secs[key] = timed(lambda s=s: dof.apply(image, {"depth": depth},
-                                                sensor_fit="HORIZONTAL", **s), repeats,
-                          warmup=True)[0]
-        cpu[key] = (time.process_time() - started) / (repeats + 1)
+    runs = {key: settings_of(lens, blur_px, w, **extra) for key, extra in
+            (("fast", {}), ("bokeh", {"quality": "bokeh", "near_blur": 1.0}))}
+    walls, cpus = {key: [] for key in runs}, {key: [] for key in runs}
+    for round_ in range(repeats + 1):
+        for key, s in runs.items():
+            wall, started = time.perf_counter(), time.process_time()
+            dof.apply(image, {"depth": depth}, sensor_fit="HORIZONTAL", **s)
+            if round_:  # the first round warms up
+                walls[key].append(time.perf_counter() - wall)
+                cpus[key].append(time.process_time() - started)
+    rows = []
+    secs = {key: statistics.median(v) for key, v in walls.items()}
+    cpu = {key: statistics.median(v) for key, v in cpus.items()}
     for key in secs:
         note = (f"{t['name']} scene, max blur {blur_px} px; CPU {cpu[key]:.2f} s per run "
-                "(all threads)")
+                f"(all threads); medians of {repeats}, interleaved")
         if key == "bokeh":
             note += (f"; bokeh / fast {secs['bokeh'] / secs['fast']:.2f}x wall, "
                      f"{cpu['bokeh'] / cpu['fast']:.2f}x CPU")
