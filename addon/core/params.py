@@ -52,6 +52,7 @@ class Param:
       from the camera ("lens", "dof.aperture_fstop", ...; "" : none).
     A row with neither ``socket`` nor ``variant`` is a setting of the render path
     only (glare's afterimage, depth of field's Use Scene Camera).
+    soft_max: the top of a slider's drag range where it is below ``max`` (None: ``max``).
     """
 
     name: str
@@ -67,6 +68,7 @@ class Param:
     variant: bool = False
     socket_when: str = ""
     camera: str = ""
+    soft_max: float | None = None
 
     def __post_init__(self):
         if self.kind not in KINDS:

@@ -14,11 +14,14 @@ import math
 import numpy as np
 
 from .image import CEILING, area_downsample, check_image, sanitize
+from .params import Effect, Param
 from .threads import run_bands, scratch
 
 EDGES = ("wrap", "clamp")
 
-#: Largest stable k = (c dt/dx)^2 of the two-frame recurrence on a square grid.
+#: Largest stable k = (c dt/dx)^2 of the two-frame recurrence on a square grid (the
+#: 2-D CFL limit, ``docs/effects/water.md``). The one place the limit is stated:
+#: :func:`check_k` refuses k above it, and the plane's Wave Speed slider stops at it.
 K_LIMIT = 0.5
 
 #: Heights smaller than this are set to 0 every :data:`FLUSH_EVERY` steps. The tails
@@ -53,17 +56,20 @@ def _number(name, value, *, lo=None, hi=None, lo_open=False, allow_inf=False):
     return value
 
 
-def _check_k(k):
-    k = _number("k", k)
+def check_k(k, *, name="k"):
+    """``k`` as a float when the recurrence is stable with it, ``0 < k <= K_LIMIT``;
+    otherwise a ValueError naming ``name`` (the core's ``k``, the artist's Wave
+    Speed k) and, above the limit, why."""
+    k = _number(name, k)
     if k > K_LIMIT:
         raise ValueError(
-            f"k: must be in (0, 0.5], got {k!r}. k = (c dt/dx)^2 and the 2-D wave "
-            "recurrence is stable only for k <= 1/2 (the CFL limit: the highest "
-            "mode, the checkerboard, grows without bound above it); lower the wave "
-            "speed or the time step"
+            f"{name}: must be in (0, {K_LIMIT}], got {k!r}. k = (c dt/dx)^2 and the 2-D wave "
+            "recurrence is stable only for k <= 1/2 (the CFL limit): above 1/2 it is "
+            "unstable, its highest mode, the checkerboard, growing without bound; lower "
+            "the wave speed or the time step"
         )
     if k <= 0:
-        raise ValueError(f"k: must be in (0, 0.5], got {k!r}")
+        raise ValueError(f"{name}: must be in (0, {K_LIMIT}], got {k!r}")
     return k
 
 
@@ -71,6 +77,75 @@ def _check_edge(edge):
     if edge not in EDGES:
         raise ValueError(f"edge: must be one of {EDGES}, got {edge!r}")
     return edge
+
+
+# -- settings of a water plane ---------------------------------------------------------
+
+#: The plane's Borders choices and the core edge each one simulates.
+BORDERS = {"WRAP": "wrap", "CLOSED": "clamp"}
+#: Blender's frame range (MINAFRAME to MAXAFRAME), the range of a start frame.
+FRAMES = (-1048574, 1048574)
+
+_WAVES = (
+    Param("resolution", "int", 256, 8, 4096, "cells", label="Grid Resolution", soft_max=2048,
+          doc="Simulation cells along the plane's longer side (the images are this size)"),
+    # Up to 1 can be typed, so that a k above the limit is refused with the reason
+    # (check_k) rather than clamped without a word.
+    Param("wave_speed", "float", 0.25, 0.0, 1.0, "squared grid cells per frame",
+          label="Wave Speed k", soft_max=K_LIMIT,
+          doc="Wave speed k = (c*dt/dx)^2 (0.25: a ring grows by half a cell per frame); "
+              "the recurrence is stable only for k <= 1/2, so values over 0.5 are refused"),
+    Param("half_life", "float", 30.0, 0.5, 1.0e6, "frames", label="Damping Half-Life",
+          soft_max=1000.0,
+          doc="Frames after which a wave's height has halved (larger: calmer water keeps "
+              "rippling longer)"),
+    Param("edge", "enum", "WRAP", choices=tuple(BORDERS), label="Borders",
+          doc="Wrap: waves leaving one side enter the opposite side, so the field tiles "
+              "seamlessly; Closed: waves reflect off the borders, like the walls of a pool"),
+    Param("start_frame", "int", 1, *FRAMES,
+          doc="Frame at which the surface is flat and the simulation starts"),
+)
+_RAIN = (
+    Param("rain_rate", "float", 0.0, 0.0, 1.0e4, "drops per frame", soft_max=50.0,
+          doc="Mean number of rain drops per frame on the whole plane"),
+    Param("drop_size", "float", 0.01, 0.0005, 0.5, "fraction of the plane's longer side",
+          doc="Radius of a rain drop"),
+    Param("drop_amount", "float", 0.5, 0.0, 1000.0, "fraction of the drop's radius",
+          label="Drop Strength", soft_max=5.0,
+          doc="Depth a rain drop pushes the surface down at its centre (relative to its "
+              "radius, so drops look the same at any grid resolution)"),
+    Param("seed", "int", 0, 0, 2**31 - 1, doc="Random seed of the rain"),
+)
+_COLLIDERS = (
+    Param("collider_shape", "enum", "MESH", choices=("MESH", "BOUNDS"),
+          doc="Mesh: each collider's mesh, ray cast through every covered cell; Bounds: "
+              "its oriented bounding box (fast)"),
+    Param("collider_strength", "float", 1.0, 0.0, 1000.0, label="Push Strength",
+          soft_max=20.0,
+          doc="Height change per unit of change in the collider's depth below the plane "
+              "at a cell"),
+)
+_OUTPUT = (
+    Param("normal_strength", "float", 1.0, 0.0, 1000.0, soft_max=20.0,
+          doc="Scale of the height slopes when turning heights into normals"),
+    Param("cache_interval", "int", 10, 1, 1000, "frames",
+          doc="Keep the full state every this many frames; other frames are replayed "
+              "from the nearest kept one"),
+)
+
+#: A water plane's settings (stored on the object as ``rtfx_water``, in this order).
+SETTINGS = Effect(
+    name="water",
+    label="Water",
+    doc="Water heightfield on a plane: waves, rain and colliders, written as height "
+        "and normal images",
+    params=_WAVES + _RAIN + _COLLIDERS + _OUTPUT,
+)
+#: The rows in the groups the water panel shows them in (heading, rows).
+SECTIONS = (("", _WAVES), ("Rain", _RAIN), ("Colliders", _COLLIDERS), ("", _OUTPUT))
+#: Settings read when the field becomes images, not by the simulation: changing
+#: them keeps the simulated frames.
+IMAGE_SETTINGS = ("normal_strength",)
 
 
 def damping_factor(half_life):
@@ -93,7 +168,7 @@ def dispersion(k, half_life, kx, ky):
     ``a = 2 - k (4 sin^2(kx/2) + 4 sin^2(ky/2))``; omega is the argument of the root
     and decay its modulus (the larger one when the roots are real).
     """
-    k = _check_k(k)
+    k = check_k(k)
     d = damping_factor(half_life)
     kx = np.asarray(kx, dtype=np.float64)
     ky = np.asarray(ky, dtype=np.float64)
@@ -150,7 +225,7 @@ class Water:
                 raise ValueError(f"{label}: must be a whole number >= 1, got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: must be a whole number >= 0, got {seed!r}")
-        self.k = _check_k(k)
+        self.k = check_k(k)
         self.half_life = _number("half_life", half_life, lo=0.0, lo_open=True, allow_inf=True)
         self.edge = _check_edge(edge)
         self.seed = int(seed)

@@ -7,7 +7,7 @@ operator and ``render`` (when no ``--reduced`` is given) read it with
 import bpy
 
 from ..core import reduced
-from ..scene.chain import _from_blender, _property
+from ..scene.chain import _property, read_group
 from ..util.registration import registrar
 
 PROP = "rtfx_reduced"
@@ -32,7 +32,7 @@ def _group_class():
 
 def settings(group):
     """The checked settings dict stored in ``group``."""
-    return {p.name: _from_blender(p, getattr(group, p.name)) for p in reduced.SETTINGS.params}
+    return read_group(group, reduced.SETTINGS.params)
 
 
 class RTFX_PT_reduced(bpy.types.Panel):

@@ -50,16 +50,18 @@ def _choice_label(choice):
     return _ACRONYMS.get(text.lower(), text.replace("_", " ").capitalize())
 
 
-def _property(param):
-    """The bpy property for one parameter row."""
-    common = {"name": param.label, "description": param.describe()}
+def _property(param, **extra):
+    """The bpy property for one parameter row (``extra``: more keyword arguments for
+    it, such as ``update``)."""
+    common = {"name": param.label, "description": param.describe(), **extra}
     if param.choices:
         # Ints with a few allowed values (streak directions) are menus too.
         items = [(str(c), _choice_label(c), param.doc) for c in param.choices]
         return bpy.props.EnumProperty(items=items, default=str(param.default), **common)
     if param.kind == "bool":
         return bpy.props.BoolProperty(default=param.default, **common)
-    bounds = {k: v for k, v in (("min", param.min), ("max", param.max)) if v is not None}
+    bounds = {k: v for k, v in (("min", param.min), ("max", param.max),
+                                ("soft_max", param.soft_max)) if v is not None}
     if param.kind == "int":
         return bpy.props.IntProperty(default=param.default, **bounds, **common)
     return bpy.props.FloatProperty(
@@ -125,6 +127,11 @@ def _from_blender(param, value):
     return param.check(value)
 
 
+def read_group(group, rows):
+    """The checked settings of parameter ``rows`` stored in the property ``group``."""
+    return {p.name: _from_blender(p, getattr(group, p.name)) for p in rows}
+
+
 def _to_blender(param, value):
     return str(value) if param.choices else value
 
@@ -136,9 +143,7 @@ def settings_group(item):
 
 def item_settings(item):
     """The full settings dict of one chain item."""
-    group = settings_group(item)
-    effect = registry().effect(item.effect)
-    return {p.name: _from_blender(p, getattr(group, p.name)) for p in effect.params}
+    return read_group(settings_group(item), registry().effect(item.effect).params)
 
 
 def set_item(item, name, settings=None, enabled=True):

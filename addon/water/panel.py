@@ -1,7 +1,9 @@
-"""Physics properties panel of a water plane."""
+"""Physics properties panel of a water plane: the rows of
+:data:`addon.core.water.SETTINGS` by section, then bake and export."""
 
 import bpy
 
+from ..core import water as core
 from ..util.registration import registrar
 from . import sim
 
@@ -30,24 +32,12 @@ class RTFX_PT_water(bpy.types.Panel):
             box.alert = True
             for line in _wrap(message, 60):
                 box.label(text=line)
-        col = layout.column()
-        col.prop(s, "resolution")
-        col.prop(s, "wave_speed")
-        col.prop(s, "half_life")
-        col.prop(s, "edge")
-        col.prop(s, "start_frame")
-        col = layout.column(heading="Rain")
-        col.prop(s, "rain_rate")
-        col.prop(s, "drop_size")
-        col.prop(s, "drop_amount")
-        col.prop(s, "seed")
-        col = layout.column(heading="Colliders")
-        col.prop(s, "collider_collection")
-        col.prop(s, "collider_shape")
-        col.prop(s, "collider_strength")
-        col = layout.column()
-        col.prop(s, "normal_strength")
-        col.prop(s, "cache_interval")
+        for heading, rows in core.SECTIONS:
+            col = layout.column(heading=heading)
+            if heading == "Colliders":  # which objects (not a row: a Blender collection)
+                col.prop(s, "collider_collection")
+            for p in rows:
+                col.prop(s, p.name)
         layout.separator()
         col = layout.column()
         col.prop(s, "bake_directory")

@@ -22,6 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..core import water as core
+from ..scene.chain import read_group
 from . import colliders, image
 
 #: object name -> _Cache
@@ -29,7 +30,6 @@ _CACHES = {}
 #: object name -> last error message (shown in the panel, empty when fine)
 _STATUS = {}
 
-EDGES = {"WRAP": "wrap", "CLOSED": "clamp"}
 #: Most kept states per plane (besides the flat start).
 KEYFRAMES = 32
 #: Most bytes of kept states per plane; large grids keep fewer (at least 2).
@@ -59,38 +59,47 @@ def plane_bounds(obj):
     return corners.min(axis=0), corners.max(axis=0)
 
 
-def _signature(obj, s):
+def settings(obj):
+    """The plane's water settings, the rows of :data:`core.SETTINGS`, as checked
+    plain values."""
+    return read_group(obj.rtfx_water, core.SETTINGS.params)
+
+
+def _signature(obj, s, values):
+    """Everything the simulated frames depend on: the settings (all but those only
+    the images read), the colliders and the plane's extent."""
     members = ()
     if s.collider_collection is not None:
         members = tuple(sorted(o.name for o in s.collider_collection.all_objects))
     lo, hi = plane_bounds(obj)
     return (
-        s.resolution, round(s.wave_speed, 9), s.half_life, s.edge, s.rain_rate, s.drop_size,
-        s.drop_amount, s.seed, s.collider_collection.name if s.collider_collection else "",
-        members, s.collider_shape, s.collider_strength, s.start_frame, s.cache_interval,
+        tuple(v for k, v in values.items() if k not in core.IMAGE_SETTINGS),
+        s.collider_collection.name if s.collider_collection else "", members,
         tuple(lo[:2]), tuple(hi[:2]),
     )
 
 
 class _Cache:
-    def __init__(self, obj, s, depsgraph):
-        rows, cols = grid_shape(obj, s.resolution)
-        self.signature = _signature(obj, s)
-        radius = s.drop_size * max(rows, cols)  # texels
+    def __init__(self, obj, values, signature, depsgraph):
+        s = obj.rtfx_water
+        rows, cols = grid_shape(obj, values["resolution"])
+        self.signature = signature
+        radius = values["drop_size"] * max(rows, cols)  # texels
         self.settings = dict(
-            rain_rate=s.rain_rate, drop_radius=radius,
-            drop_amount=-s.drop_amount * radius, strength=s.collider_strength,
-            start=s.start_frame, interval=s.cache_interval,
+            rain_rate=values["rain_rate"], drop_radius=radius,
+            drop_amount=-values["drop_amount"] * radius, strength=values["collider_strength"],
+            start=values["start_frame"], interval=values["cache_interval"],
         )
-        self.water = core.Water(rows, cols, k=s.wave_speed, half_life=s.half_life,
-                                edge=EDGES[s.edge], seed=s.seed)
+        self.water = core.Water(rows, cols, k=values["wave_speed"], half_life=values["half_life"],
+                                edge=core.BORDERS[values["edge"]], seed=values["seed"])
         lo, hi = plane_bounds(obj)
         self.grid = colliders.Grid(lo, hi, rows, cols)
-        self.shapes = colliders.shapes(s.collider_collection, obj, depsgraph, s.collider_shape)
+        self.shapes = colliders.shapes(s.collider_collection, obj, depsgraph,
+                                       values["collider_shape"])
         self.plane_name = obj.name
         #: objects whose edits (transform, geometry) change this simulation
         self.watched = {obj.name, *(sh.name for sh in self.shapes)}
-        self.depth = self._depth(s.start_frame)
+        self.depth = self._depth(values["start_frame"])
         # Kept states only: the collider depths are recomputed from the keyframes
         # on replay (the same computation, so the same numbers). In the order they
         # were stored, so that the first non-start one is the one to drop.
@@ -156,18 +165,15 @@ def status(obj):
 def cache(obj, depsgraph=None):
     """The object's simulation cache, rebuilt when its settings changed.
     Raises ValueError with a readable message for settings the core refuses."""
-    s = obj.rtfx_water
-    if s.wave_speed > core.K_LIMIT:
-        raise ValueError(
-            f"Wave speed k = {s.wave_speed:.7g} is refused: above 1/2 the wave recurrence is "
-            "unstable and the waves grow without bound. Use k <= 0.5"
-        )
+    values = settings(obj)
+    core.check_k(values["wave_speed"], name=core.SETTINGS.param("wave_speed").label)
+    signature = _signature(obj, obj.rtfx_water, values)
     current = _CACHES.get(obj.name)
-    if current is not None and current.signature == _signature(obj, s):
+    if current is not None and current.signature == signature:
         return current
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
-    current = _Cache(obj, s, depsgraph)
+    current = _Cache(obj, values, signature, depsgraph)
     _CACHES[obj.name] = current
     return current
 

@@ -102,3 +102,19 @@ def test_cycles_renders_the_simulated_normals(bpy, pool, tmp_path):
     changed = np.abs(rippled - flat).max(axis=-1) > 0.02
     assert changed.sum() >= 5  # the rings' pixels, out of 576
     assert np.array_equal(rippled, again)  # Cycles' seed is fixed: same frame, same image
+
+
+def test_the_shipped_pool_keeps_the_settings_it_was_saved_with(bpy, pool_module):
+    # The .blend was saved by Blender 4.5 before the water properties were generated
+    # from the settings rows: same names, so every value reads back as the
+    # generator set it, and the rest are the rows' defaults.
+    from addon.core import water as core
+    from addon.water import sim
+
+    m = pool_module
+    bpy.ops.wm.open_mainfile(filepath=str(EXAMPLES / "water_pool.blend"), load_ui=False)
+    water = bpy.data.objects["Water"]
+    assert water.rtfx_water.enabled and water.rtfx_water.collider_collection is not None
+    assert sim.settings(water) == core.SETTINGS.settings(
+        {"resolution": m.GRID, "edge": "CLOSED", "half_life": 60.0, "collider_strength": 1.0,
+         "normal_strength": 3.0})
