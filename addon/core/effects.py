@@ -8,10 +8,11 @@ its panel, the CLI) takes a :class:`Registry`; :data:`REGISTRY` is the real one,
 tests make their own from effects of their own.
 
 Tables of settings that are not chain effects (the reduced-buffer render, the water
-reflection) are rows of the same kind, listed in :data:`TABLES`.
+reflection, a water plane's simulation) are rows of the same kind, listed in
+:data:`TABLES`.
 """
 
-from . import dof, filters, glare, haze, reduced, reflection
+from . import dof, filters, glare, haze, reduced, reflection, water
 
 
 class Registry:
@@ -59,7 +60,7 @@ class Registry:
 REGISTRY = Registry((dof.EFFECT, haze.EFFECT, glare.EFFECT, *filters.EFFECTS))
 
 #: Tables of setting rows that are not chain effects.
-TABLES = (reduced.SETTINGS, reflection.SETTINGS)
+TABLES = (reduced.SETTINGS, reflection.SETTINGS, water.SETTINGS)
 
 
 def by_group(group):

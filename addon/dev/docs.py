@@ -4,7 +4,7 @@ Each page under ``docs/effects/`` is written by hand except its settings tables:
 block between ``<!-- settings: NAME -->`` and ``<!-- end settings -->`` is replaced by
 the table of effect ``NAME`` rendered from its parameter rows
 (:mod:`addon.core.params`, and the setting tables of the render path's reduced
-buffer and of the water reflection), so a renamed, added or re-ranged setting shows up in the
+buffer, of the water reflection and of a water plane), so a renamed, added or re-ranged setting shows up in the
 docs with the next run, and ``--check`` (and the test over the committed pages) says
 when a page is stale. Every effect of the table must have a block on some page.
 """
@@ -53,7 +53,8 @@ def _cell(text):
 
 def tables():
     """Every table of settings by name: the chain's effects, then the settings that
-    are not effects of the chain (the reduced buffer, the water reflection)."""
+    are not effects of the chain (the reduced buffer, the water reflection, the water
+    plane)."""
     return {e.name: e for e in (*registry.REGISTRY, *registry.TABLES)}
 
 

@@ -41,14 +41,22 @@ def glare_weight_spec():
     )
 
 
-def fresnel_spec():
-    g = Graph("shader")
+def fresnel_reflectance(g: Graph, strength, bias, *, normal=None):
+    """Add the talk's reflectance ``r = clamp((1 - N.E)^4 * s + b, 0, 1)`` to ``g``
+    and return its reference; ``N.E`` is clamped to [0, 1] (a normal turned away
+    from the eye is seen at grazing angle). normal: the shading normal N (a
+    reference), by default the surface's own; E is the direction to the eye."""
     geo = g.node("ShaderNodeNewGeometry")
-    dot = g.node("ShaderNodeVectorMath", {"#0": f"{geo}.Normal", "#1": f"{geo}.Incoming"},
+    dot = g.node("ShaderNodeVectorMath", {"#0": normal or f"{geo}.Normal", "#1": f"{geo}.Incoming"},
                  props={"operation": "DOT_PRODUCT"})
     cos = g.math("ADD", f"{dot}.Value", 0.0, clamp=True)
     grazing = g.math("POWER", g.sub(1.0, cos), 4.0)
-    r = g.math("MULTIPLY_ADD", grazing, "in.Strength", "in.Bias", clamp=True)
+    return g.math("MULTIPLY_ADD", grazing, strength, bias, clamp=True)
+
+
+def fresnel_spec():
+    g = Graph("shader")
+    r = fresnel_reflectance(g, "in.Strength", "in.Bias")
     g.link(g.mix("in.Diffuse", "in.Specular", r), "out.Color")
     g.link(r, "out.Reflectance")
     return g.spec(
