@@ -26,7 +26,10 @@ BLOCK = re.compile(r"(<!-- settings: ([a-z0-9_]+) -->\n)(.*?)(<!-- end settings 
 def _number(value):
     if isinstance(value, float) and value == int(value) and abs(value) < 1e6:
         return f"{value:.1f}"
-    return f"{value:g}".replace("e+", "e") if isinstance(value, float) else str(value)
+    if not isinstance(value, float):
+        return str(value)
+    # 1e10, 1e6, 2.5e-7: no "+" and no leading zeros in the exponent.
+    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{value:g}")
 
 
 def _value(p, value):
@@ -82,10 +85,11 @@ def table(effect):
     group = f"node group `{effect.group}`" if effect.group else "no node group"
     columns = ["setting", "label", "type", "default", "range", "unit"]
     columns += ["on the node"] * bool(effect.group) + ["what it does"]
+    # A table that is not a chain effect (no entry point) renders no passes of its own.
+    passes = f"; passes: {_passes(effect)}" if effect.entry is not None else ""
     lines = [
-        f"Settings of `{effect.name}` ({effect.label}; {group}; passes: "
-        f"{_passes(effect)}), from the parameter rows (regenerate with "
-        "`python -m addon.dev.docs`):",
+        f"Settings of `{effect.name}` ({effect.label}; {group}{passes}), from the "
+        "parameter rows (regenerate with `python -m addon.dev.docs`):",
         "",
         "| " + " | ".join(columns) + " |",
         "|" + "---|" * len(columns),

@@ -48,6 +48,8 @@ def test_table_rows_come_from_the_parameter_rows():
     assert _row("glare", "afterimage")[6] == "not on the node"
     assert _row("dof", "debug_view")[2:5] == ["bool", "off", "on, off"]
     assert _row("dof", "table_far")[4:6] == ["0.002 to 1e10", "m"]
+    assert docs._number(1e6) == "1e6" and docs._number(2.5e-7) == "2.5e-7"
+    assert docs._number(0.0005) == "0.0005" and docs._number(-1e10) == "-1e10"
     assert _row("dof", "f_stop")[6] == "socket; from the camera's `dof.aperture_fstop`"
     assert _row("dof", "near_blur")[6] == "socket (when built with `near`); structural"
     assert "passes: the image, `depth`)" in docs.table(effects.REGISTRY.effect("dof"))
@@ -56,7 +58,7 @@ def test_table_rows_come_from_the_parameter_rows():
 def test_a_table_without_node_group_has_no_node_column():
     reduced = next(t for t in effects.TABLES if t.name == "reduced")
     table = docs.table(reduced).splitlines()
-    assert "no node group" in table[0]
+    assert "no node group" in table[0] and "passes" not in table[0]
     assert table[2] == "| setting | label | type | default | range | unit | what it does |"
     assert all(r.count(" | ") == 6 for r in table if r.startswith("| `"))
 
