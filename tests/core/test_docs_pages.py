@@ -112,11 +112,19 @@ def test_check_mode_reports_stale_pages_and_writes_nothing(tmp_path):
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 
-@pytest.mark.parametrize("page", PAGES, ids=os.path.basename)
+#: Every Markdown page of the repository's docs: the effect pages, the other docs
+#: pages, the READMEs.
+MARKDOWN = PAGES + sorted(
+    os.path.join(REPO, p) for p in ("README.md", "farm/README.md",
+                                    *(f"docs/{n}" for n in os.listdir(os.path.join(REPO, "docs"))
+                                      if n.endswith(".md"))))
+
+
+@pytest.mark.parametrize("page", MARKDOWN, ids=lambda p: os.path.relpath(p, REPO))
 def test_links_on_the_pages_resolve(page):
     text = open(page, encoding="utf-8").read()
     targets = [t for t in LINK.findall(text) if "://" not in t]
-    assert targets or page.endswith("README.md")
+    assert targets or page not in PAGES or page.endswith("README.md")
     missing = [t for t in targets if not os.path.exists(os.path.join(os.path.dirname(page), t))]
     assert not missing, missing
 
