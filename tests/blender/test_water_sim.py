@@ -245,6 +245,61 @@ def test_the_panel_draws_every_setting_and_operator(bpy, plane, water):
     assert "above 1/2" in shown  # the refusal is shown where the artist looks
 
 
+def test_the_plane_properties_are_the_settings_rows(bpy, plane, water):
+    # Names, labels, defaults, hard ranges and slider tops come from the rows; the
+    # simulation reads the checked values back; the panel draws the rows in order.
+    from addon.core import water as core
+    from addon.water import panel
+
+    _, sim = water
+    rna = plane.rtfx_water.bl_rna.properties
+    for p in core.SETTINGS.params:
+        prop = rna[p.name]
+        assert prop.name == p.label and prop.description == p.describe(), p.name
+        if p.kind == "enum":
+            assert [i.identifier for i in prop.enum_items] == list(p.choices)
+            assert prop.default == p.default
+            continue
+        assert prop.default == pytest.approx(p.default, rel=1e-7), p.name
+        assert (prop.hard_min, prop.hard_max) == pytest.approx((p.min, p.max), rel=1e-7), p.name
+        top = p.max if p.soft_max is None else p.soft_max
+        assert prop.soft_max == pytest.approx(top, rel=1e-7), p.name
+    assert rna["wave_speed"].soft_max == core.K_LIMIT < rna["wave_speed"].hard_max
+    plane.rtfx_water.drop_size = 0.3
+    assert sim.settings(plane) == core.SETTINGS.settings({"resolution": GRID, "drop_size": 0.3})
+    log = []
+    plane.rtfx_water.enabled = True
+    context = type("Context", (), {"object": plane})()
+    panel.RTFX_PT_water.draw(type("P", (), {"layout": _Layout(log)})(), context)
+    rows = [name for name in log if name in rna and name != "collider_collection"]
+    assert rows[: len(core.SETTINGS.params)] == [p.name for p in core.SETTINGS.params]
+
+
+def test_only_simulation_settings_change_the_cache_signature(bpy, plane, water):
+    # Normal Strength shapes the images only: the signature leaves it out, so an
+    # animated Normal Strength does not re-simulate from the start frame every
+    # frame; every other row is in it.
+    from addon.core import water as core
+
+    _, sim = water
+    s = plane.rtfx_water
+
+    def signature():
+        return sim._signature(plane, s, sim.settings(plane))
+
+    before = signature()
+    s.normal_strength = 4.0
+    assert signature() == before
+    for p in core.SETTINGS.params:
+        if p.name in core.IMAGE_SETTINGS:
+            continue
+        old = getattr(s, p.name)
+        setattr(s, p.name, p.choices[1] if p.choices else (p.max if old != p.max else p.min))
+        assert signature() != before, p.name
+        setattr(s, p.name, old)
+    assert signature() == before
+
+
 def test_cells_stay_square_on_a_stretched_plane(bpy, plane, water):
     ops, _ = water
     plane.scale = (2.0, 1.0, 1.0)
