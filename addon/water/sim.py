@@ -65,15 +65,16 @@ def settings(obj):
     return read_group(obj.rtfx_water, core.SETTINGS.params)
 
 
-def _signature(obj, s, values):
-    """Everything the simulated frames depend on: the settings (all but those only
-    the images read), the colliders and the plane's extent."""
+def _signature(obj, s):
+    """Everything the simulated frames depend on: the settings rows (all but those
+    only the images read, as stored), the colliders and the plane's extent."""
     members = ()
     if s.collider_collection is not None:
         members = tuple(sorted(o.name for o in s.collider_collection.all_objects))
     lo, hi = plane_bounds(obj)
     return (
-        tuple(v for k, v in values.items() if k not in core.IMAGE_SETTINGS),
+        tuple(getattr(s, p.name) for p in core.SETTINGS.params
+              if p.name not in core.IMAGE_SETTINGS),
         s.collider_collection.name if s.collider_collection else "", members,
         tuple(lo[:2]), tuple(hi[:2]),
     )
@@ -165,12 +166,12 @@ def status(obj):
 def cache(obj, depsgraph=None):
     """The object's simulation cache, rebuilt when its settings changed.
     Raises ValueError with a readable message for settings the core refuses."""
-    values = settings(obj)
-    core.check_k(values["wave_speed"], name=core.SETTINGS.param("wave_speed").label)
-    signature = _signature(obj, obj.rtfx_water, values)
+    signature = _signature(obj, obj.rtfx_water)
     current = _CACHES.get(obj.name)
     if current is not None and current.signature == signature:
-        return current
+        return current  # built with these settings, so they passed the checks below
+    values = settings(obj)
+    core.check_k(values["wave_speed"], name=core.SETTINGS.param("wave_speed").label)
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
     current = _Cache(obj, values, signature, depsgraph)

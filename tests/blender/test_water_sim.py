@@ -285,7 +285,7 @@ def test_only_simulation_settings_change_the_cache_signature(bpy, plane, water):
     s = plane.rtfx_water
 
     def signature():
-        return sim._signature(plane, s, sim.settings(plane))
+        return sim._signature(plane, s)
 
     before = signature()
     s.normal_strength = 4.0
