@@ -207,30 +207,45 @@ def blur_padded(pad, radius, aperture, flip=False):
     blades, rotation, ratio = aperture
     k, runs, taps = _row_runs(round(float(radius), 3), blades, rotation, ratio, bool(flip))
     h, w = pad.shape[0] - 2 * k, pad.shape[1] - 2 * k - 1
-    out = np.zeros((h, w) + pad.shape[2:], np.float32)
+    out = np.empty((h, w) + pad.shape[2:], np.float32)
     group = np.empty_like(out)
+    first = True
     # Taps first: they read the padded layer, which then becomes its own prefix sum.
     for weights, add in ((taps, _add_taps), (runs, _add_runs)):
         if add is _add_runs:
             np.cumsum(pad, axis=1, out=pad)  # pad[:, j] = sum of the layer's pad[:, 1..j]
         for weight, items in weights:
-            group[...] = 0.0
             add(group, pad, items, k, h, w)
-            group *= np.float32(weight)
-            out += group
+            if first:
+                np.multiply(group, np.float32(weight), out=out)
+                first = False
+            else:
+                group *= np.float32(weight)
+                out += group
+    if first:
+        out[...] = 0.0
     return out
 
 
 def _add_runs(acc, prefix, runs, k, h, w):
-    for dy, a, b in runs:
+    """``acc =`` the sum of the row runs ``(dy, a, b)`` from the prefix sums."""
+    for j, (dy, a, b) in enumerate(runs):
         ys = slice(k + dy, k + dy + h)
-        acc += prefix[ys, k + 1 + b : k + 1 + b + w]
+        if j:
+            acc += prefix[ys, k + 1 + b : k + 1 + b + w]
+        else:
+            acc[...] = prefix[ys, k + 1 + b : k + 1 + b + w]
         acc -= prefix[ys, k + a : k + a + w]
 
 
 def _add_taps(acc, pad, taps, k, h, w):
-    for dy, dx in taps:
-        acc += pad[k + dy : k + dy + h, k + 1 + dx : k + 1 + dx + w]
+    """``acc =`` the sum of the taps ``(dy, dx)`` of the padded layer."""
+    for j, (dy, dx) in enumerate(taps):
+        tap = pad[k + dy : k + dy + h, k + 1 + dx : k + 1 + dx + w]
+        if j:
+            acc += tap
+        else:
+            acc[...] = tap
 
 
 # ---------------------------------------------------------------------------------------
@@ -239,10 +254,13 @@ def _add_taps(acc, pad, taps, k, h, w):
 
 def min_filter3(depth):
     """3x3 minimum of ``depth`` (H, W), edges clamped."""
-    p = np.pad(depth, 1, mode="edge")
-    h, w = depth.shape
-    rows = np.minimum(np.minimum(p[:, :w], p[:, 1 : w + 1]), p[:, 2:])
-    return np.minimum(np.minimum(rows[:h], rows[1 : h + 1]), rows[2:])
+    rows = depth.copy()
+    np.minimum(rows[:, 1:], depth[:, :-1], out=rows[:, 1:])
+    np.minimum(rows[:, :-1], depth[:, 1:], out=rows[:, :-1])
+    out = rows.copy()
+    np.minimum(out[1:], rows[:-1], out=out[1:])
+    np.minimum(out[:-1], rows[1:], out=out[:-1])
+    return out
 
 
 def bin_radii(largest):
