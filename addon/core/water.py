@@ -204,7 +204,7 @@ def _flush(arr, t, keep):
 
 
 class Water:
-    """A damped 2-D wave heightfield (see the module docstring for the scheme).
+    """A damped 2-D wave heightfield (the scheme: ``docs/effects/water.md``).
 
     height, width: grid size in texels, whole numbers >= 1.
     k: ``(c dt/dx)^2`` in (0, 0.5]; above 0.5 the scheme is unstable (ValueError).
