@@ -88,13 +88,15 @@ def gauge_array(x, y, aperture):
     up): each point lies on the boundary of the aperture of radius ``g``, and
     ``slope`` is how fast ``g`` grows per pixel across that boundary (1 for a circle),
     so that ``clip(1/2 + (r - g) / slope, 0, 1)`` is the anti-aliased coverage of the
-    pixel by the aperture of radius ``r``."""
+    pixel by the aperture of radius ``r``. The ratio may be an array that broadcasts
+    with ``x`` (one per sprite)."""
     blades, rotation, ratio = aperture
     x, y = np.asarray(x), np.asarray(y)
-    u = x * x.dtype.type(ratio)
+    ratio = np.asarray(ratio, x.dtype)
+    u = x * ratio
     if blades < 3:
         g = np.hypot(u, y)
-        if ratio == 1:
+        if ratio.ndim == 0 and ratio == 1:
             return g, 1.0
         slope = np.hypot(u * ratio, y) / np.maximum(g, 1e-12)
         return g, np.where(g > 0, np.maximum(slope, 1e-6), 1.0).astype(g.dtype)
@@ -105,7 +107,9 @@ def gauge_array(x, y, aperture):
     proj *= u.dtype.type(1.0 / inner)
     edge = np.argmax(proj, axis=-1)
     g = np.take_along_axis(proj, edge[..., None], axis=-1)[..., 0]
-    slope = (np.hypot(ratio * cos, sin) / inner).astype(u.dtype)[edge]
+    slope = (np.hypot(ratio[..., None] * cos, sin) / inner).astype(u.dtype)
+    slope = np.take_along_axis(np.broadcast_to(slope, proj.shape), edge[..., None],
+                               axis=-1)[..., 0]
     return np.maximum(g, 0.0), slope
 
 
@@ -114,6 +118,21 @@ def aperture_gauge(x, y, aperture):
     """:func:`gauge_array` at one offset ``(x, y)`` px, as floats."""
     g, slope = gauge_array(np.float64(x), np.float64(y), aperture)
     return float(g), float(slope)
+
+
+def octave_kernel(radius, octave, aperture):
+    """``(rho, aperture)``: the kernel that blurs by ``radius`` px at ``octave`` once
+    the area scaling and the bilinear way back have blurred by ``(4**o - 1) / 4`` px^2
+    per axis by themselves: each axis of the aperture shrunk on its own (the circle's
+    radius to ``sqrt(R**2 - (4**o - 1))``, the width ``R / ratio`` likewise), in
+    texels; the ratio is then that of the shrunk axes."""
+    blades, rotation, ratio = aperture
+    n, spread = float(1 << octave), 4.0**octave - 1.0
+    tall = math.sqrt(max(radius * radius - spread, 0.25))
+    if ratio == 1.0:
+        return tall / n, aperture
+    wide = math.sqrt(max((radius / ratio) ** 2 - spread, 0.25))
+    return tall / n, (blades, rotation, round(tall / wide, 4))
 
 
 def kernel_reach(radius, aperture):
@@ -497,8 +516,8 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
         if not active.any():
             return None
         inner = abs(bins[i - 1 if s_b > 0 else i + 1]) if big > 0 else 0.0
-        rho = math.sqrt(max(big * big - (4.0**o - 1.0), 0.25)) / n
-        margin = (kernel_reach(rho, aperture) + 1) * n  # all the blur reaches, aligned
+        rho, shape = octave_kernel(big, o, aperture)
+        margin = (kernel_reach(rho, shape) + 1) * n  # all the blur reaches, aligned
         out = []
         for core, box in _bin_boxes(active, TILE_TEXELS * n, margin, (h, w)):
             # Only the core's pixels are sources (the margins belong to other boxes):
@@ -510,7 +529,7 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
             else:
                 pad, inside = padded_for_blur(
                     ((box[0].stop - box[0].start) >> o, (box[1].stop - box[1].start) >> o, 4),
-                    rho, aperture)
+                    rho, shape)
                 at = inside[(core[0].start - box[0].start) >> o
                             : (core[0].stop - box[0].start) >> o,
                             (core[1].start - box[1].start) >> o
@@ -519,7 +538,7 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
                     np.multiply(premult[core], wt, out=at)
                 else:
                     at[...] = _down(premult[core] * wt, o)
-                low = blur_padded(pad, rho, aperture, flip=s_b < 0)
+                low = blur_padded(pad, rho, shape, flip=s_b < 0)
             ob = tuple(slice(sl.start >> o, sl.stop >> o) for sl in box)
             vis = _visible(s_b, inner, recv[o][ob], near_blur, opens[o][ob])
             if vis is not None:
@@ -587,12 +606,15 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
         e = np.stack([total(got[:, ch]) for ch in range(3)], axis=1) / (n * n)
         ty, tx = ids // tw, ids % tw
         r_q = np.abs(s_q)
+        # each axis shrunk on its own, as in octave_kernel
         rho = np.sqrt(np.maximum(r_q * r_q - (4.0**o - 1.0), 0.25)) / n
+        wide = np.sqrt(np.maximum((r_q / aperture[2]) ** 2 - (4.0**o - 1.0), 0.25)) / n
+        ratio = (rho / wide).astype(np.float32)
         cx, cy, rho = cx.astype(np.float32), cy.astype(np.float32), rho.astype(np.float32)
         s32, r32 = s_q.astype(np.float32), r_q.astype(np.float32)
         receivers = recv[o].ravel()
         # Sprites grouped by their reach, so that each covers about its own square.
-        reach = np.ceil(rho * np.float32(max(1.0, 1.0 / aperture[2])) + 1.0).astype(np.int64)
+        reach = np.ceil(np.maximum(rho, wide) + 1.0).astype(np.int64)
         where, adds = [], []
         for k in np.unique(reach):
             k = int(k)
@@ -605,7 +627,8 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
                 c = group[c0 : c0 + per]
                 sign = np.where(s32[c] < 0, np.float32(-1), np.float32(1))[:, None]  # near: turned
                 g, slope = gauge_array(sign * (fx - cx[c, None]), sign * (fy - cy[c, None]),
-                                       aperture)
+                                       (aperture[0], aperture[1],
+                                        ratio[c, None] if aperture[2] != 1 else 1.0))
                 g -= rho[c, None]
                 g /= slope
                 cover = np.clip(np.float32(0.5) - g, 0.0, 1.0)

@@ -166,6 +166,18 @@ def test_the_tiles_do_not_change_the_result(monkeypatch, ratio):
     np.testing.assert_allclose(got[0], got[1], atol=TILE_ATOL)
 
 
+@pytest.mark.parametrize("ratio", [0.5, 1.0, 2.0])
+def test_octave_kernels_shrink_each_axis_by_what_the_scaling_blurs(ratio):
+    # The area scaling to octave o and the bilinear way back blur by (4**o - 1) / 4 px^2
+    # per axis: the kernel's two semi-axes (in px) shrink so that adding it gives the
+    # aperture's own, R tall and R / ratio wide.
+    radius, octave = 16.0, 2
+    rho, (_, _, shrunk) = dof_bokeh.octave_kernel(radius, octave, (0, 0.0, ratio))
+    n, spread = 2**octave, 4**octave - 1
+    assert (rho * n) ** 2 + spread == pytest.approx(radius**2, rel=1e-6)
+    assert (rho * n / shrunk) ** 2 + spread == pytest.approx((radius / ratio) ** 2, rel=1e-3)
+
+
 def test_layer_tiles_make_disjoint_boxes_over_every_marked_tile():
     rng = np.random.default_rng(3)
     marks = rng.random((9, 13)) < 0.3
