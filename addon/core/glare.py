@@ -273,7 +273,7 @@ def glow_pass(buf, d):
     return _glow_axis(_glow_axis(buf, d, 1), d, 2)
 
 
-def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
+def _streak_pass(canvas, margin, weights, b, direction, acc, tmp, spare):
     # canvas: (C, H2, W2) = (C, h + 2 margin, w + 2 margin), zero outside the
     # buffer (light from outside the frame is black), flattened per channel.
     # Output pixel p gathers p - s*b*direction. A whole offset (cy, cx) of every
@@ -285,6 +285,9 @@ def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
     flat = canvas.reshape(canvas.shape[0], -1)
     count = acc.shape[1]
     dx, dy = direction
+    ey, ex = -b * dy, -b * dx
+    if ey == round(ey) and ex == round(ex):
+        return _streak_doubling(flat, margin, width2, weights, (int(ey), int(ex)), acc, spare)
     first = True
     for s in range(4):
         # Rows grow upwards (row 0 is the bottom), columns to the right.
@@ -307,17 +310,44 @@ def _streak_pass(canvas, margin, weights, b, direction, acc, tmp):
     return acc
 
 
+def _streak_doubling(flat, margin, width2, weights, step, acc, spare):
+    # Whole texel offsets (the default: streaks along the axes, one texel per
+    # step): the weights are geometric, w_s = w_0 q^s, so the four taps are
+    # w_0 (y(p) + q^2 y(p + 2e)) with y(p) = x(p) + q x(p + e) (e = the tap step):
+    # five operations instead of seven, within float32 rounding of the plain sum.
+    # y lives in ``spare``, a canvas with a zero margin (so y is 0 outside the
+    # buffer, as the taps of x beyond it are).
+    count = acc.shape[1]
+    base = margin * width2
+    shift = step[0] * width2 + step[1]
+    w = weights[:, :, 0, 0].astype(np.float64)  # (C, 4)
+    q = (w[:, 1] / w[:, 0])[:, None]
+    y = spare.reshape(spare.shape[0], -1)
+    inside = y[:, base : base + count]
+    np.multiply(flat[:, base + shift : base + shift + count], q.astype(np.float32), out=inside)
+    inside += flat[:, base : base + count]
+    c, h2, _ = spare.shape
+    rows = spare[:, margin : h2 - margin]
+    rows[:, :, :margin] = 0.0
+    rows[:, :, width2 - margin :] = 0.0
+    np.multiply(y[:, base + 2 * shift : base + 2 * shift + count], (q * q).astype(np.float32), out=acc)
+    acc += inside
+    acc *= w[:, :1].astype(np.float32)
+    return acc
+
+
 class _StreakCanvas:
     """Working arrays of the streaks of one ``(C, h, w)`` buffer: a canvas that
-    holds the buffer inside a zero margin (shared by every direction) and two
-    more whose insides receive each pass's result, so that a pass writes straight
-    into the next one's canvas (whole rows, then its margin columns cleared)."""
+    holds the buffer inside a zero margin (shared by every direction), two more
+    whose insides receive each pass's result, so that a pass writes straight into
+    the next one's canvas (whole rows, then its margin columns cleared), and one
+    for the partial sums of :func:`_streak_doubling`."""
 
     def __init__(self, buf, passes, step):
         c, h, w = buf.shape
         self.size = (c, h, w)
         self.margin = m = int(math.ceil(3 * 4 ** (passes - 1) * step)) + 2
-        self.canvases = np.zeros((3, c, h + 2 * m, w + 2 * m), np.float32)
+        self.canvases = np.zeros((4, c, h + 2 * m, w + 2 * m), np.float32)
         self.canvases[0][:, m : m + h, m : m + w] = buf
         self.acc = np.empty((c, h * (w + 2 * m)), np.float32)
         self.tmp = np.empty_like(self.acc)
@@ -334,7 +364,7 @@ class _StreakCanvas:
             else:
                 nxt = self.canvases[1 + n % 2]
                 out = nxt.reshape(c, -1)[:, m * nxt.shape[2] : (m + h) * nxt.shape[2]]
-            _streak_pass(src, m, rows[n], 4**n * step, direction, out, self.tmp)
+            _streak_pass(src, m, rows[n], 4**n * step, direction, out, self.tmp, self.canvases[3])
             if n < passes - 1:
                 nxt[:, m : m + h, :m] = 0.0
                 nxt[:, m : m + h, m + w :] = 0.0

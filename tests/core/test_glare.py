@@ -263,6 +263,40 @@ def test_streak_impulse_along_x_is_the_composed_kernel():
     assert out[:, 4, :3].max() == 0.0 and out[:, :4].max() == 0.0  # only along +x
 
 
+#: Streaks along the axes at whole steps sum their geometric taps by doubling
+#: (two partial sums) instead of one by one: float32 rounding of the plain sum.
+DOUBLING_RTOL = 2e-6
+
+
+def _streak_taps_float64(buf, direction, attenuation, step):
+    # Plain sums of the four taps per pass, in float64, black outside the buffer.
+    x = buf.astype(np.float64)
+    _, h, w = x.shape
+    rows = np.stack([gl.streak_weights(a) for a in attenuation], axis=1)  # (N, C, 4)
+    for n, weights in enumerate(rows):
+        b = 4**n * step
+        out = np.zeros_like(x)
+        for tap in range(4):
+            oy, ox = round(-tap * b * direction[1]), round(-tap * b * direction[0])
+            y0, y1, x0, x1 = max(0, -oy), min(h, h - oy), max(0, -ox), min(w, w - ox)
+            if y0 < y1 and x0 < x1:
+                src = x[:, y0 + oy : y1 + oy, x0 + ox : x1 + ox]
+                out[:, y0:y1, x0:x1] += weights[:, tap, None, None] * src
+        x = out
+    return x
+
+
+@pytest.mark.parametrize("direction", [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)])
+@pytest.mark.parametrize("step", [1.0, 2.0])
+def test_streaks_at_whole_steps_are_the_plain_tap_sums(direction, step):
+    rng = np.random.default_rng(21)
+    buf = rng.random((3, 40, 150), dtype=np.float32) ** 8 * 50  # a few bright texels
+    att = (0.95, 0.9, 0.7)
+    got = gl.streak(buf, direction=direction, attenuation=att, step=step)
+    ref = _streak_taps_float64(buf, direction, att, step)
+    np.testing.assert_allclose(got, ref, rtol=DOUBLING_RTOL, atol=1e-7 * ref.max())
+
+
 def test_streak_direction_up_is_increasing_rows():
     buf = chw_impulse(40, 9, 2, 4, channels=1)
     out = gl.streak(buf, direction=(0.0, 1.0), attenuation=(0.8,), passes=2)
