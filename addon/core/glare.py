@@ -430,11 +430,59 @@ def _glow_plane(buf, height, s):
 
 
 def _glow_passes(plane, series, u):
-    # One channel plane at a time: a plane of the default glare buffer (270 x 480
-    # at 1080p) fits in a core's L2 cache, the three channels together do not.
-    for k in series:
-        plane = glow_pass(plane, (k + 0.5) * u)
-    return plane
+    """:func:`glow_pass` for each k of ``series`` (offsets ``(k + 0.5) * u``) on a
+    ``(C, h, w)`` buffer, the same sums bit for bit, on two buffers with a margin
+    of M texels on every side that repeats the edge texels (clamp to edge): a
+    tap of either axis is then one contiguous run of the flat buffer (an offset of
+    whole rows or of texels), and a vertical pass computed over the margin
+    columns too leaves them repeating its own edge columns, as the horizontal pass
+    needs. Only the margins are refreshed after each pass, never the whole
+    buffer padded."""
+    c, h, w = plane.shape
+    offsets = [(k + 0.5) * u for k in series]
+    m = max(int(math.floor(d)) + 1 for d in offsets)
+    a = np.empty((c, h + 2 * m, w + 2 * m), np.float32)
+    b = np.empty_like(a)
+    tmp = np.empty((c, h * (w + 2 * m)), np.float32)
+    a[:, m : m + h, m : m + w] = plane
+    for d in offsets:
+        _edge_margins(a, m)
+        _glow_taps(a, b, d, w + 2 * m, m, tmp)  # along the columns: whole rows apart
+        _glow_taps(b, a, d, 1, m, tmp)  # along the rows
+    return a[:, m : m + h, m : m + w]
+
+
+def _edge_margins(a, m):
+    # The margin of m texels of a (C, h + 2m, w + 2m) buffer: its edge texels repeated.
+    h, w = a.shape[1] - 2 * m, a.shape[2] - 2 * m
+    a[:, m : m + h, :m] = a[:, m : m + h, m : m + 1]
+    a[:, m : m + h, m + w :] = a[:, m : m + h, m + w - 1 : m + w]
+    a[:, :m] = a[:, m : m + 1]
+    a[:, m + h :] = a[:, m + h - 1 : m + h]
+
+
+def _glow_taps(src, dst, d, stride, m, tmp):
+    # _glow_axis on the inner rows of a margined buffer, all columns, taps ``stride``
+    # flat elements apart: the same products and sums.
+    c, h2, w2 = src.shape
+    n = int(math.floor(d))
+    f = d - n
+    flat, out = src.reshape(c, -1), dst.reshape(c, -1)[:, m * w2 : (h2 - m) * w2]
+    count = out.shape[1]
+
+    def tap(offset):
+        start = m * w2 + offset * stride
+        return flat[:, start : start + count]
+
+    if n == 0:
+        np.multiply(tap(0), np.float32(1.0 - f), out=out)
+    else:
+        np.add(tap(-n), tap(n), out=out)
+        out *= np.float32(0.5 * (1.0 - f))
+    if f > 1e-7:
+        np.add(tap(-n - 1), tap(n + 1), out=tmp)
+        tmp *= np.float32(0.5 * f)
+        out += tmp
 
 
 def _star_buffer(buf, s):

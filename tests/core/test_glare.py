@@ -173,6 +173,19 @@ def test_glow_impulse_variance_and_energy(u):
         assert expect == sum(k * k + k + 0.5 for k in series) == 28.5
 
 
+@pytest.mark.parametrize("shape", [(1, 270, 480), (3, 17, 9), (1, 1, 1), (2, 2, 3), (1, 5, 40)])
+@pytest.mark.parametrize("u", [1.007, 0.87, 1.0, 0.0, 2.3])
+def test_glow_passes_on_margined_buffers_are_the_chained_glow_passes(shape, u):
+    # The fast series (flat runs of buffers with an edge-repeating margin) does
+    # the sums of glow_pass after glow_pass, bit for bit.
+    buf = np.random.default_rng(4).random(shape, dtype=np.float32) * 9
+    series = gl.GLOW_SERIES[:5]
+    chained = buf
+    for k in series:
+        chained = gl.glow_pass(chained, (k + 0.5) * u)
+    np.testing.assert_array_equal(gl._glow_passes(buf, series, u), chained)
+
+
 def test_glow_offsets_at_the_classic_setting():
     # 1080 rows, quarter buffer, Glow Size 0.02: sigma 21.6 px = 5.4 texels, which
     # the classic series gives with u just above 1 (minus the resampling blur).
