@@ -802,21 +802,24 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
     i0, _, frac = bilinear_taps(h, height)
     frac = frac.astype(np.float32)
     if w != width:
-        c0, c1, fx = bilinear_taps(w, width)
+        c0, _, fx = bilinear_taps(w, width)
         # The column weights as a whole (W, C) array: a weight broadcast over an
         # inner axis of 3 or 4 runs numpy's slowest loops.
         fx = np.repeat(fx.astype(np.float32), channels).reshape(width, channels)
+        # b - a of every column pair, at the buffer's width (0 past the last
+        # column, where both taps are the edge texel).
+        steps = np.zeros_like(small)
+        np.subtract(small[:, 1:], small[:, :-1], out=steps[:, :-1])
     blocks = _blocks(i0, frac, max(1, round(UP_BAND * h / height)))
+    patterns = {}
 
     def widened(lo, hi):
         rows = small[lo:hi]
         if w == width:
             return rows
-        left = np.take(rows, c0, axis=1)
-        step = np.take(rows, c1, axis=1)
-        step -= left
+        step = np.take(steps[lo:hi], c0, axis=1)
         step *= fx
-        step += left
+        step += np.take(rows, c0, axis=1)
         return step
 
     def work(block):
@@ -826,10 +829,15 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         diff = np.empty_like(a)
         np.subtract(a[1:], a[:-1], out=diff[:-1])
         diff[-1] = 0.0  # used only for the last buffer row: no step beyond it
-        # The run's row weights as a whole (length, W, C) array: the product
-        # then runs numpy's fast array-by-array loop, not one weight per row.
-        weights = np.empty((length, width, channels), np.float32)
-        weights[...] = frac[r0 : r0 + length, None, None]
+        # The run's row weights as a whole (length, W, C) array (kept for the
+        # blocks with the same pattern): the product then runs numpy's fast
+        # array-by-array loop, not one weight per row.
+        key = frac[r0 : r0 + length].tobytes()
+        weights = patterns.get(key)
+        if weights is None:
+            weights = np.empty((length, width, channels), np.float32)
+            weights[...] = frac[r0 : r0 + length, None, None]
+            patterns[key] = weights
         per_chunk = max(1, UP_CHUNK_BYTES // weights.nbytes)
         step = np.empty((min(runs, per_chunk),) + weights.shape, np.float32)
         for j0 in range(0, runs, per_chunk):
