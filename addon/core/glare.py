@@ -811,7 +811,10 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         steps = np.zeros_like(small)
         np.subtract(small[:, 1:], small[:, :-1], out=steps[:, :-1])
     blocks = _blocks(i0, frac, max(1, round(UP_BAND * h / height)))
-    patterns = {}
+    # Row-weight patterns kept across blocks where a few repeat (a whole factor);
+    # other ratios give every run its own, made per block (never all at once).
+    keys = {frac[r0 : r0 + length].tobytes() for r0, _, length in blocks}
+    patterns = {} if len(keys) <= 8 else None
 
     def widened(lo, hi):
         rows = small[lo:hi]
@@ -833,11 +836,12 @@ def _upsample(small, height, width, base=None, scale=1.0, out=None):
         # blocks with the same pattern): the product then runs numpy's fast
         # array-by-array loop, not one weight per row.
         key = frac[r0 : r0 + length].tobytes()
-        weights = patterns.get(key)
+        weights = None if patterns is None else patterns.get(key)
         if weights is None:
             weights = np.empty((length, width, channels), np.float32)
             weights[...] = frac[r0 : r0 + length, None, None]
-            patterns[key] = weights
+            if patterns is not None:
+                patterns[key] = weights
         per_chunk = max(1, UP_CHUNK_BYTES // weights.nbytes)
         step = np.empty((min(runs, per_chunk),) + weights.shape, np.float32)
         for j0 in range(0, runs, per_chunk):

@@ -37,6 +37,8 @@ def cases(height, width):
     return (
         ("glare", lambda: glare.apply(rgba, {})),
         ("glare, glow only", lambda: glare.apply(rgba, {}, streaks=0)),
+        # A buffer size that does not divide the frame (area taps, not whole factors).
+        ("glare, buffer 0.375", lambda: glare.apply(rgba, {}, buffer_size=0.375)),
         ("dof", lambda: dof.apply(rgba, passes, **DOF_SETTINGS)),
         ("dof + near blur", lambda: dof.apply(rgba, passes, near_blur=1.0, **DOF_SETTINGS)),
         ("edges", lambda: filters.apply_edges(rgba, {})),
