@@ -225,7 +225,7 @@ def _signed_coc(depth, coefficients, limit=None):
         out, depth, rows = out.reshape(1), depth.reshape(1), 1
         work(0)
         return out.reshape(())
-    rows = max(1, COC_BAND_BYTES // max(1, depth[0].size * 4))
+    rows = max(1, COC_BAND_BYTES // max(1, 4 * depth.size // max(1, depth.shape[0])))
     run_bands(work, range(0, depth.shape[0], rows))
     return out
 

@@ -494,5 +494,7 @@ def test_banded_coc_and_halving_do_not_depend_on_the_band(monkeypatch):
         assert np.array_equal(a, b)
     coc, half = results[0]
     assert coc[3, 4] == pytest.approx(dof.signed_coc_px(1e10, **camera))  # NaN: background
+    for empty in ((0, 5), (5, 0), (0,)):
+        assert dof.signed_coc_px(np.zeros(empty), **camera).shape == empty
     # Rows summed first: within 1 ulp of the box average's own order of sums.
     np.testing.assert_allclose(half, area_downsample(image, 9, 12), rtol=2.5e-7, atol=0)
