@@ -16,6 +16,7 @@ restores the tree and the view layer as they were.
 import json
 
 from . import compat
+from .core import effects
 from .core.params import GLARE_WEIGHT_AOV
 from .nodes import builder
 from .nodes.specs import SHADER_GROUPS, SPECS, VARIANTS
@@ -25,9 +26,9 @@ from .nodes.specs import haze as haze_spec
 
 GLARE_AOV = GLARE_WEIGHT_AOV
 RECORD_KEY = "rtfx_effect"
-#: Settings that choose a group's structure (its variant) and are not sockets.
-STRUCTURAL = frozenset({"weight_source", "width", "levels", "glow_passes", "halvings",
-                        "quality", "aperture_blades", "aperture_rotation", "aperture_ratio"})
+#: Render pass -> the kind of render-layer output that carries it (and the name the
+#: node's record keeps for what it enabled).
+PASS_KINDS = {"depth": "depth", "glare_weight": "aov", "normal": "normal"}
 
 
 def group_names(kind=None):
@@ -70,15 +71,38 @@ def load_encoded_image(path):
     return image
 
 
+def structural(name):
+    """The keyword arguments of :func:`add_effect` for group ``name`` that choose its
+    structure and are not sockets: its effect's rows marked ``variant`` and not
+    ``socket``, and the keys of the group's variant (``width``, ``levels``, ...)."""
+    rows = effects.by_group(name)
+    out = set(VARIANTS[name]())
+    if rows is not None:
+        out |= {p.name for p in rows.params if p.variant}
+        out -= {p.name for p in rows.params if p.socket}  # Streaks: a socket too
+    return frozenset(out)
+
+
 def _socket_name(group, key):
-    """Map a parameter name (``glow_size``) or socket label to the group's input."""
+    """The group input for ``key``: a row name of the group's effect (``glow_size``)
+    or a socket label. Groups without setting rows (HDR alpha, shader groups) also
+    take their labels in snake case. A setting that is not on the node is refused."""
     names = [s.name for s in compat.interface_sockets(group, "INPUT")]
-    if key in names:
-        return key
-    for name in names:
-        if name.lower().replace(" ", "_").replace("-", "_") == key.lower():
-            return name
-    raise ValueError(f"{group.name}: no input {key!r} (inputs: {', '.join(names)})")
+    rows = effects.by_group(group.name)
+    label = key if key in names else None
+    if rows is not None and label is None:
+        param = next((p for p in rows.params if p.name == key), None)
+        if param is not None and not param.socket:
+            raise ValueError(f"{group.name}: {key!r} is a setting of the render path, not an "
+                             "input of the node group")
+        row = next((r for r in rows.sockets() if r.name == key), None)
+        label = row.label if row is not None else None
+    elif rows is None and label is None:
+        label = next((n for n in names
+                      if n.lower().replace(" ", "_").replace("-", "_") == key.lower()), None)
+    if label not in names:
+        raise ValueError(f"{group.name}: no input {key!r} (inputs: {', '.join(names)})")
+    return label
 
 
 def _render_layers(tree):
@@ -91,14 +115,12 @@ def _render_layers(tree):
 
 
 def _needs(name, settings):
-    """Passes the effect needs with these settings: {"depth"|"aov"|"normal": group input}."""
-    if name == "RTFX Z Defocus":
-        return {"depth": "Depth"}
-    if name == "RTFX Glare" and settings.get("weight_source") in ("aov", True):
-        return {"aov": "Glare Weight"}
-    if name == "RTFX Water Reflection":
-        return {"normal": "Normal"}
-    return {}
+    """Passes the group's effect needs with these settings: {pass: group input}."""
+    rows = effects.by_group(name)
+    if rows is None:
+        return {}
+    needed = rows.needs(settings)
+    return {p.feed: p.label for p in rows.ports if p.feed in needed}
 
 
 def _pass_socket(scene, rl, kind):
@@ -137,9 +159,10 @@ def add_effect(scene, name, **inputs):
         inputs["width"] = max(1, scene.render.resolution_x * scene.render.resolution_percentage
                               // 100)
     group = ensure_node_group(name, **inputs)
+    skip = structural(name)
     values = {}
     for key, value in inputs.items():
-        if key in STRUCTURAL:
+        if key in skip:
             continue
         if key == "sensor_fit" and isinstance(value, str):
             value = dof_spec.sensor_fit_code(value)
@@ -158,8 +181,8 @@ def add_effect(scene, name, **inputs):
     node.location = (source.node.location.x + 250, source.node.location.y)
     tree.links.new(source, node.inputs["Image"])
     tree.links.new(node.outputs["Image"], out)
-    for kind, socket_name in _needs(name, inputs).items():
-        sock, changed = _pass_socket(scene, rl, kind)
+    for pass_name, socket_name in _needs(name, inputs).items():
+        sock, changed = _pass_socket(scene, rl, PASS_KINDS[pass_name])
         record["passes"] += changed
         if sock is not None:
             tree.links.new(sock, node.inputs[socket_name])

@@ -27,7 +27,7 @@ from .image import (
     sanitize,
     upsample,
 )
-from .params import Effect, Param
+from .params import Effect, Param, Port
 from .threads import run_bands
 
 #: Weight the sharp frame always keeps (talk: a 100% weight on a blur image aliases).
@@ -75,15 +75,16 @@ PARAMS = (
     Param("quality", "enum", "fast", choices=QUALITIES, socket=False, variant=True,
           doc="fast: the talk's blend of blur levels; bokeh: layers blurred with the "
           "aperture's shape and highlight sprites (hard-edged bokeh, a few times slower)"),
-    Param("aperture_blades", "int", 0, 0, 16, "", socket=False, camera="dof.aperture_blades",
+    Param("aperture_blades", "int", 0, 0, 16, "", socket=False, variant=True,
+          camera="dof.aperture_blades",
           doc="Aperture polygon sides (the camera's Blades): 0 is a circle, 3 or more "
           "a polygon; shapes the bokeh quality and the reference"),
     Param("aperture_rotation", "float", 0.0, -180.0, 180.0, "degrees",
           "Rotation of the aperture polygon (the camera's Rotation)", socket=False,
-          camera="dof.aperture_rotation"),
+          variant=True, camera="dof.aperture_rotation"),
     Param("aperture_ratio", "float", 1.0, 0.01, 100.0, "",
           "Anamorphic ratio (the camera's Ratio): the bokeh is 1 / ratio as wide as tall",
-          socket=False, camera="dof.aperture_ratio"),
+          socket=False, variant=True, camera="dof.aperture_ratio"),
     Param("use_camera", "bool", True,
           doc="In Blender, take focal length, sensor, f-stop and focus distance from the "
           "scene camera at each frame (off: use the values here)",
@@ -1056,6 +1057,19 @@ EFFECT = Effect(
     strength="max_blur",
     doc="Thin-lens depth of field from the Z pass, blended from Kawase blur levels",
     group="RTFX Z Defocus",
+    ports=(
+        Port("image", "Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour"),
+        Port("depth", "Depth", default=1e10, min=0.0, doc="Blender's Z pass, metres",
+             feed="depth"),
+        Port("sensor_fit", "Sensor Fit", "INT", default=0, min=0, max=len(SENSOR_FITS) - 1,
+             doc="The camera's Sensor Fit: " + ", ".join(
+                 f"{i} {fit.title()}" for i, fit in enumerate(SENSOR_FITS))
+             + " (Auto: the larger side; Vertical: Sensor Width is the sensor height)",
+             camera="sensor_fit", after="sensor_width"),
+        Port("ortho", "Orthographic", "BOOLEAN", default=False,
+             doc="The camera is orthographic: no depth blur", camera="type",
+             after="sensor_width"),
+    ),
     entry=apply,
     notes=notes,
 )

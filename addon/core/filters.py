@@ -16,7 +16,7 @@ import threading
 import numpy as np
 
 from .image import CEILING, LUMA, check_image, clamp, constant
-from .params import Effect, Param
+from .params import Effect, Param, Port
 from .threads import run_bands
 
 STRENGTH = Param(
@@ -420,10 +420,14 @@ def luminance_sobel(image):
     return (np.sqrt(gx * gx + gy * gy) / 4.0).astype(np.float32)
 
 
+#: The filters' one input besides their settings.
+IMAGE = Port("image", "Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour")
+
 EDGES = Effect(
     name="edges",
     label="Edges",
     group="RTFX Edges",
+    ports=(IMAGE,),
     entry=apply_edges,
     params=(STRENGTH, THICKNESS, THRESHOLD),
     strength="strength",
@@ -434,6 +438,7 @@ ILLUSTRATION = Effect(
     name="illustration",
     label="Illustration",
     group="RTFX Illustration",
+    ports=(IMAGE,),
     entry=apply_illustration,
     params=(
         STRENGTH,
@@ -457,6 +462,7 @@ CAMERA = Effect(
     name="camera",
     label="Camera",
     group="RTFX Camera",
+    ports=(IMAGE,),
     entry=apply_camera,
     params=(
         STRENGTH,
@@ -487,6 +493,7 @@ PROJECTOR = Effect(
     name="projector",
     label="Projector",
     group="RTFX Projector",
+    ports=(IMAGE,),
     entry=apply_projector,
     params=(
         STRENGTH,

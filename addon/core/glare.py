@@ -26,7 +26,7 @@ from .image import (
     constant,
     sanitize,
 )
-from .params import Effect, Param
+from .params import Effect, Param, Port
 from .threads import run_bands
 
 #: Pass series of the 4-tap glow: the first ``glow_passes`` entries are used
@@ -1068,6 +1068,13 @@ EFFECT = Effect(
     strength="strength",
     doc="Kawase's HDR-alpha glare: glow and star streaks from a small buffer",
     group="RTFX Glare",
+    ports=(
+        Port("image", "Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
+        Port("glare_weight", "Glare Weight", default=-1.0, min=-1.0, max=65504.0,
+             doc="Glare weight A: the rtfx_luminance AOV, or the alpha of an encoded "
+             "image; unconnected (-1): the image's own brightness above white",
+             feed="glare_weight"),
+    ),
     entry=apply,
     stateful=True,
 )

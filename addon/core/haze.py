@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .image import check_image, kawase_pass, sample_bilinear, sanitize
-from .params import Effect, Param
+from .params import Effect, Param, Port
 
 #: Wave lengths of the three waves, in units of ``scale``.
 WAVELENGTHS = (1.0, 0.71, 0.53)
@@ -145,5 +145,10 @@ EFFECT = Effect(
     strength="amount",
     doc="Heat-haze refraction: a blurred copy of the frame shifted by an animated noise",
     group="RTFX Heat Haze",
+    ports=(
+        Port("image", "Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour"),
+        Port("mask", "Mask", default=1.0, min=0.0, max=1.0,
+             doc="Where the air shimmers (an object index or cryptomatte matte)"),
+    ),
     entry=apply,
 )

@@ -126,15 +126,22 @@ class Param:
                              f"1e-3), got {text!r}")
         return self.check(float(text), effect=effect)
 
-    def describe(self):
-        """Tooltip text: the doc line with unit and range."""
+    def describe(self, *, low=None, high=None, extra=""):
+        """Tooltip text, the one convention of every tooltip made from a row: the doc
+        line, its unit, its range (``low``/``high`` where a node group narrows it) or
+        choices, and ``extra``, separated by semicolons."""
         bits = [self.doc.rstrip(".")]
         if self.unit:
             bits.append(f"in {self.unit}")
         if self.kind in ("float", "int") and not self.choices:
-            bits.append(f"range {self.min} to {self.max}")
+            lo = self.min if low is None else low
+            hi = self.max if high is None else high
+            bits.append(f"range {lo:g} to {hi:g}" if low is not None or high is not None
+                        else f"range {lo} to {hi}")
         if self.choices:
             bits.append("one of " + ", ".join(str(c) for c in self.choices))
+        if extra:
+            bits.append(extra)
         return "; ".join(b for b in bits if b)
 
 

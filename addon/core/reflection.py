@@ -16,7 +16,7 @@ import numpy as np
 
 from . import fresnel
 from .image import CEILING, check_image, sample_bilinear, sanitize
-from .params import Effect, Param
+from .params import Effect, Param, Port
 
 #: Fresnel defaults for water from air: b = F0 = ((1.33 - 1) / (1.33 + 1))^2 = 0.02 and
 #: s fitted to the exact curve with b kept (:func:`addon.core.fresnel.fit`, 0.891;
@@ -30,6 +30,30 @@ SETTINGS = Effect(
     label="Water Reflection",
     doc="Offset planar reflection on the water, mixed by the talk's Fresnel term",
     group="RTFX Water Reflection",
+    passes=("normal",),
+    ports=(
+        Port("image", "Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0),
+             doc="The frame (the water's own colour)"),
+        Port("reflection", "Reflection", "RGBA", default=(0.0, 0.0, 0.0, 1.0),
+             doc="The mirror camera's render (Horizon 0.5), or the frame itself"),
+        Port("normal", "Normal", "VECTOR", default=(0.0, 0.0, 1.0),
+             doc="World normals (Normal pass)", feed="normal"),
+        Port("mask", "Mask", default=1.0, min=0.0, max=1.0,
+             doc="Water coverage: an object index or cryptomatte matte"),
+        Port("right", "Camera Right", "VECTOR", default=(1.0, 0.0, 0.0),
+             doc="The camera's local x axis in world space", camera="right", after="horizon"),
+        Port("up", "Camera Up", "VECTOR", default=(0.0, 0.0, 1.0),
+             doc="The camera's local y axis in world space", camera="up", after="horizon"),
+        Port("back", "Camera Back", "VECTOR", default=(0.0, -1.0, 0.0),
+             doc="The camera's local z axis in world space (it looks the other way)",
+             camera="back", after="horizon"),
+        Port("tan_x", "Tan Half Width", default=0.5, min=0.0, max=100.0,
+             doc="Tangent of half the horizontal field of view", camera="tan_x",
+             after="horizon"),
+        Port("tan_y", "Tan Half Height", default=0.28125, min=0.0, max=100.0,
+             doc="Tangent of half the vertical field of view", camera="tan_y",
+             after="horizon"),
+    ),
     params=(
         Param("strength", "float", 0.03, 0.0, 1.0, "fraction of frame width per unit tilt",
               "How far the water's normals move the reflection"),

@@ -5,9 +5,14 @@ Spec modules describe their nodes with these calls; the result of
 builder turns into nodes and that hashes stably. A socket argument is either a
 reference string (``"in.Image"``, ``"math3.Value"``) or a number / tuple, which
 becomes the input's unlinked value.
+
+The graph of an effect's group is made with that effect (``Graph(effect=...)``): its
+inputs are then asked for by row name, ``g.param("glow_size")``, so a renamed label
+follows the table and a wrong name fails while the group is built; and
+:func:`interface` makes the group's inputs from the same rows.
 """
 
-from ..core.params import Param
+from ..core.params import Param, Port
 
 #: Options of a Scale node that resizes to absolute pixels and, when it magnifies,
 #: repeats the border texel (the numpy core's clamp-to-edge upsample).
@@ -20,11 +25,19 @@ def _is_ref(value):
 
 
 class Graph:
-    def __init__(self, kind="compositor"):
+    def __init__(self, kind="compositor", *, effect=None):
         self.kind = kind
+        self.effect = effect
         self.nodes = []
         self.links = []
         self.count = {}
+
+    def param(self, name):
+        """The group input of the effect's row ``name`` (a setting or a port), as a
+        reference; a ValueError naming ``name`` when the group has no such socket."""
+        if self.effect is None:
+            raise ValueError(f"param({name!r}): this graph was made without an effect")
+        return f"in.{self.effect.socket(name).label}"
 
     # --- generic ----------------------------------------------------------------
     def node(self, idname, inputs=None, *, props=None, options=None, label="", key=None):
@@ -214,9 +227,11 @@ def socket(name, kind="VALUE", *, default=None, min=None, max=None, doc="", hide
     return out
 
 
-def param_socket(param: Param, *, default=None):
+def param_socket(param: Param, *, default=None, low=None, high=None, doc=None):
     """An interface input made from a parameter-table row: its label, range, default
-    and tooltip. Booleans and enums become int/bool sockets."""
+    and tooltip (:meth:`Param.describe`). Booleans and enums become int/bool sockets.
+    ``default``, ``low``, ``high`` and ``doc`` replace the row's where a variant of the
+    group narrows the range (the tooltip then says so)."""
     kind = {"float": "VALUE", "int": "INT", "bool": "BOOLEAN"}.get(param.kind, "INT")
     value = param.default if default is None else default
     if param.kind == "bool":
@@ -225,4 +240,29 @@ def param_socket(param: Param, *, default=None):
     hi = param.max
     if param.choices and param.kind == "int":
         lo, hi = min(param.choices), max(param.choices)
-    return socket(param.label, kind, default=value, min=lo, max=hi, doc=param.describe())
+    lo, hi = (lo if low is None else low), (hi if high is None else high)
+    return socket(param.label, kind, default=value, min=lo, max=hi,
+                  doc=param.describe() if doc is None else doc)
+
+
+def port_socket(port: Port):
+    """An interface input made from a :class:`~addon.core.params.Port` row."""
+    return socket(port.label, port.kind, default=port.default, min=port.min, max=port.max,
+                  doc=port.doc)
+
+
+def interface(effect, variant=None, **instead):
+    """The inputs of ``effect``'s group built for ``variant``: one socket per row of
+    ``effect.sockets(variant)``, in order; ``instead`` maps a row name to the socket
+    entry to use for it (a range that depends on the variant)."""
+    unknown = set(instead) - {r.name for r in effect.sockets(variant)}
+    if unknown:
+        raise ValueError(f"{effect.group}: no socket row {sorted(unknown)[0]!r}")
+    return [instead[r.name] if r.name in instead else
+            param_socket(r) if isinstance(r, Param) else port_socket(r)
+            for r in effect.sockets(variant)]
+
+
+def fed_by_passes(effect):
+    """``{pass: socket label}``: the group inputs that render passes feed."""
+    return {p.feed: p.label for p in effect.ports if p.feed}

@@ -6,6 +6,7 @@ import bpy
 
 from .. import api, compat
 from ..core import dof as dof_core
+from ..core import glare
 from ..scene import camera
 from ..util.registration import registrar
 from .specs import dof as dof_spec
@@ -24,28 +25,22 @@ def editor_kind(context):
     """``"compositor"`` or ``"shader"`` for a node editor showing such a tree, else None."""
     return TREE_KINDS.get(getattr(context.space_data, "tree_type", ""))
 
-#: Z Defocus input -> the lens setting that fills it.
-CAMERA_INPUTS = {
-    "Focal Length": "focal_length",
-    "Sensor Width": "sensor_width",
-    "Sensor Fit": "sensor_fit",
-    "Orthographic": "ortho",
-    "F-Stop": "f_stop",
-    "Focus Distance": "focus_distance",
-}
+#: The Z Defocus inputs the scene camera fills: its rows with a camera field.
+CAMERA_ROWS = tuple(r for r in dof_core.EFFECT.sockets() if r.camera)
 
-#: Z Defocus input -> (driver expression, {variable: camera data path}). Simple
+#: Z Defocus input -> the lens setting that fills it.
+CAMERA_INPUTS = {r.label: r.name for r in CAMERA_ROWS}
+
+#: Z Defocus input -> (driver expression, {variable: camera data path}): the row's
+#: camera field as it is, except where the value is not one field. Simple
 #: expressions, which Blender evaluates without running Python. The sensor along
 #: the fitted axis is the sensor height when the fit is Vertical (enum value 2).
-CAMERA_DRIVERS = {
-    "Focal Length": ("v", {"v": "lens"}),
-    "Sensor Width": ("h if fit == 2 else w",
-                     {"w": "sensor_width", "h": "sensor_height", "fit": "sensor_fit"}),
-    "Sensor Fit": ("v", {"v": "sensor_fit"}),
-    "Orthographic": ("v == 1", {"v": "type"}),  # PERSP 0, ORTHO 1, PANO 2
-    "F-Stop": ("v", {"v": "dof.aperture_fstop"}),
-    "Focus Distance": ("v", {"v": "dof.focus_distance"}),
-}
+CAMERA_DRIVERS = {r.label: ("v", {"v": r.camera}) for r in CAMERA_ROWS}
+CAMERA_DRIVERS.update({
+    dof_core.EFFECT.param("sensor_width").label: (
+        "h if fit == 2 else w", {"w": "sensor_width", "h": "sensor_height", "fit": "sensor_fit"}),
+    dof_core.EFFECT.socket("ortho").label: ("v == 1", {"v": "type"}),  # PERSP 0, ORTHO 1, PANO 2
+})
 
 #: With a focus object: its depth along the camera's view axis (-Z of the camera's
 #: world rotation, XYZ Euler a, b, c), as :func:`addon.scene.camera.focus_distance`
@@ -79,16 +74,16 @@ class RTFX_OT_add_effect(bpy.types.Operator):
 
     def execute(self, context):
         settings = {}
-        if self.effect == "RTFX Glare" and self.use_glare_weight:
+        if self.effect == glare.EFFECT.group and self.use_glare_weight:
             settings["weight_source"] = "aov"
-        if self.effect == "RTFX Z Defocus":
+        if self.effect == dof_core.EFFECT.group:
             settings.update(defocus_structure(context.scene, self.quality))
         try:
             node = api.add_effect(context.scene, self.effect, **settings)
         except (ValueError, RuntimeError, KeyError) as exc:
             self.report({"ERROR"}, f"Could not add {self.effect}: {exc}")
             return {"CANCELLED"}
-        if self.effect == "RTFX Z Defocus":
+        if self.effect == dof_core.EFFECT.group:
             fill_camera(context.scene, node)
         self.report({"INFO"}, f"Added {self.effect}")
         return {"FINISHED"}
@@ -117,7 +112,7 @@ class RTFX_OT_add_group_node(bpy.types.Operator):
             self.report({"ERROR"}, f"{self.effect} is not a {kind} node group")
             return {"CANCELLED"}
         settings = {}
-        if self.effect == "RTFX Z Defocus":
+        if self.effect == dof_core.EFFECT.group:
             settings = defocus_structure(context.scene, self.quality)
         try:
             group = api.ensure_node_group(self.effect, **settings)
@@ -149,7 +144,7 @@ def defocus_structure(scene, quality):
 
 def defocus_nodes(tree):
     return [n for n in tree.nodes if getattr(n, "node_tree", None) is not None
-            and n.node_tree.name == "RTFX Z Defocus"]
+            and n.node_tree.name == dof_core.EFFECT.group]
 
 
 def fill_camera(scene, node):
@@ -178,7 +173,7 @@ def drive_camera(scene, node):
         sock.driver_remove("default_value")
         drv = sock.driver_add("default_value").driver
         drv.type = "SCRIPTED"
-        if socket == "Focus Distance" and target is not None:
+        if socket == dof_core.EFFECT.param("focus_distance").label and target is not None:
             expression = FOCUS_OBJECT_DEPTH
             for name, (which, channel) in FOCUS_OBJECT_CHANNELS.items():
                 var = drv.variables.new()

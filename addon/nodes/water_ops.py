@@ -23,10 +23,9 @@ def fill_camera(scene, node, *, horizon=True):
     view = camera.view_settings(scene)
     if not view:
         return {}
-    for label, key, _, _ in spec.CAMERA_SOCKETS:
-        node.inputs[label].default_value = view[key]
-    for label, key, _, _ in spec.TAN_SOCKETS:
-        node.inputs[label].default_value = view[key]
+    for port in reflection.SETTINGS.ports:
+        if port.camera:
+            node.inputs[port.label].default_value = view[port.camera]
     if horizon:
         node.inputs["Horizon"].default_value = reflection.horizon_row(
             up=view["up"], back=view["back"], tan_y=view["tan_y"])

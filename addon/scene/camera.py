@@ -9,9 +9,11 @@ import json
 import math
 import os
 
-#: Settings the scene camera gives when Use Scene Camera is on.
-LENS_KEYS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "aperture_blades",
-             "aperture_rotation", "aperture_ratio")
+from ..core.dof import EFFECT
+
+#: Settings the scene camera gives when Use Scene Camera is on: the rows with a
+#: camera field.
+LENS_KEYS = tuple(p.name for p in EFFECT.params if p.camera)
 #: Prefix of the camera record in an EXR header's Note field.
 NOTE_PREFIX = "rtfx_camera "
 
@@ -50,8 +52,6 @@ def lens_settings(scene, camera_object=None):
 
 
 def _clamped(name, value):
-    from ..core.dof import EFFECT
-
     p = EFFECT.param(name)
     return min(max(value, p.min), p.max)
 
@@ -69,7 +69,6 @@ def chain_with_lens(chain, lens):
     """``chain`` with each DOF item whose Use Scene Camera is on given ``lens`` (the
     settings of :func:`lens_settings`, clamped to their ranges)."""
     from ..core import pipeline
-    from ..core.dof import EFFECT
 
     lens = {k: _clamped(k, v) for k, v in lens.items()}
     out = []
@@ -121,7 +120,6 @@ def ignored_lens(chain, lens):
     it holds that are not the defaults and differ from the camera's, as lines of text
     (empty when nothing is ignored or there is no camera)."""
     from ..core import pipeline
-    from ..core.dof import EFFECT
 
     if not lens:
         return []
@@ -183,7 +181,7 @@ def record_from_exr(path):
 def check_record(record, where):
     """``record`` validated (numbers in range, a known sensor fit); ValueError naming
     ``where`` and the field otherwise."""
-    from ..core.dof import EFFECT, SENSOR_FITS
+    from ..core.dof import SENSOR_FITS
 
     if not isinstance(record, dict):
         raise ValueError(f"{where}: expected an object, got {record!r}")

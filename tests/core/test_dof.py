@@ -338,12 +338,11 @@ def test_reference_scatters_unit_energy_discs_and_keeps_sharp_foreground():
 # --- parameters and hard cases ---------------------------------------------------------
 
 
-def test_effect_declares_the_node_group_inputs():
+def test_effect_declares_its_passes_and_strength():
     assert dof.EFFECT.name == "dof" and dof.EFFECT.passes == ("depth",)
-    assert [p.label for p in dof.EFFECT.params] == [
-        "Focal Length", "Sensor Width", "F-Stop", "Focus Distance", "Max Blur", "Near Blur",
-        "Debug View", "Blur Lookup", "Table Near", "Table Far", "Quality", "Aperture Blades",
-        "Aperture Rotation", "Aperture Ratio", "Use Scene Camera"]
+    # The render path's own settings are not inputs of the node group.
+    sockets = {r.name for r in dof.EFFECT.sockets()}
+    assert not sockets & {"blur_lookup", "table_near", "table_far", "use_camera", "quality"}
     image, depth = bench.scene(27, 48)
     out = dof.apply(image, {"depth": depth}, **dict(bench.SETTINGS, max_blur=0.0))
     np.testing.assert_array_equal(out, image)

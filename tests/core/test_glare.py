@@ -33,10 +33,6 @@ SIGMA_TOL = 0.02
 RES_L1 = 0.06
 RES_PEAK = 0.13
 
-NODE_SOCKETS = (
-    "Alpha Scale", "Alpha Bias", "Threshold", "Strength", "Glow Size", "Glow Passes",
-    "Streaks", "Streak Angle", "Streak Length", "Color Shift", "Buffer Size",
-)
 
 
 def scene(h, w, ss=4):
@@ -101,10 +97,7 @@ def scene540(scene1080):
 # ---------------------------------------------------------------- parameter table
 
 
-def test_effect_declares_the_node_socket_labels_and_passes():
-    labels = [p.label for p in gl.EFFECT.params]
-    for label in NODE_SOCKETS:
-        assert label in labels
+def test_effect_declares_its_choices_and_passes():
     assert gl.EFFECT.param("streaks").choices == (0, 2, 4, 6, 8)
     assert gl.EFFECT.strength == "strength"
     assert "glare_weight" not in gl.EFFECT.needs(gl.EFFECT.defaults())

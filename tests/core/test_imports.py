@@ -91,7 +91,7 @@ def test_the_graph_sees_relative_and_function_level_imports():
     edges = graph()
     assert "addon.core.params" in edges["addon.core.dof"]  # from .params import ...
     assert "addon.core.effects" in edges["addon.core.pipeline"]  # from . import effects
-    assert "addon.core.dof" in edges["addon.scene.camera"]  # inside a function
+    assert "addon.core.pipeline" in edges["addon.scene.camera"]  # inside a function
     assert len(edges) > 100
 
 

@@ -150,9 +150,9 @@ def whole_pass(g: Graph, image, k, *, alpha=False):
 def add_strength(g: Graph, delta, rgb):
     """Link ``out.Image`` = rgb + Strength * delta (Vector Math, three channels per
     node) with the group image's own alpha, sanitised."""
-    out = g.node("ShaderNodeVectorMath", {"#0": delta, "#1": "in.Strength", "#2": rgb},
+    out = g.node("ShaderNodeVectorMath", {"#0": delta, "#1": g.param("strength"), "#2": rgb},
                  props={"operation": "MULTIPLY_ADD"})
-    alpha = g.sanitize(g.separate("in.Image")[3])
+    alpha = g.sanitize(g.separate(g.param("image"))[3])
     g.link(g.set_alpha(f"{out}.Vector", alpha), "out.Image")
 
 

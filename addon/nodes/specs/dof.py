@@ -11,25 +11,26 @@ octaves differ from the core's at odd sizes: ``docs/effects/dof.md``, "In Blende
 import math
 
 from ...core import dof as core
-from ..graph import Graph, param_socket, socket
+from ..graph import Graph, fed_by_passes, interface, param_socket, socket
 from . import common
 
-NAME = "RTFX Z Defocus"
+NAME = core.EFFECT.group
 VERSION = 14
-SOCKETS = ("focal_length", "sensor_width", "f_stop", "focus_distance", "max_blur",
-           "near_blur", "debug_view")
 #: Render width assumed when no width is given to :func:`variant`.
 DEFAULT_WIDTH = 1920
 
 
-def variant(*, max_blur=None, near_blur=0.0, width=DEFAULT_WIDTH, levels=None, **_):
-    """The fast quality's structure for these settings: its blur levels (the bokeh
-    quality's is :func:`addon.nodes.specs.dof_bokeh.variant`; :data:`SPECS` picks by
-    quality). The aperture shape is ignored, as the core's fast path does."""
-    mb = core.EFFECT.param("max_blur").default if max_blur is None else max_blur
+def variant(*, width=DEFAULT_WIDTH, levels=None, **settings):
+    """The fast quality's structure for these settings (Max Blur and Near Blur, the
+    table's defaults where not given) at a render ``width``: its blur levels, or
+    ``levels`` as given (the bokeh quality's is
+    :func:`addon.nodes.specs.dof_bokeh.variant`; :data:`SPECS` picks by quality). The
+    aperture shape is ignored, as the core's fast path does."""
+    mb, near = (core.EFFECT.param(k).default if settings.get(k) is None else settings[k]
+                for k in ("max_blur", "near_blur"))
     if levels is None:
         levels = core.levels_needed(mb * width)
-    return {"levels": max(1, int(levels)), "near": bool(near_blur), "width": int(width)}
+    return {"levels": max(1, int(levels)), "near": bool(near), "width": int(width)}
 
 
 def max_blur_built(levels, width):
@@ -52,11 +53,10 @@ def max_blur_socket(radius_px, width):
     ``width`` pixels: its range stops there, and its tooltip says so."""
     param = core.EFFECT.param("max_blur")
     limit = built_limit(radius_px, width)
-    doc = (f"{param.doc}, in {param.unit}. Built for 0 to {limit:g} ({radius_px:.0f} "
-           f"px radius at {width} px wide); for more, rebuild the group with a larger Max "
-           "Blur (Add Effect, or api.ensure_node_group)")
-    return socket(param.label, "VALUE", default=min(param.default, limit), min=0.0, max=limit,
-                  doc=doc)
+    doc = param.describe(low=0.0, high=limit, extra=(
+        f"built for {radius_px:.0f} px radius at {width} px wide; for more, rebuild the "
+        "group with a larger Max Blur (Add Effect, or api.ensure_node_group)"))
+    return param_socket(param, default=min(param.default, limit), low=0.0, high=limit, doc=doc)
 
 
 def sensor_fit_code(fit):
@@ -74,26 +74,26 @@ def _radius(g, spread=None):
     spread: optional ``spread(g, inverse_depth)`` run on 1 / z (metres^-1, positive)
     before the radius is made (the bokeh quality takes its 3x3 maximum: the radius of
     the 3x3 minimum depth)."""
-    f = g.max(1e-3, "in.Focal Length")
-    zf = g.max(g.mul("in.Focus Distance", 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
+    f = g.max(1e-3, g.param("focal_length"))
+    zf = g.max(g.mul(g.param("focus_distance"), 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
     inv_zf = g.div(1.0, zf)
     # Pixels along the fitted axis: the larger side (Auto), the width or the height.
-    span = common.to_pixels(g, 1.0, "in.Image", "Greater")
+    span = common.to_pixels(g, 1.0, g.param("image"), "Greater")
     for code, axis in ((1.0, "X"), (2.0, "Y")):
-        pick = g.math("COMPARE", "in.Sensor Fit", code, 0.5)
+        pick = g.math("COMPARE", g.param("sensor_fit"), code, 0.5)
         span = g.math("MULTIPLY_ADD", pick,
-                      g.sub(common.to_pixels(g, 1.0, "in.Image", axis), span), span)
-    ppm = g.div(span, g.max(1e-3, "in.Sensor Width"))
-    aperture = g.div(f, g.max(1e-3, "in.F-Stop"))
+                      g.sub(common.to_pixels(g, 1.0, g.param("image"), axis), span), span)
+    ppm = g.div(span, g.max(1e-3, g.param("sensor_width")))
+    aperture = g.div(f, g.max(1e-3, g.param("f_stop")))
     scale = g.mul(g.mul(aperture, f), ppm)
     # NaN and +Inf depth are background; z <= f (z = 0, -Inf) counts as z = f.
-    z = g.max(f, g.min(1e20, g.mul("in.Depth", 1000.0)))
+    z = g.max(f, g.min(1e20, g.mul(g.param("depth"), 1000.0)))
     if spread is None:
         c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))
     else:
         c = g.mul(scale, g.sub(inv_zf, spread(g, g.div(1.0, z))))
-    c = g.mul(c, g.sub(1.0, "in.Orthographic"))  # an orthographic camera: no depth blur
-    limit = g.mul("in.Max Blur", common.to_pixels(g, 1.0, "in.Image", "X"))
+    c = g.mul(c, g.sub(1.0, g.param("ortho")))  # an orthographic camera: no depth blur
+    limit = g.mul(g.param("max_blur"), common.to_pixels(g, 1.0, g.param("image"), "X"))
     r = g.math("MINIMUM", limit, g.max(g.mul(limit, -1.0), g.mul(c, 0.5)))
     return r, limit
 
@@ -218,9 +218,9 @@ def _near_layer(g, near_r, scaled, n):
 def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
     """The fast quality's group (the bokeh quality's is
     :func:`addon.nodes.specs.dof_bokeh.spec`)."""
-    g = Graph()
-    alpha = g.sanitize(g.separate("in.Image")[3])
-    sharp = g.set_alpha(g.vsanitize("in.Image"), alpha)
+    g = Graph(effect=core.EFFECT)
+    alpha = g.sanitize(g.separate(g.param("image"))[3])
+    sharp = g.set_alpha(g.vsanitize(g.param("image")), alpha)
     signed, limit = _radius(g)
     radius = g.math("ABSOLUTE", signed)
     top = core.level_spec(levels)[0]
@@ -249,13 +249,14 @@ def spec(*, levels=3, near=False, width=DEFAULT_WIDTH):
         excess = g.math("SUBTRACT", cov, own, clamp=True)
         inv = g.div(1.0, g.max(1e-6, cov))
         layer = common.scale_colour(g, colour, g.combine(inv, inv, inv, 1.0))
-        out = g.mix(out, layer, g.mul(excess, "in.Near Blur"))
+        out = g.mix(out, layer, g.mul(excess, g.param("near_blur")))
     g.link(debug_tint(g, out, radius, signed, limit), "out.Image")
     return g.spec(
-        NAME, version=VERSION, inputs=group_inputs(near, max_blur_socket(core.level_radius(levels), width)),
+        NAME, version=VERSION,
+        inputs=group_inputs(near, max_blur_socket(core.level_radius(levels), width)),
         outputs=[socket("Image", "RGBA", doc="The image with depth of field")],
-        meta={"passes": {"depth": "Depth"}, "variant": {"levels": levels, "near": near,
-                                                           "width": width}},
+        meta={"passes": fed_by_passes(core.EFFECT),
+              "variant": {"levels": levels, "near": near, "width": width}},
     )
 
 
@@ -263,7 +264,7 @@ def debug_tint(g, out, radius, signed, limit):
     """mix(out, tint, 0.5 * clamp(r / limit, 0, 1) * Debug View), the tint purple in
     front of the focus plane and green behind it, with the constant part folded into
     single values (the core's :func:`addon.core.dof.debug_tint`)."""
-    half = g.mul("in.Debug View", 0.5)
+    half = g.mul(g.param("debug_view"), 0.5)
     fac = g.min(half, g.mul(radius, g.div(half, g.max(1e-6, limit))))
     is_near = g.math("LESS_THAN", signed, 0.0)
     tint = g.combine(is_near, g.sub(1.0, is_near), is_near, 1.0)
@@ -271,21 +272,6 @@ def debug_tint(g, out, radius, signed, limit):
 
 
 def group_inputs(near, max_blur_socket):
-    """The group's inputs: image, depth, the camera and the settings (Near Blur only
-    where the near field is built)."""
-    params = {p.name: p for p in core.PARAMS}
-    inputs = [socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear colour"),
-              socket("Depth", "VALUE", default=1e10, min=0.0, doc="Blender's Z pass, metres")]
-    for name in SOCKETS:
-        if name == "near_blur" and not near:
-            continue
-        inputs.append(max_blur_socket if name == "max_blur" else param_socket(params[name]))
-        if name == "sensor_width":
-            inputs.append(socket(
-                "Sensor Fit", "INT", default=0, min=0, max=len(core.SENSOR_FITS) - 1,
-                doc="The camera's Sensor Fit: " + ", ".join(
-                    f"{i} {fit.title()}" for i, fit in enumerate(core.SENSOR_FITS))
-                + " (Auto: the larger side; Vertical: Sensor Width is the sensor height)"))
-            inputs.append(socket("Orthographic", "BOOLEAN", default=False,
-                                 doc="The camera is orthographic: no depth blur"))
-    return inputs
+    """The group's inputs (its effect's socket rows: Near Blur only where the near
+    field is built), with the Max Blur input of the radii built."""
+    return interface(core.EFFECT, {"near": near}, max_blur=max_blur_socket)

@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 from ...core import dof_bokeh as bokeh
-from ..graph import Graph, socket
+from ...core.dof import EFFECT
+from ..graph import Graph, fed_by_passes, socket
 from . import common
 from . import dof as fast
 
@@ -127,16 +128,16 @@ def _visible(g, s_b, inner, recv, near):
     if s_b < 0:  # near bin: hidden where the receiver is at or behind it, by 1 - Near Blur
         hidden = g.mul(hidden, g.sub(1.0, g.math("LESS_THAN", recv, s_b)))
         if near:  # without the Near Blur input, Near Blur is 0
-            hidden = g.mul(hidden, g.sub(1.0, "in.Near Blur"))
+            hidden = g.mul(hidden, g.sub(1.0, g.param("near_blur")))
     else:  # far bin: hidden where the receiver is in front of it
         hidden = g.mul(hidden, g.math("LESS_THAN", recv, s_b))
     return g.sub(1.0, hidden)
 
 
 def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
-    g = Graph()
-    alpha = g.sanitize(g.separate("in.Image")[3])
-    sharp = g.vsanitize("in.Image")
+    g = Graph(effect=EFFECT)
+    alpha = g.sanitize(g.separate(g.param("image"))[3])
+    sharp = g.vsanitize(g.param("image"))
     signed, limit = fast._radius(g, spread=_max3)
     bins = [float(b) for b in bokeh.bin_radii(float(blur_px))]
     levels = octaves(blur_px)
@@ -178,7 +179,7 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
         fast.NAME, version=VERSION,
         inputs=fast.group_inputs(near, fast.max_blur_socket(float(blur_px), width)),
         outputs=[socket("Image", "RGBA", doc="The image with bokeh depth of field")],
-        meta={"passes": {"depth": "Depth"},
+        meta={"passes": fed_by_passes(EFFECT),
               "variant": {"quality": "bokeh", "blur_px": blur_px, "near": near,
                           "width": width, "ratio": ratio}},
     )

@@ -14,24 +14,24 @@ set, are clamped to it).
 import math
 
 from ...core import glare as core
-from ..graph import Graph, param_socket, socket
+from ..graph import Graph, fed_by_passes, interface, param_socket, socket
 from . import common
 
-NAME = "RTFX Glare"
+NAME = core.EFFECT.group
 VERSION = 12
-SOCKETS = ("alpha_scale", "alpha_bias", "threshold", "strength", "glow_size",
-           "glow_passes", "streaks", "streak_angle", "streak_length", "color_shift",
-           "buffer_size")
-
 
 #: Streak branches built when the group has streaks: the most the parameter allows.
 MAX_STREAKS = core.EFFECT.param("streaks").max
 
 
-def variant(*, streaks=4, glow_passes=5, buffer_size=0.25, **_):
-    halvings = max(0, int(math.floor(math.log2(1.0 / max(buffer_size, 1e-3)) + 1e-9)))
-    return {"streaks": MAX_STREAKS if int(streaks) else 0, "glow_passes": int(glow_passes),
-            "halvings": min(halvings, 6)}
+def variant(**settings):
+    """The structure for these settings (the rows marked ``variant``; missing ones
+    take their defaults, other settings are ignored)."""
+    s = {name: settings.get(name, core.EFFECT.param(name).default)
+         for name in core.EFFECT.variant_settings()}
+    halvings = max(0, int(math.floor(math.log2(1.0 / max(s["buffer_size"], 1e-3)) + 1e-9)))
+    return {"streaks": MAX_STREAKS if int(s["streaks"]) else 0,
+            "glow_passes": int(s["glow_passes"]), "halvings": min(halvings, 6)}
 
 
 def _bright_pass(g):
@@ -50,16 +50,16 @@ def _bright_pass(g):
     L <= 0 gives max(-t, 0) = 0 as w * L <= 0 does. Only L, max(L, 0), max(L, 1)
     and what is made of them are full-resolution; sums of sockets are single
     values. Equal to the step-by-step pass except where 0 < w * L < EPS."""
-    rgb = g.vsanitize("in.Image")
+    rgb = g.vsanitize(g.param("image"))
     lum = g.vmath("DOT_PRODUCT", rgb, common.LUMA)
     # Glare Weight defaults to -1 (unconnected): then the image's own excess is used.
-    weight = g.sanitize("in.Glare Weight", low=-1.0)
+    weight = g.sanitize(g.param("glare_weight"), low=-1.0)
     use = g.math("GREATER_THAN", weight, -0.5)
-    k1 = g.math("MULTIPLY_ADD", g.mul(use, weight), "in.Alpha Scale", "in.Alpha Bias")
-    k2 = g.mul("in.Alpha Scale", g.sub(1.0, use))
+    k1 = g.math("MULTIPLY_ADD", g.mul(use, weight), g.param("alpha_scale"), g.param("alpha_bias"))
+    k2 = g.mul(g.param("alpha_scale"), g.sub(1.0, use))
     # k2 * (max(L, 1) - 1) - t as one multiply-add.
     own = g.math("MULTIPLY_ADD", g.max(1.0, lum), k2,
-                 g.mul(-1.0, g.add(k2, "in.Threshold")))
+                 g.mul(-1.0, g.add(k2, g.param("threshold"))))
     soft = g.math("MULTIPLY_ADD", g.max(0.0, lum), k1, own)
     gain = g.div(g.max(0.0, soft), g.max(common.EPS, lum))
     return g.vmath("SCALE", rgb, scale=gain), rgb
@@ -68,7 +68,7 @@ def _bright_pass(g):
 def _buffer(g, bright, halvings):
     """Exact 2x2 box halvings, then one bilinear resize to round(H * Buffer Size)."""
     small = common.halve(g, bright, halvings)
-    small = common.resize(g, small, common.size_of(g, "in.Image", "in.Buffer Size", even=True))
+    small = common.resize(g, small, common.size_of(g, g.param("image"), g.param("buffer_size"), even=True))
     # The core clamps the area average: negative channels to 0, at most 65504.
     return g.vmath("MINIMUM", (65504.0,) * 3, g.vmath("MAXIMUM", (0.0,) * 3, small))
 
@@ -121,7 +121,7 @@ def _glow_offset_spec(series):
 
 
 def _glow_offset(g, series, height, t_r, t_p, r):
-    size = g.mul("in.Glow Size", height)
+    size = g.mul(g.param("glow_size"), height)
     s_r = g.mul(size, float(2 ** r))
     s_p = g.mul(size, float(2 ** (r - 1))) if r else 0.0
     key = g.group(_glow_offset_spec(series),
@@ -135,7 +135,7 @@ def _glow(g, buf, passes):
     :func:`addon.core.glare.glow_offsets` (computed in the nodes from the frame
     height H and the level heights)."""
     series = core.GLOW_SERIES[:passes]
-    height = common.to_pixels(g, 1.0, "in.Image")
+    height = common.to_pixels(g, 1.0, g.param("image"))
     total = None
     level = buf
     w0, h0 = common.size_of(g, buf)
@@ -180,7 +180,7 @@ def _streak_weights_spec(n):
 def _streak_weights(g, n):
     """Per-channel tap weights (colour refs) of pass n."""
     key = g.group(_streak_weights_spec(n),
-                  {"Streak Length": "in.Streak Length", "Color Shift": "in.Color Shift"})
+                  {"Streak Length": g.param("streak_length"), "Color Shift": g.param("color_shift")})
     return [f"{key}.W{s}" for s in range(4)]
 
 
@@ -210,7 +210,7 @@ def _streak_pass_spec():
 def _streaks(g, buf, built):
     # Whole directions in [0, built]: the socket's range, also for values set from
     # Python (which Blender does not clamp); 0 lights none.
-    lit_count = g.min(float(built), g.max(0.0, g.math("ROUND", "in.Streaks")))
+    lit_count = g.min(float(built), g.max(0.0, g.math("ROUND", g.param("streaks"))))
     count = g.max(1.0, lit_count)
     weights = [_streak_weights(g, n) for n in range(1, core.STREAK_PASSES + 1)]
     # A step is 1/STREAK_STEPS of the frame height: h0 / STREAK_STEPS buffer texels.
@@ -218,7 +218,7 @@ def _streaks(g, buf, built):
     sub = _streak_pass_spec()
     star = None
     for j in range(built):
-        angle = g.math("RADIANS", g.add("in.Streak Angle", g.mul(g.div(360.0, count), j)))
+        angle = g.math("RADIANS", g.add(g.param("streak_angle"), g.mul(g.div(360.0, count), j)))
         cos = g.mul(g.math("COSINE", angle), step)
         sin = g.mul(g.math("SINE", angle), step)
         img = buf
@@ -238,14 +238,14 @@ def _composite(g, glare, rgb):
     # The clean image is finite and on the frame's grid (0 * rgb + glare). Sizes are
     # read from the group input: a size taken from rgb would store rgb at full
     # resolution instead of leaving it to the per-pixel operations that use it.
-    frame_size = common.size_of(g, "in.Image")
+    frame_size = common.size_of(g, g.param("image"))
     frame = common.onto(g, rgb, common.magnify(g, glare, frame_size))
     g.link(frame, "out.Glare")
     common.add_strength(g, frame, rgb)
 
 
 def spec(*, streaks=4, glow_passes=5, halvings=2):
-    g = Graph()
+    g = Graph(effect=core.EFFECT)
     bright, rgb = _bright_pass(g)
     buf = _buffer(g, bright, halvings)
     glare = _glow(g, buf, glow_passes)
@@ -256,7 +256,7 @@ def spec(*, streaks=4, glow_passes=5, halvings=2):
         NAME, version=VERSION, inputs=_inputs(streaks),
         outputs=[socket("Image", "RGBA", doc="Image + Strength * Glare"),
                  socket("Glare", "RGBA", doc="The glare alone")],
-        meta={"passes": {"glare_weight": "Glare Weight"}, "variant":
+        meta={"passes": fed_by_passes(core.EFFECT), "variant":
               {"streaks": streaks, "glow_passes": glow_passes, "halvings": halvings}},
     )
 
@@ -265,7 +265,7 @@ def fixed_part_spec(*, halvings=2):
     """The group without glow or streaks (the glare is the buffer itself): bright
     pass, buffer, upscale and composite, the part whose cost does not depend on
     the glare's shape. The node benchmark measures it beside the whole group."""
-    g = Graph()
+    g = Graph(effect=core.EFFECT)
     bright, rgb = _bright_pass(g)
     _composite(g, _buffer(g, bright, halvings), rgb)
     return g.spec(
@@ -275,21 +275,8 @@ def fixed_part_spec(*, halvings=2):
 
 
 def _inputs(streaks):
-    params = {p.name: p for p in core.PARAMS}
-    inputs = [
-        socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="Linear HDR colour"),
-        socket("Glare Weight", "VALUE", default=-1.0, min=-1.0, max=65504.0,
-               doc="Glare weight A: the rtfx_luminance AOV, or the alpha of an encoded "
-               "image; unconnected (-1): the image's own brightness above white"),
-    ]
-    for name in SOCKETS:
-        p = params[name]
-        if name == "streaks":
-            inputs.append(socket(p.label, "INT", default=min(p.default, streaks), min=0,
-                                 max=streaks, doc=p.describe()
-                                 + f"; this build has {streaks} streak branches"))
-        elif name == "glow_passes":
-            continue  # structure only: the number of passes built
-        else:
-            inputs.append(param_socket(p))
-    return inputs
+    # The Streaks socket stops at the branches built (none without streaks).
+    p = core.EFFECT.param("streaks")
+    return interface(core.EFFECT, streaks=param_socket(
+        p, default=min(p.default, streaks), low=0, high=streaks,
+        doc=p.describe(extra=f"this build has {streaks} streak branches")))

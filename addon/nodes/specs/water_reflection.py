@@ -7,86 +7,58 @@ Water Reflection operator from the scene camera). ``docs/effects/water_reflectio
 """
 
 from ...core import reflection as core
-from ..graph import Graph, param_socket, socket
+from ..graph import Graph, fed_by_passes, interface, socket
 from . import common
 
-NAME = "RTFX Water Reflection"
+NAME = core.SETTINGS.group
 VERSION = 2
 
-CAMERA_SOCKETS = (
-    ("Camera Right", "right", (1.0, 0.0, 0.0), "The camera's local x axis in world space"),
-    ("Camera Up", "up", (0.0, 0.0, 1.0), "The camera's local y axis in world space"),
-    ("Camera Back", "back", (0.0, -1.0, 0.0),
-     "The camera's local z axis in world space (it looks the other way)"),
-)
-TAN_SOCKETS = (
-    ("Tan Half Width", "tan_x", 0.5, "Tangent of half the horizontal field of view"),
-    ("Tan Half Height", "tan_y", 0.28125, "Tangent of half the vertical field of view"),
-)
-
-
-def _sockets():
-    by = {p.name: p for p in core.SETTINGS.params}
-    inputs = [
-        socket("Image", "RGBA", default=(0.0, 0.0, 0.0, 1.0), doc="The frame (the water's own colour)"),
-        socket("Reflection", "RGBA", default=(0.0, 0.0, 0.0, 1.0),
-               doc="The mirror camera's render (Horizon 0.5), or the frame itself"),
-        socket("Normal", "VECTOR", default=(0.0, 0.0, 1.0), doc="World normals (Normal pass)"),
-        socket("Mask", default=1.0, min=0.0, max=1.0,
-               doc="Water coverage: an object index or cryptomatte matte"),
-    ]
-    inputs += [param_socket(by[n]) for n in ("strength", "fresnel_strength", "fresnel_bias",
-                                            "horizon")]
-    inputs += [socket(label, "VECTOR", default=d, doc=doc) for label, _, d, doc in CAMERA_SOCKETS]
-    inputs += [socket(label, default=d, min=0.0, max=100.0, doc=doc)
-               for label, _, d, doc in TAN_SOCKETS]
-    return inputs
-
-
 def spec(**variant):
-    g = Graph()
-    uv = f"{g.node('CompositorNodeImageCoordinates', {'Image': 'in.Image'})}.Normalized"
+    g = Graph(effect=core.SETTINGS)
+    coords = g.node("CompositorNodeImageCoordinates", {"Image": g.param("image")})
+    uv = f"{coords}.Normalized"
     # A zero normal (no surface) reads as flat water, as in the core: the tiny upward
     # bias changes no real normal.
-    n = g.vmath("NORMALIZE", g.vmath("ADD", "in.Normal", (0.0, 0.0, 1e-9)))
-    right = g.vmath("NORMALIZE", g.vmath("MULTIPLY", "in.Camera Right", (1.0, 1.0, 0.0)))
+    n = g.vmath("NORMALIZE", g.vmath("ADD", g.param("normal"), (0.0, 0.0, 1e-9)))
+    right = g.vmath("NORMALIZE", g.vmath("MULTIPLY", g.param("right"), (1.0, 1.0, 0.0)))
     forward = g.vmath("CROSS_PRODUCT", (0.0, 0.0, 1.0), right)
-    width = common.to_pixels(g, 1.0, "in.Image", "X")
-    height = common.to_pixels(g, 1.0, "in.Image", "Y")
+    width = common.to_pixels(g, 1.0, g.param("image"), "X")
+    height = common.to_pixels(g, 1.0, g.param("image"), "Y")
     aspect = g.div(width, height)
-    du = g.mul("in.Strength", g.vmath("DOT_PRODUCT", n, right))
-    dv = g.mul(g.mul("in.Strength", aspect), g.vmath("DOT_PRODUCT", n, forward))
+    du = g.mul(g.param("strength"), g.vmath("DOT_PRODUCT", n, right))
+    dv = g.mul(g.mul(g.param("strength"), aspect), g.vmath("DOT_PRODUCT", n, forward))
     # (u + du, 2 Horizon - v + dv, 1): Map UV reads the third component as the
     # lookup's alpha (as in a UV pass)
     mirrored = g.vmath("ADD", g.vmath("MULTIPLY", uv, (1.0, -1.0, 0.0)), (0.0, 0.0, 1.0))
     shift = g.vmath("ADD", g.vmath("SCALE", (1.0, 0.0, 0.0), scale=du),
-                    g.vmath("SCALE", (0.0, 1.0, 0.0), scale=g.add(dv, g.mul("in.Horizon", 2.0))))
+                    g.vmath("SCALE", (0.0, 1.0, 0.0),
+                            scale=g.add(dv, g.mul(g.param("horizon"), 2.0))))
     # Clamped to the edge texels' centres, as the core's clamp-to-edge lookup (Map UV
     # reads zero outside the image).
     half = g.vmath("ADD", g.vmath("SCALE", (1.0, 0.0, 0.0), scale=g.div(0.5, width)),
                    g.vmath("SCALE", (0.0, 1.0, 0.0), scale=g.div(0.5, height)))
     lookup = g.vmath("MAXIMUM", half, g.vmath("MINIMUM", g.vmath("SUBTRACT", (1.0, 1.0, 1.0), half),
                                              g.vmath("ADD", mirrored, shift)))
-    mapped = g.node("CompositorNodeMapUV", {"Image": "in.Reflection", "UV": lookup},
+    mapped = g.node("CompositorNodeMapUV", {"Image": g.param("reflection"), "UV": lookup},
                     options={"map_uv_filter": "BILINEAR"})
     # eye = -normalize(Right (2u - 1) TanX + Up (2v - 1) TanY - Back)
     centred = g.vmath("SUBTRACT", g.vmath("SCALE", uv, scale=2.0), (1.0, 1.0, 0.0))
-    su = g.mul(g.vmath("DOT_PRODUCT", centred, (1.0, 0.0, 0.0)), "in.Tan Half Width")
-    sv = g.mul(g.vmath("DOT_PRODUCT", centred, (0.0, 1.0, 0.0)), "in.Tan Half Height")
-    across = g.vmath("ADD", g.vmath("SCALE", "in.Camera Right", scale=su),
-                     g.vmath("SCALE", "in.Camera Up", scale=sv))
-    ray = g.vmath("SUBTRACT", across, "in.Camera Back")
+    su = g.mul(g.vmath("DOT_PRODUCT", centred, (1.0, 0.0, 0.0)), g.param("tan_x"))
+    sv = g.mul(g.vmath("DOT_PRODUCT", centred, (0.0, 1.0, 0.0)), g.param("tan_y"))
+    across = g.vmath("ADD", g.vmath("SCALE", g.param("right"), scale=su),
+                     g.vmath("SCALE", g.param("up"), scale=sv))
+    ray = g.vmath("SUBTRACT", across, g.param("back"))
     facing = g.math("MULTIPLY", g.vmath("DOT_PRODUCT", n, g.vmath("NORMALIZE", ray)), -1.0,
                     clamp=True)
-    r = g.math("MULTIPLY_ADD", g.math("POWER", g.sub(1.0, facing), 4.0), "in.Fresnel Strength",
-               "in.Fresnel Bias", clamp=True)
-    weight = g.mul(r, g.math("ADD", g.sanitize("in.Mask"), 0.0, clamp=True))
-    rgb = g.vsanitize("in.Image")
+    r = g.math("MULTIPLY_ADD", g.math("POWER", g.sub(1.0, facing), 4.0),
+               g.param("fresnel_strength"), g.param("fresnel_bias"), clamp=True)
+    weight = g.mul(r, g.math("ADD", g.sanitize(g.param("mask")), 0.0, clamp=True))
+    rgb = g.vsanitize(g.param("image"))
     refl = g.vsanitize(f"{mapped}.Image")
     out = g.vmath("ADD", rgb, g.vmath("SCALE", g.vmath("SUBTRACT", refl, rgb), scale=weight))
-    alpha = g.separate("in.Image")[3]
+    alpha = g.separate(g.param("image"))[3]
     g.link(g.set_alpha(out, alpha), "out.Image")
-    return g.spec(NAME, version=VERSION, inputs=_sockets(),
+    return g.spec(NAME, version=VERSION, inputs=interface(core.SETTINGS),
                   outputs=[socket("Image", "RGBA", doc="The water with its offset reflection")],
-                  meta={"passes": {"normal": "Normal"}})
+                  meta={"passes": fed_by_passes(core.SETTINGS)})
 
