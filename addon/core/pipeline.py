@@ -26,46 +26,14 @@ write just those.
 import numpy as np
 
 from . import effects
+from .chain import Chain, chain_items
 from .image import CEILING, check_image, sanitize
 
 #: Passes with one value per pixel: given as (H, W) or (H, W, 1), handed on as (H, W).
 SCALAR_PASSES = ("depth", "glare_weight")
 
-def chain_items(chain):
-    """Yield ``(index, name, settings, enabled)`` for each item of ``chain``, checking
-    the item's shape (not its settings; see :func:`normalise`). ``settings`` None
-    counts as ``{}``, a missing ``enabled`` as True."""
-    if isinstance(chain, (str, bytes, dict)) or not hasattr(chain, "__iter__"):
-        raise ValueError(f"chain: expected a list of (effect, settings) items, got {chain!r}")
-    for i, item in enumerate(chain):
-        if isinstance(item, (str, bytes, dict)) or not isinstance(item, (tuple, list)):
-            raise ValueError(f"chain[{i}]: expected (effect, settings[, enabled]), got {item!r}")
-        if len(item) not in (2, 3):
-            raise ValueError(
-                f"chain[{i}]: expected (effect, settings[, enabled]), got {len(item)} values"
-            )
-        name, settings = item[0], item[1]
-        enabled = item[2] if len(item) == 3 else True
-        if not isinstance(name, str):
-            raise ValueError(f"chain[{i}]: effect name must be text, got {name!r}")
-        if settings is None:
-            settings = {}
-        if not isinstance(settings, dict):
-            raise ValueError(f"chain[{i}] ({name}): settings must be a dict, got {settings!r}")
-        if not isinstance(enabled, bool):
-            raise ValueError(f"chain[{i}] ({name}): enabled must be true or false, got {enabled!r}")
-        yield i, name, settings, enabled
-
-
 def _registry(registry):
     return effects.REGISTRY if registry is None else registry
-
-
-def _full_settings(i, name, settings, registry):
-    try:
-        return registry.effect(name).settings(settings)
-    except ValueError as exc:
-        raise ValueError(f"chain[{i}]: {exc}") from None
 
 
 def normalise(chain, *, registry=None):
@@ -73,23 +41,16 @@ def normalise(chain, *, registry=None):
 
     Every item is checked, disabled ones included (a chain that is wrong is wrong even
     where it is switched off); disabled items are then left out, since they do nothing.
-    Raises ValueError naming the item, the effect and the bad setting.
+    Raises ValueError naming the item, the effect and the bad setting. A
+    :class:`~addon.core.chain.Chain` is already checked.
     """
-    registry = _registry(registry)
-    out = []
-    for i, name, settings, enabled in chain_items(chain):
-        full = _full_settings(i, name, settings, registry)
-        if enabled:
-            out.append((name, full))
-    return out
+    return [(s.name, dict(s.settings)) for s in Chain.of(chain, registry=registry).enabled()]
 
 
 def active(chain, *, registry=None):
     """The items of ``chain`` that change the image: enabled, strength not zero,
     as ``[(name, full_settings)]``."""
-    registry = _registry(registry)
-    return [(n, s) for n, s in normalise(chain, registry=registry)
-            if registry.effect(n).is_active(s)]
+    return [(s.name, dict(s.settings)) for s in Chain.of(chain, registry=registry).active()]
 
 
 def needed_passes(chain, *, registry=None):
@@ -99,14 +60,7 @@ def needed_passes(chain, *, registry=None):
     effects (DOF: ``depth``; glare with the per-material weight: ``glare_weight``).
     Effects that are disabled or at zero strength ask for nothing.
     """
-    registry = _registry(registry)
-    out = {"image": []}
-    for name, settings in active(chain, registry=registry):
-        for pass_name, reason in registry.effect(name).needs(settings).items():
-            out.setdefault(pass_name, []).append(reason)
-    if not out["image"]:
-        out["image"].append("the rendered colour is always read")
-    return out
+    return Chain.of(chain, registry=registry).needed_passes()
 
 
 def _read_only(arr):
@@ -159,14 +113,16 @@ def _check_passes(passes, needed):
     return image, others
 
 
-def _check_extra(extra, registry):
+def _check_extra(extra, chain, registry):
     """Validate ``extra``: effect name -> keyword arguments that are not settings."""
     if extra is None:
         return {}
     if not isinstance(extra, dict):
         raise ValueError(f"extra: expected a dict effect -> keyword arguments, got {extra!r}")
+    known = {s.name: s.effect for s in chain.steps}
     for name, kwargs in extra.items():
-        effect = registry.effect(name)
+        effect = known.get(name) if isinstance(name, str) else None
+        effect = effect or registry.effect(name)
         if not isinstance(kwargs, dict):
             raise ValueError(f"extra[{name!r}]: expected a dict of keyword arguments")
         clash = [k for k in kwargs if k in effect.defaults() or k == "state"]
@@ -180,7 +136,8 @@ def _check_extra(extra, registry):
 def run(chain, passes, *, afterimage=None, extra=None, registry=None):
     """Apply the active effects of ``chain`` in order and return the new image.
 
-    chain: see the module doc; validated first (:func:`normalise`).
+    chain: a :class:`~addon.core.chain.Chain`, taken as it is, or plain items (see
+      the module doc), checked first.
     passes: dict of arrays, ``"image"`` plus whatever :func:`needed_passes` lists;
       extra passes are ignored. A needed pass that is absent raises ValueError
       naming it and the effect that needs it.
@@ -199,21 +156,23 @@ def run(chain, passes, *, afterimage=None, extra=None, registry=None):
     view), and the result never shares memory with them.
     """
     registry = _registry(registry)
-    items = active(chain, registry=registry)
-    extra = _check_extra(extra, registry)
-    image, others = _check_passes(passes, needed_passes(items, registry=registry))
-    if image.size == 0 or not items:
+    chain = Chain.of(chain, registry=registry)
+    steps = chain.active()
+    extra = _check_extra(extra, chain, registry)
+    image, others = _check_passes(passes, chain.needed_passes())
+    if image.size == 0 or not steps:
         return image.copy()  # a new, writable array, as after any effect
     shape = image.shape
-    for name, settings in items:
-        effect = registry.effect(name)
-        given = {p: others[p] for p in effect.needs(settings) if p != "image"}
-        kwargs = {**settings, **extra.get(name, {})}
+    for step in steps:
+        effect = step.effect
+        given = {p: others[p] for p in effect.needs(step.settings) if p != "image"}
+        kwargs = {**step.settings, **extra.get(step.name, {})}
         if afterimage is not None and effect.stateful:
             kwargs["state"] = afterimage
         result = np.asarray(effect.entry(image, given, **kwargs), dtype=np.float32)
         if result.shape != shape:
-            raise RuntimeError(f"{name}: returned shape {result.shape}, expected {shape}")
+            raise RuntimeError(
+                f"{step.name}: returned shape {result.shape}, expected {shape}")
         image = result
     if not image.flags.writeable or np.may_share_memory(image, passes["image"]):
         image = image.copy()  # an effect handed its input back: never alias the caller's

@@ -11,6 +11,7 @@ others. ``--set effect.setting=value`` overrides last.
 import os
 
 from ..core import pipeline
+from ..core.chain import Chain
 
 
 def add_arguments(parser):
@@ -33,7 +34,8 @@ def load_preset_chain(text):
 
 
 def build_chain(args, base=None):
-    """The chain the arguments describe, validated; ValueError names the bad one.
+    """The chain the arguments describe, checked once (a
+    :class:`~addon.core.chain.Chain`); ValueError names the bad argument.
 
     base: the scene's chain, used when there is no ``--preset``."""
     chain = [] if base is None else list(base)
@@ -50,5 +52,4 @@ def build_chain(args, base=None):
         chain = [(n, dict(by_name.get(n, {}))) for n in names]
     if args.overrides:
         chain = pipeline.parse_set(args.overrides, chain)
-    pipeline.normalise(chain)
-    return chain
+    return Chain.of(chain)

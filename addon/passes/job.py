@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass
 
 from ..core import pipeline
+from ..core.chain import Chain
 from ..scene.camera import chain_with_camera, own_dof_off, stamped_camera
 from ..util.atomic import TMP_PREFIX, atomic_path, owned_prefix, remove_stale, temp_folder
 from .render import render_frame
@@ -65,8 +66,11 @@ class FrameResult:
 
 
 def new_afterimage(chain):
-    """Afterimage state for ``chain`` (None when no active glare keeps one)."""
-    if not any(n == "glare" and s.get("afterimage", 0) > 0 for n, s in pipeline.active(chain)):
+    """Afterimage state for ``chain`` (a :class:`~addon.core.chain.Chain`, or plain
+    items, checked first); None when no active effect that keeps state across frames
+    keeps any (glare with an afterimage)."""
+    if not any(s.effect.stateful and s.settings.get("afterimage", 0) > 0
+               for s in Chain.of(chain).active()):
         return None
     from ..core.glare import Afterimage
 
@@ -79,7 +83,7 @@ def camera_extra(scene, chain):
     from ..scene.camera import lens_extra
 
     given = lens_extra(scene)
-    if not given or not any(n == "dof" for n, _ in pipeline.active(chain)):
+    if not given or not Chain.of(chain).uses("dof"):
         return None
     return {"dof": given}
 
@@ -188,8 +192,9 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     with ``reduced``). Restores the scene's current frame at the end."""
     import bpy
 
+    chain = Chain.of(chain)  # checked once; every frame takes it as it is
     view_layer = view_layer or bpy.context.view_layer
-    names = list(pipeline.needed_passes(chain))
+    names = list(chain.needed_passes())
     afterimage = new_afterimage(chain)
     extra = camera_extra(scene, chain)
     start_frame = scene.frame_current
@@ -295,12 +300,13 @@ def remove_leftovers(folders):
 
 
 def scene_chain(scene):
-    """The effect chain stored in ``scene`` ([] when the scene has none or the
-    chain module is not part of this build, or RTFX is not registered)."""
+    """The effect chain stored in ``scene``, checked (a :class:`~addon.core.chain.Chain`;
+    empty when the scene has none or the chain module is not part of this build, or
+    RTFX is not registered)."""
     try:
         from ..scene.chain import CHAIN, chain_from_scene
     except ImportError:
-        return []
+        return Chain()
     if not hasattr(scene, CHAIN):  # the add-on is not registered in this Blender
-        return []
-    return list(chain_from_scene(scene) or [])
+        return Chain()
+    return Chain.of(chain_from_scene(scene) or [])

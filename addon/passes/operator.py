@@ -18,7 +18,6 @@ import os
 import bpy
 
 from .. import compat
-from ..core import pipeline
 from ..util.registration import registrar
 from . import job, reduced
 from .scene_file import missing_files
@@ -28,8 +27,7 @@ def _plan(scene, animation, keep_passes=False):
     """``(chain, frames, reduced spec or None)`` for ``scene``, or a ValueError saying
     what is wrong (also an output folder that cannot be written); removes what
     killed runs left."""
-    chain = job.scene_chain(scene)
-    pipeline.normalise(chain)
+    chain = job.scene_chain(scene)  # checked: a bad chain cancels before anything renders
     if scene.camera is None:
         raise ValueError(f"scene {scene.name!r} has no camera")
     if scene.render.is_movie_format:

@@ -67,17 +67,22 @@ def chain_with_camera(chain, scene):
 
 def chain_with_lens(chain, lens):
     """``chain`` with each DOF item whose Use Scene Camera is on given ``lens`` (the
-    settings of :func:`lens_settings`, clamped to their ranges)."""
+    settings of :func:`lens_settings`, clamped to their ranges). A
+    :class:`~addon.core.chain.Chain` gives a new Chain (only the steps the lens
+    changes are checked again); plain items give plain ``(name, settings, enabled)``."""
     from ..core import pipeline
+    from ..core.chain import Chain
 
     lens = {k: _clamped(k, v) for k, v in lens.items()}
-    out = []
-    for _, name, settings, enabled in pipeline.chain_items(chain):
+
+    def change(name, settings):
         use = settings.get("use_camera", EFFECT.param("use_camera").default)
-        if name == "dof" and use and lens:
-            settings = {**settings, **lens}
-        out.append((name, settings, enabled))
-    return out
+        return {**settings, **lens} if name == EFFECT.name and use and lens else settings
+
+    if isinstance(chain, Chain):
+        return chain.updated(change)
+    return [(name, change(name, settings), enabled)
+            for _, name, settings, enabled in pipeline.chain_items(chain)]
 
 
 def lens_extra(scene, camera_object=None):
