@@ -582,7 +582,7 @@ def _mix_t(radius, j):
 
 
 def blend_levels(sharp, radius, pyramid=None):
-    """The fast path's blend (module docstring): ``sharp`` (H, W, C) float32 finite,
+    """The fast path's blend (``docs/effects/dof.md``): ``sharp`` (H, W, C) float32 finite,
     ``radius`` (H, W) blur radius in pixels, >= 0. Builds only the levels the largest
     radius needs. ``pyramid``: ``(sizes, scaled)`` of ``sharp`` from :func:`_pyramid`
     when already built (deep enough). Returns a new (H, W, C) float32 image."""
@@ -738,7 +738,7 @@ def _near_box(near, n):
 
 
 def near_spread(out, sharp, signed_radius, strength, pyramid=None):
-    """Spread foreground (near-field) blur over what lies behind it (module docstring),
+    """Spread foreground (near-field) blur over what lies behind it (``docs/effects/dof.md``),
     computed only over the box of near pixels widened by their spread. ``pyramid``: the
     frame's ``(sizes, scaled)`` when built. Returns ``out`` changed in place."""
     if strength <= 0 or not signed_radius.size:
@@ -980,7 +980,7 @@ def _reach(radius, aperture):
 
 def reference_gather(image, depth, radius, *, aperture=(0, 0.0, 1.0), near=None):
     """Scatter of anti-aliased apertures of ``radius`` (H, W) pixels, written as a
-    gather over offsets, with the occlusion rule of the module docstring. ``image``
+    gather over offsets, with the occlusion rule of ``docs/effects/dof.md``. ``image``
     (H, W, C) finite float32, ``depth`` (H, W) metres (finite or +Inf). ``aperture``
     ``(blades, rotation_rad, ratio)`` (see :mod:`addon.core.dof_bokeh`); ``near``: (H, W)
     bool, the pixels in front of the focus plane, which spread with the shape turned
