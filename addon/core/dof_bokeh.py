@@ -294,7 +294,7 @@ def bin_radii(largest):
 
 
 def highlight_threshold(lum, blurred):
-    """Luminance above which a blurred pixel becomes a sprite (see module docstring);
+    """Luminance above which a blurred pixel becomes a sprite (``docs/effects/dof.md``);
     ``inf`` when none qualifies."""
     cand = lum[blurred]
     if not cand.size:
@@ -336,7 +336,7 @@ def _aligned_box(rows, cols, margin, align, shape):
 
 
 def _visible(bin_signed, bin_lo, recv_signed, near_blur, open_share=None):
-    """Share of a bin a receiver sees (module docstring, "Occlusion"); ``open_share``
+    """Share of a bin a receiver sees (``docs/effects/dof.md``, "Occlusion"); ``open_share``
     (receivers' :func:`_open_share`) bounds what a far bin shows a receiver in front."""
     big = abs(bin_signed)
     if big <= 0:
@@ -706,7 +706,7 @@ def _extend_border(arr, pads):
 
 
 def bokeh(image, signed, near_blur, *, aperture=(0, 0.0, 1.0)):
-    """The bokeh quality (module docstring). ``image`` (H, W, C) finite float32;
+    """The bokeh quality (``docs/effects/dof.md``). ``image`` (H, W, C) finite float32;
     ``signed`` (H, W) the signed blur radius in pixels (near negative) to blur with
     (:func:`addon.core.dof.bokeh_radius`, which the caller computes: the lens model is
     depth of field's); ``near_blur`` the dof setting;
