@@ -189,7 +189,7 @@ def _row_pair_difference(plane, offset, halo):
 
 
 def _edge_value(c, thickness, halo=0):
-    """e of the module docstring from clamped planes ``c`` (:func:`_planes01`),
+    """e of ``docs/effects/filters.md`` (step 1) from clamped planes ``c`` (:func:`_planes01`),
     for the rows ``halo .. n - halo`` (the rows outside are the vertical samples'
     neighbours: border rows repeated at the frame's edges); e adds the squares in
     the order R (h, v), G (h, v), B (h, v)."""
@@ -234,7 +234,7 @@ def _ink(c, thickness, threshold, halo=0):
 def edge_strength(rgb, *, thickness):
     """The talk's colour-difference edge value e, ``(H, W)`` float32 in [0, 6]:
     ``dot(dh, dh) + dot(dv, dv)`` of the clamped colour sampled ``+-thickness * W / 2``
-    pixels apart horizontally and vertically (see the module docstring, step 1).
+    pixels apart horizontally and vertically (``docs/effects/filters.md``, step 1).
 
     rgb: ``(H, W, 3 or 4)`` image (only R, G, B are used). thickness: fraction of
     the frame width, [0, 0.02].
@@ -346,7 +346,7 @@ def _reach(thickness, width):
 
 
 def apply_edges(image, passes=None, **settings):
-    """Colour-difference edges drawn as dark lines (module docstring, step 1)."""
+    """Colour-difference edges drawn as dark lines (``docs/effects/filters.md``, step 1)."""
     s = EDGES.settings(settings)
     width = np.shape(image)[1] if np.ndim(image) == 3 else 0
 
@@ -357,7 +357,7 @@ def apply_edges(image, passes=None, **settings):
 
 
 def apply_illustration(image, passes=None, **settings):
-    """Pale colours with colour-difference edges (module docstring, step 2)."""
+    """Pale colours with colour-difference edges (``docs/effects/filters.md``, step 2)."""
     s = ILLUSTRATION.settings(settings)
     width = np.shape(image)[1] if np.ndim(image) == 3 else 0
 
@@ -370,7 +370,7 @@ def apply_illustration(image, passes=None, **settings):
 
 
 def apply_camera(image, passes=None, **settings):
-    """Jitter-softened, contrast-boosted over-exposed look (module docstring, step 3)."""
+    """Jitter-softened, contrast-boosted over-exposed look (``docs/effects/filters.md``, step 3)."""
     s = CAMERA.settings(settings)
 
     def look(band, halo):
@@ -394,7 +394,7 @@ def apply_camera(image, passes=None, **settings):
 
 
 def apply_projector(image, passes=None, **settings):
-    """R, G and B shifted horizontally by their offsets (module docstring, step 4)."""
+    """R, G and B shifted horizontally by their offsets (``docs/effects/filters.md``, step 4)."""
     s = PROJECTOR.settings(settings)
 
     def look(band, halo):
