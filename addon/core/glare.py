@@ -105,6 +105,11 @@ PARAMS = (
         doc="Size of the glare buffer on each axis (the talk: about 200x150 of 640x480)",
     ),
     Param(
+        "streak_strength", "float", 1.0, 0.0, 10.0, unit="times the star",
+        doc="Weight of the star streaks against the glow: glare = glow + Streak Strength "
+        "* star (the talk sets the two by hand; 0: glow only)",
+    ),
+    Param(
         "afterimage", "float", 0.0, 0.0, 0.99, unit="fraction per frame", socket=False,
         doc="Render-pass operator only: fraction of earlier frames' bright pass kept "
         "per frame (0: no afterimage)",
@@ -506,7 +511,7 @@ def _star_plane(buf, c, s):
     rows = _streak_rows((a,), STREAK_PASSES)
     for direction in dirs:
         star += canvas.streak(rows, _direction(direction), step)
-    star *= np.float32(1.0 / len(dirs))
+    star *= np.float32(s["streak_strength"] / len(dirs))
     if star.shape[1:] != (h0, w0):
         star = _bilinear_planes(star, h0, w0)
     return star
@@ -1043,7 +1048,9 @@ def streak_reference(image, *, glare_weight=None, **settings):
     b = bright(image, glare_weight=glare_weight, **s)
     if b.size == 0 or not s["streaks"]:
         return np.zeros_like(b)
-    return _convolve(b, streak_kernel(b.shape[0], **s), "constant")
+    star = _convolve(b, streak_kernel(b.shape[0], **s), "constant")
+    star *= np.float32(s["streak_strength"])
+    return star
 
 
 def reference(image, passes=None, **settings):

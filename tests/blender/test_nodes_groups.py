@@ -147,6 +147,12 @@ def test_glare_close_to_core(nodes, streaks):
     _glare_matches_core(nodes, api.ensure_node_group("RTFX Glare", streaks=streaks), streaks)
 
 
+@pytest.mark.parametrize("strength", [0.0, 2.5])
+def test_streak_strength_is_the_cores(nodes, strength):
+    api, _, _ = nodes
+    _glare_matches_core(nodes, api.ensure_node_group("RTFX Glare"), 4, streak_strength=strength)
+
+
 @pytest.mark.parametrize("streaks", [2, 6, 8])
 def test_every_streaks_value_the_socket_allows_is_the_cores(nodes, streaks):
     """The default group (as the Add menu builds it) takes every Streaks value of its
@@ -192,14 +198,16 @@ def test_streaks_beyond_the_socket_range_clamp_to_it(nodes):
     assert np.abs(none - zero).mean() <= 0.01 * zero.mean()
 
 
-def _glare_matches_core(nodes, group, streaks):
+def _glare_matches_core(nodes, group, streaks, **settings):
     from addon import compat
     from addon.core import glare
 
     _, _, run = nodes
     img = _scene_image()
-    out = run.run_group(group, {"Image": img, "Streaks": streaks}, output="Glare")[..., :3]
-    _, ref = glare.glare(img, streaks=streaks)
+    inputs = {glare.EFFECT.param(k).label: v for k, v in settings.items()}
+    out = run.run_group(group, {"Image": img, "Streaks": streaks, **inputs},
+                        output="Glare")[..., :3]
+    _, ref = glare.glare(img, streaks=streaks, **settings)
     err = np.abs(out - ref)
     if compat.has_extend():
         assert err.max() <= GLARE_PEAK_REL * ref.max()

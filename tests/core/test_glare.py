@@ -641,3 +641,32 @@ def test_outputs_are_float32():
         gl.bright(img, threshold=1.0),
     ]
     assert all(o.dtype == np.float32 for o in outs)
+
+
+# ---------------------------------------------------------------- streak strength
+
+#: float32 sums of glow and star in a different order.
+SUM_TOL = 1e-5
+
+
+def test_streak_strength_weighs_the_star_against_the_glow():
+    img = scene(54, 96)
+    _, glow = gl.glare(img, streaks=0)
+    _, one = gl.glare(img)
+    _, off = gl.glare(img, streak_strength=0.0)
+    _, two = gl.glare(img, streak_strength=2.5)
+    star = one - glow
+    assert star.max() > 0.01 * one.max()  # there is a star to weigh
+    np.testing.assert_allclose(off, glow, atol=SUM_TOL * glow.max())
+    np.testing.assert_allclose(two, glow + 2.5 * star, atol=SUM_TOL * two.max())
+    # The default is the glare as it was: the star's own weight, bit for bit.
+    np.testing.assert_array_equal(gl.glare(img, streak_strength=1.0)[1], one)
+
+
+def test_streak_strength_of_the_reference_is_linear_too():
+    img = scene(27, 48)
+    base = gl.streak_reference(img)
+    np.testing.assert_allclose(gl.streak_reference(img, streak_strength=3.0), 3.0 * base,
+                               rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match=r"streak_strength: must be in \[0.0, 10.0\]"):
+        gl.glare(img, streak_strength=-1.0)

@@ -18,7 +18,7 @@ from ..graph import Graph, fed_by_passes, interface, param_socket, socket
 from . import common
 
 NAME = core.EFFECT.group
-VERSION = 12
+VERSION = 13
 
 #: Streak branches built when the group has streaks: the most the parameter allows.
 MAX_STREAKS = core.EFFECT.param("streaks").max
@@ -227,7 +227,8 @@ def _streaks(g, buf, built):
             inputs = {"Image": img, "X": g.mul(cos, b), "Y": g.mul(sin, b)}
             inputs.update({f"W{s}": weights[n - 1][s] for s in range(4)})
             img = f"{g.group(sub, inputs)}.Image"
-        lit = g.div(g.math("LESS_THAN", float(j), lit_count), count)
+        lit = g.mul(g.div(g.math("LESS_THAN", float(j), lit_count), count),
+                    g.param("streak_strength"))
         star = (common.scale_colour(g, img, g.combine(lit, lit, lit, 1.0)) if star is None
                 else g.mix(star, img, lit, blend="ADD"))
     return star
