@@ -22,6 +22,8 @@ Everything else in RTFX calls these functions instead of checking
   ``media_type = 'MULTI_LAYER_IMAGE'`` (5.x).
 """
 
+import contextlib
+
 import bpy
 
 VERSION = tuple(bpy.app.version)
@@ -115,6 +117,11 @@ def set_blur_disc(node, on=True):
 
 def has_extend():
     """True when Translate can clamp to the border texel (5.x)."""
+    return IS_5X
+
+
+def has_bilinear_map_uv():
+    """True when Map UV samples bilinearly (5.x; 4.5 has nearest or anisotropic)."""
     return IS_5X
 
 
@@ -374,3 +381,88 @@ def is_multilayer(image_settings):
         return image_settings.media_type == "MULTI_LAYER_IMAGE"
     return image_settings.file_format == "OPEN_EXR_MULTILAYER"
 
+
+
+# --- a temporary compositor tree for a render -----------------------------------
+
+#: Nodes of a 4.5 scene tree that write or show images on their own.
+_SIDE_OUTPUTS = ("CompositorNodeOutputFile", "CompositorNodeViewer")
+
+
+@contextlib.contextmanager
+def temporary_compositor(scene):
+    """A compositor tree that ``scene`` runs on render instead of its own, for the
+    duration of the block; yields ``(tree, outputs)``: the tree to fill and the
+    input sockets to link the final image into. On exit, also after an exception,
+    the scene runs its own tree again and nothing made inside remains.
+
+    5.0-5.2: a new group assigned to ``compositing_node_group`` (the scene's own
+    group is not touched). 5.3: a new effect on the stack, the others' Enable for
+    Render off meanwhile. 4.5, where the scene owns one tree: the nodes are added to
+    it, the Composite nodes fed from the block's image and the File Output and
+    Viewer nodes muted; afterwards the added nodes are removed and the links, mutes
+    and Use Nodes restored (a scene that had no tree keeps the default one Use Nodes
+    creates, unused)."""
+    if not IS_5X:
+        with _temporary_45(scene) as made:
+            yield made
+        return
+    tree = new_tree(".rtfx-render", COMPOSITOR)
+    try:
+        out = output_socket(tree)
+        if not HAS_EFFECT_STACK:
+            own = scene.compositing_node_group
+            scene.compositing_node_group = tree
+            try:
+                yield tree, [out]
+            finally:
+                scene.compositing_node_group = own
+            return
+        effects = scene.compositor_effects
+        active = effects.active
+        enabled = [(effect, effect.enable_for_render) for effect in effects]
+        ours = None
+        try:
+            for effect, _ in enabled:
+                effect.enable_for_render = False
+            ours = effects.new(name=tree.name)
+            ours.node_group = tree
+            ours.enable_for_render = True
+            yield tree, [out]
+        finally:
+            if ours is not None:
+                effects.remove(ours)
+            for effect, on in enabled:
+                effect.enable_for_render = on
+            if active is not None:
+                effects.active = active
+    finally:
+        bpy.data.node_groups.remove(tree)
+
+
+@contextlib.contextmanager
+def _temporary_45(scene):
+    use_nodes = scene.use_nodes
+    scene.use_nodes = True
+    tree = scene.node_tree
+    before = {node.name for node in tree.nodes}
+    composites = [n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"]
+    feeds = [(n.name, n.inputs["Image"].links[0].from_node.name,
+              n.inputs["Image"].links[0].from_socket.identifier)
+             for n in composites if n.inputs["Image"].is_linked]
+    muted = [(n.name, n.mute) for n in tree.nodes if n.bl_idname in _SIDE_OUTPUTS]
+    try:
+        for name, _ in muted:
+            tree.nodes[name].mute = True
+        if not composites:
+            composites = [tree.nodes.new("CompositorNodeComposite")]
+        yield tree, [n.inputs["Image"] for n in composites]
+    finally:
+        for node in [n for n in tree.nodes if n.name not in before]:
+            tree.nodes.remove(node)
+        for name, from_node, identifier in feeds:
+            source = next(s for s in tree.nodes[from_node].outputs if s.identifier == identifier)
+            tree.links.new(source, tree.nodes[name].inputs["Image"])
+        for name, mute in muted:
+            tree.nodes[name].mute = mute
+        scene.use_nodes = use_nodes

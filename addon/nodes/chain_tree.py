@@ -1,0 +1,220 @@
+"""An effect chain as RTFX node groups in a compositor tree: what the numpy chain
+(:func:`addon.core.pipeline.run`) does, built from the groups that are held to the
+core in the tests (each within its stated tolerance).
+
+:func:`not_as_nodes` says why a chain item cannot be built (an effect without a
+group, a setting no group variant covers, state across frames), :func:`build`
+links the groups of a chain from the Render Layers passes to an output socket,
+and :func:`own_groups` keeps the file's own RTFX groups out of reach while a
+render builds its groups, removing those afterwards.
+"""
+
+import contextlib
+
+import bpy
+
+from .. import api, compat
+from ..core import glare as glare_core
+from ..core import params, pipeline
+from ..core.image import buffer_size
+from .specs import dof as dof_spec
+from .specs import filters as filter_specs
+from .specs import glare as glare_spec
+from .specs import haze as haze_spec
+
+#: Core effect -> the node group that builds it.
+GROUPS = {
+    "dof": dof_spec.NAME,
+    "heat_haze": haze_spec.NAME,
+    "glare": glare_spec.NAME,
+    "edges": filter_specs.EDGES,
+    "illustration": filter_specs.ILLUSTRATION,
+    "camera": filter_specs.CAMERA,
+    "projector": filter_specs.PROJECTOR,
+}
+
+#: Settings that are no socket of their group, with the one value at which the
+#: group does what the core does (the group has no branch for other values).
+FIXED = {
+    "glare": {"afterimage": (0.0, "afterimages carry the bright pass across frames; "
+                                  "a compositor keeps no state between frames")},
+    "dof": {"quality": ("fast", "the node group builds the fast quality only"),
+            "blur_lookup": ("exact", "the node group computes the exact circle of "
+                                     "confusion, not a lookup table")},
+}
+
+#: Settings that only matter while a FIXED setting has another value (the bokeh
+#: aperture, the lookup table's range), or that the render applies before the
+#: chain runs (the camera's lens in the DOF settings).
+UNUSED = {
+    "dof": ("aperture_blades", "aperture_rotation", "aperture_ratio", "table_near",
+            "table_far", "use_camera"),
+}
+
+#: Settings that choose a group's structure (its variant) rather than a socket.
+STRUCTURE = {"glare": ("weight_source", "glow_passes"), "dof": ()}
+
+#: The glare's glow levels are its buffer at 1, 1/2 and 1/4 of its size, with even
+#: sides in the group (Blender places an odd-sized buffer half a texel off) and
+#: rounded in the core: they are the same buffers where both sides of the glare
+#: buffer are multiples of 8, and otherwise differ by a scale of about one texel in
+#: the smallest level. Measured against the core (peak-relative max error, the
+#: group's stated tolerance 1e-4): 1.3e-5 with a 480x270 buffer (1920x1080), 1.1e-4
+#: with 320x180 (1280x720), 1.1e-3 with 160x90 (640x360). Where the core starts the
+#: glow from a halved buffer (:func:`addon.core.glare.glow_start`: 3840x2160 at the
+#: default Buffer and Glow Size) the group, which has no such step, is 3e-2 off.
+GLARE_EXACT_MULTIPLE = 8
+#: Buffers this many rows and columns or more, with even sides, stay within the
+#: tolerance without being exact.
+GLARE_CLOSE_SIDE = 256
+
+#: DOF's octaves are exact 2x2 halvings while their sizes stay even; the group
+#: rounds an odd half up to even, which the core does not: with the first octave
+#: odd (a side of 2 mod 4) the mean differs by up to 15% (see the group's spec).
+DOF_SIDE_MULTIPLE = 4
+
+
+def not_as_nodes(chain, size=None):
+    """Why ``chain`` cannot run as node groups ("" when it can): the first active
+    item that has no group, keeps state, or has a setting no variant of its group
+    covers. ``size``: the frame's ``(width, height)``, for the DOF octaves."""
+    for name, settings in pipeline.active(chain):
+        group = GROUPS.get(name)
+        if group is None:
+            return f"{name} has no node group"
+        for key, (value, why) in FIXED.get(name, {}).items():
+            if settings[key] != value:
+                return f"{name}.{key} = {settings[key]!r}: {why}"
+        if name == "heat_haze" and not compat.has_bilinear_map_uv():
+            return ("heat_haze: this Blender's Map UV filters anisotropically, so the "
+                    "group is close to the core, not equal")
+        if name == "glare" and size is not None:
+            reason = _glare_size(settings, size)
+            if reason:
+                return reason
+        if name == "dof" and size is not None and any(s % DOF_SIDE_MULTIPLE for s in size):
+            return (f"dof at {size[0]}x{size[1]}: the node group's octaves match the core "
+                    f"only where both sides are multiples of {DOF_SIDE_MULTIPLE}")
+    return ""
+
+
+def _glare_size(settings, size):
+    height, width = buffer_size(size[1], size[0], settings["buffer_size"])
+    start = glare_core.glow_start(size[1], height, settings["glow_size"], settings["glow_passes"])
+    if start != height:
+        return (f"glare at {size[0]}x{size[1]}: the core starts the glow from its buffer "
+                f"halved to {start} rows (the taps would skip texels of the {height}-row "
+                "buffer), which the node group does not build")
+    sides = (width, height)
+    if all(s % GLARE_EXACT_MULTIPLE == 0 for s in sides):
+        return ""
+    if all(s % 2 == 0 and s >= GLARE_CLOSE_SIDE for s in sides):
+        return ""
+    return (f"glare at {size[0]}x{size[1]}: its {width}x{height} buffer gives the node "
+            "group's glow levels other sizes than the core's (sides multiples of "
+            f"{GLARE_EXACT_MULTIPLE}, or even and at least {GLARE_CLOSE_SIDE}, match)")
+
+
+def _socket_values(name, settings):
+    """The group's socket values (by socket name) for the core ``settings``."""
+    effect = params.effect(name)
+    skip = set(STRUCTURE.get(name, ())) | set(FIXED.get(name, {})) | set(UNUSED.get(name, ()))
+    if name == "dof" and not settings["near_blur"]:
+        skip.add("near_blur")  # the variant without near blur has no such socket
+    return {effect.param(key).label: value for key, value in settings.items() if key not in skip}
+
+
+def _group_for(name, settings, width):
+    variant = dict(settings)
+    if name == "dof":
+        variant["width"] = width
+    return api.ensure_node_group(GROUPS[name], **variant)
+
+
+def build(tree, chain, sources, output, *, width, extra=None):
+    """Link the active items of ``chain`` as group nodes in ``tree``, from
+    ``sources`` (chain pass name -> output socket: ``image`` and the passes
+    :func:`addon.core.pipeline.needed_passes` lists, e.g. from
+    :func:`render_layer_sources`) to ``output`` (an input socket). ``width``: the
+    frame width in pixels (the DOF group's levels). ``extra``: ``{effect: {keyword:
+    value}}`` as :func:`addon.core.pipeline.run` takes it (DOF: the camera's sensor
+    fit and whether it is orthographic). Returns the group nodes in chain order."""
+    reason = not_as_nodes(chain)
+    if reason:
+        raise ValueError(f"not as node groups: {reason}")
+    extra = extra or {}
+    image = sources["image"]
+    nodes = []
+    x = image.node.location.x + 300
+    for name, settings in pipeline.active(chain):
+        node = tree.nodes.new(compat.group_node_type(compat.COMPOSITOR))
+        node.node_tree = _group_for(name, settings, width)
+        node.location = (x, 0)
+        x += 250
+        tree.links.new(image, node.inputs["Image"])
+        values = _socket_values(name, settings)
+        if name == "dof":
+            given = extra.get("dof", {})
+            values["Sensor Fit"] = dof_spec.sensor_fit_code(given.get("sensor_fit", "AUTO"))
+            values["Orthographic"] = bool(given.get("ortho", False))
+            tree.links.new(sources["depth"], node.inputs["Depth"])
+        if name == "glare":
+            source = settings["weight_source"]
+            if source == "aov":
+                tree.links.new(sources["glare_weight"], node.inputs["Glare Weight"])
+            elif source == "alpha":
+                split = tree.nodes.new("CompositorNodeSeparateColor")
+                split.location = (x - 400, -250)
+                tree.links.new(image, split.inputs[0])
+                tree.links.new(split.outputs[3], node.inputs["Glare Weight"])
+        for socket_name, value in values.items():
+            compat.find_socket(node.inputs, socket_name).default_value = value
+        image = node.outputs["Image"]
+        nodes.append(node)
+    tree.links.new(image, output)
+    return nodes
+
+
+def render_layer_sources(render_layers, names):
+    """``{pass name: output socket}`` of a Render Layers node for the chain passes
+    ``names``; RuntimeError naming a pass the layer does not render."""
+    from ..passes.enable import PASSES
+
+    out = {"image": render_layers.outputs["Image"]}  # the Combined pass
+    for name in names:
+        if name == "image":
+            continue
+        socket = compat.render_layer_socket(render_layers, PASSES[name].socket)
+        if socket is None:
+            raise RuntimeError(f"the render layer renders no {PASSES[name].socket} pass")
+        out[name] = socket
+    return out
+
+
+#: The file's own groups of these names are kept out of reach while RTFX builds its
+#: own (``ensure_node_group`` would rebuild a stale one in place).
+_OWN_PREFIXES = ("RTFX ", ".RTFX ")
+_ASIDE = ".rtfx-aside "
+
+
+@contextlib.contextmanager
+def own_groups():
+    """Within the block the file's own RTFX node groups are renamed aside (their
+    users keep them: datablocks are referenced, not named), so the groups built
+    inside are fresh and the file's are never rebuilt; on exit, also after an
+    exception, every node group made inside is removed and the file's get their
+    names back."""
+    groups = bpy.data.node_groups
+    before = set(groups)
+    aside = [(g, g.name) for g in groups if g.name.startswith(_OWN_PREFIXES)]
+    try:
+        for i, (group, name) in enumerate(aside):
+            group.name = f"{_ASIDE}{i} {name}"[:63]
+        yield
+    finally:
+        made = [g for g in groups if g not in before]
+        # Outer groups first, so that the nested ones they use lose that user.
+        for group in sorted(made, key=lambda g: g.name.startswith(".")):
+            groups.remove(group)
+        for group, name in aside:
+            group.name = name
