@@ -18,7 +18,12 @@ renders another scene of the file than its active one.
 
 The active view layer is rendered (``--view-layer NAME`` another, ``all`` each in
 turn into its own subfolder), the other layers off. The scene's compositor tree is
-not run unless ``--keep-compositor``. ``--format`` replaces the scene's output
+not run unless ``--keep-compositor``. ``--path numpy|nodes|auto`` (default auto):
+the chain applied by the numpy core to a passes file, or built as RTFX node groups
+in a temporary compositor tree run within the render (no passes file); auto takes
+the cheaper, and the log says which path and why (a job the node path cannot
+render, such as one with afterimages, takes the numpy path and says what stands in
+the way). ``--format`` replaces the scene's output
 format; a multilayer EXR gets the finished frame as the layer's Combined pass.
 Output folders are tested for writing before the first frame (exit 2), and what
 killed runs left there and in the temporary directory is removed.
@@ -30,7 +35,7 @@ import sys
 
 from ..cli import UsageError
 from ..util.session import registered
-from . import chain_args, frames, reduced
+from . import chain_args, frames, reduced, render_nodes
 from .write import FORMAT_NAMES, set_format
 
 ALL_LAYERS = "all"
@@ -71,6 +76,10 @@ def add_arguments(parser):
     parser.add_argument("--keep-compositor", action="store_true",
                         help="run the scene's own compositor tree first, the effects on "
                         "its result (otherwise the effects work on the raw render)")
+    parser.add_argument("--path", default=render_nodes.DEFAULT_PATH, dest="render_path",
+                        choices=render_nodes.PATHS,
+                        help="how the chain runs: " + "; ".join(
+                            f"{k}: {v}" for k, v in render_nodes.PATH_HELP.items()))
 
 
 def _resolution(text):
@@ -234,6 +243,10 @@ def _run(args):
         print(f"rtfx: warning: {line}", file=sys.stderr)
     # Without a tree of the scene's there is nothing to keep: the raw render it is.
     keep_compositor = args.keep_compositor and compat.scene_compositor(scene) is not None
+    render_path, why = render_nodes.choose(args.render_path, chain, scene,
+                                           keep_compositor=keep_compositor, reduced=small,
+                                           keep_passes=args.keep_passes)
+    print(f"rtfx: render path {render_path}: {why}", flush=True)
     first = frame_list[0]
     preroll = [f for f in range(first - args.afterimage_preroll, first) if f >= scene.frame_start]
     failed = []
@@ -243,7 +256,8 @@ def _run(args):
         for result in job.frames(scene, chain, frame_list, lambda f, s=sub: path_of(f, s),
                                  preroll=preroll, view_layer=layer,
                                  keep_passes=args.keep_passes, skip_existing=args.skip_existing,
-                                 keep_compositor=keep_compositor, reduced=small):
+                                 keep_compositor=keep_compositor, reduced=small,
+                                 render_path=render_path):
             print(result.line(), flush=True)
             if result.error:
                 failed.append((layer.name, result))

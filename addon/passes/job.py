@@ -44,6 +44,7 @@ class FrameResult:
     post_seconds: float = 0.0
     write_seconds: float = 0.0
     error: str = ""
+    render_path: str = "numpy"  # "nodes": the chain ran as node groups within the render
     skipped: bool = False
     history: bool = False  # rendered only to feed the afterimage, not written
 
@@ -54,6 +55,11 @@ class FrameResult:
             return f"frame {self.frame}: skipped, {self.path} exists"
         if self.error:
             return f"frame {self.frame}: FAILED: {self.error}"
+        if self.render_path == "nodes":
+            steps = f"render {self.render_seconds:.2f} s (effects as nodes within it)"
+            if self.frame_change_seconds >= FRAME_CHANGE_SHOWN:
+                steps += f", frame change {self.frame_change_seconds:.2f} s"
+            return f"frame {self.frame}: {steps}, write {self.write_seconds:.3f} s -> {self.path}"
         passes = ("passes file in the render" if self.passes_seconds is None
                   else f"passes file {self.passes_seconds:.3f} s")
         steps = (f"render {self.render_seconds:.2f} s, {passes}, "
@@ -178,7 +184,8 @@ def passes_path(path):
 
 
 def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=False,
-           skip_existing=False, preroll=(), reduced=None, keep_compositor=False):
+           skip_existing=False, preroll=(), reduced=None, keep_compositor=False,
+           render_path="numpy"):
     """Render, post-process and write each frame of ``frame_list`` in order.
 
     path_of(frame) -> output path. With ``skip_existing`` a frame whose output
@@ -189,7 +196,9 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
     only, never written. ``reduced`` (a :class:`addon.passes.reduced.Spec`) renders
     its collection into a small buffer blended over each frame before the chain.
     ``keep_compositor``: the scene's compositor tree runs before the chain (not
-    with ``reduced``). Restores the scene's current frame at the end."""
+    with ``reduced``). ``render_path``: ``"numpy"``, or ``"nodes"`` for the chain as
+    node groups within the render (a job :func:`addon.passes.render_nodes.choose`
+    allows it for). Restores the scene's current frame at the end."""
     import bpy
 
     chain = Chain.of(chain)  # checked once; every frame takes it as it is
@@ -209,6 +218,9 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
             jobs.append((frame, path, False))
         else:
             jobs.append((frame, path, None))
+    if render_path == "nodes":
+        yield from _nodes_frames(scene, chain, jobs, view_layer, start_frame)
+        return
     try:
         for frame, path, write in jobs:
             if write is None:
@@ -216,6 +228,31 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
                 continue
             yield _one(scene, chain, frame, path, names, view_layer, afterimage, extra,
                        keep_passes and write, write, reduced, keep_compositor)
+    finally:
+        scene.frame_set(start_frame)
+
+
+def _nodes_frames(scene, chain, jobs, view_layer, start_frame):
+    from ..nodes.chain_tree import own_groups
+    from .render_nodes import render_frame_nodes
+
+    try:
+        with own_groups():  # the groups are built once for the job, removed after it
+            for frame, path, write in jobs:
+                if write is None:
+                    yield FrameResult(frame, path, skipped=True)
+                    continue
+                result = FrameResult(frame, path, render_path="nodes")
+                times = {}
+                try:
+                    with own_dof_off(scene, chain):
+                        render_frame_nodes(scene, frame, chain, path, view_layer=view_layer,
+                                           extra_of=camera_extra, times=times)
+                    result.render_seconds, result.write_seconds = times["render"], times["write"]
+                    result.frame_change_seconds = times["frame_change"]
+                except Exception as exc:  # one failed frame must not stop the others
+                    result.error = f"{type(exc).__name__}: {exc}"
+                yield result
     finally:
         scene.frame_set(start_frame)
 

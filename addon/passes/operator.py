@@ -4,7 +4,9 @@ with the numpy core (afterimages carry across frames in order) and write each
 result to the scene's output path, in the scene's output format (a multilayer EXR
 gets the finished frame as the view layer's Combined pass). Only the active view
 layer is rendered; the scene's own compositor tree is not run unless Keep
-Compositor is on (a report says so).
+Compositor is on (a report says so). Path: the chain by the numpy core on a passes
+file, or as node groups within the render; Auto takes the cheaper (a report says
+which and why, see :mod:`addon.passes.render_nodes`).
 
 In the UI it runs modally, one frame per timer event, with a progress bar; Esc
 cancels between frames. In the background (``blender -b``) it runs to the end
@@ -19,7 +21,7 @@ import bpy
 
 from .. import compat
 from ..util.registration import registrar
-from . import job, reduced
+from . import job, reduced, render_nodes
 from .scene_file import missing_files
 
 
@@ -71,6 +73,11 @@ class RTFX_OT_render_passes(bpy.types.Operator):
         "(otherwise the effects work on the raw render)",
         default=False,
     )
+    render_path: bpy.props.EnumProperty(
+        name="Path", description="How the effect chain runs",
+        items=[(k, k.title(), v) for k, v in render_nodes.PATH_HELP.items()],
+        default=render_nodes.DEFAULT_PATH,
+    )
 
     def _start(self, context):
         try:
@@ -90,13 +97,16 @@ class RTFX_OT_render_passes(bpy.types.Operator):
                 self.report({"INFO"}, note.replace("rtfx: ", "RTFX: ", 1))
         for line in missing_files():
             self.report({"WARNING"}, f"RTFX: {line}")
+        path, why = render_nodes.choose(self.render_path, chain, scene, keep_compositor=keep,
+                                        reduced=small, keep_passes=self.keep_passes)
+        self.report({"INFO"}, f"RTFX: render path {path}: {why}")
         self._frames = frames
         self._failed = []
         self._done = 0
         self._steps = job.frames(
             scene, chain, frames, lambda f: scene.render.frame_path(frame=f),
             view_layer=context.view_layer, keep_passes=self.keep_passes, reduced=small,
-            keep_compositor=keep,
+            keep_compositor=keep, render_path=path,
         )
         return True
 

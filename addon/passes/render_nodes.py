@@ -1,0 +1,138 @@
+"""The in-process render path: the effect chain as RTFX node groups in a temporary
+compositor tree, run by Blender within the render, and the composite saved with
+the scene's output settings. No passes file is written or read and no numpy
+chain runs; the groups match the numpy core within the tolerances their tests
+state.
+
+:func:`choose` picks the path for a job (``numpy``, ``nodes`` or ``auto``) and
+says why; :func:`render_frame_nodes` renders one frame this way. Everything
+changed for the render (the compositor tree the scene runs, the passes, output
+and post-processing switches, the current frame's lens in the groups) is put back
+afterwards, also on failure, and the file's own node groups are never rebuilt
+(:func:`addon.nodes.chain_tree.own_groups`).
+"""
+
+import time
+
+from .. import compat
+from ..core import pipeline
+from ..util.atomic import atomic_path
+from .enable import only_passes
+from .render import saved_output
+from .write import check_complete
+
+PATHS = ("auto", "numpy", "nodes")
+DEFAULT_PATH = "auto"
+PATH_HELP = {
+    "auto": "the cheaper of the two for this chain and frame size (the log says which "
+            "and why)",
+    "numpy": "render the needed passes into a passes file and apply the chain with the "
+             "numpy core",
+    "nodes": "the chain as RTFX node groups in a temporary compositor tree, run within the "
+             "render (no passes file)",
+}
+
+def frame_size(scene):
+    """The rendered frame's ``(width, height)`` in pixels."""
+    r = scene.render
+    pct = r.resolution_percentage
+    return max(1, r.resolution_x * pct // 100), max(1, r.resolution_y * pct // 100)
+
+
+def _cannot(chain, scene, *, keep_compositor, reduced, keep_passes):
+    """Why the node path cannot render this job ("" when it can)."""
+    from ..nodes.chain_tree import not_as_nodes
+
+    if pipeline.is_identity(chain):
+        return "the chain changes nothing (no active effect)"
+    reason = not_as_nodes(chain, frame_size(scene))
+    if reason:
+        return reason
+    if keep_compositor:
+        return "the scene's own compositor tree runs first (keep compositor)"
+    if reduced is not None:
+        return "a reduced-resolution buffer is blended into the render before the chain"
+    if keep_passes:
+        return "the passes are kept, and only the numpy path writes a passes file"
+    if compat.is_multilayer(scene.render.image_settings):
+        return ("the output is a multilayer EXR, which holds the chain's passes beside the "
+                "frame as the numpy path writes them")
+    return ""
+
+
+def choose(requested, chain, scene, *, keep_compositor=False, reduced=None, keep_passes=False):
+    """``(path, reason)``: the path a job takes, ``"numpy"`` or ``"nodes"``, and one
+    line saying why. ``requested``: one of :data:`PATHS`. A job the node path cannot
+    render takes the numpy path whatever was requested, and the reason says what
+    stands in the way. Under ``auto`` the node path is taken where it is the cheaper
+    (measured: no passes file to write and read, and Blender's compositor instead of
+    the numpy chain) and where its groups equal the numpy core to float rounding
+    (5.x; 4.5's Translate cannot extend the border texel, which darkens the glare and
+    blur near the frame's border)."""
+    if requested not in PATHS:
+        raise ValueError(f"path: must be one of {', '.join(PATHS)}, got {requested!r}")
+    if requested == "numpy":
+        return "numpy", "asked for"
+    cannot = _cannot(chain, scene, keep_compositor=keep_compositor, reduced=reduced,
+                     keep_passes=keep_passes)
+    if cannot:
+        return "numpy", (f"the node path cannot: {cannot}" if requested == "nodes" else cannot)
+    if requested == "nodes":
+        if not compat.has_extend():
+            return "nodes", ("asked for; on this Blender the groups read zero outside the "
+                             "frame where the numpy core repeats the border")
+        return "nodes", "asked for"
+    if not compat.has_extend():
+        return "numpy", ("this Blender's Translate cannot extend the border texel: the node "
+                         "groups would darken the frame's border against the numpy core")
+    width, height = frame_size(scene)
+    return "nodes", (f"{width}x{height}: no passes file to write and read back, and "
+                     "Blender's compositor runs the chain within the render")
+
+
+def render_frame_nodes(scene, frame, chain, path, *, view_layer, extra_of=None, times=None):
+    """Render ``frame`` of ``scene`` with ``chain`` as node groups in a temporary
+    compositor tree and save the composite to ``path`` (atomically: a temporary
+    name in the same folder, checked whole, then renamed). The chain's lenses are
+    read from the scene camera at the frame (they animate). ``extra_of(scene, chain)``: the DOF's camera extras (see
+    :func:`addon.passes.job.camera_extra`). ``times`` (a dict), when given, receives
+    ``render`` (the render, compositor included), ``frame_change`` and ``write``
+    in seconds. Returns the render seconds."""
+    import bpy
+
+    from ..nodes.chain_tree import build, render_layer_sources
+    from ..scene.camera import chain_with_camera
+
+    names = list(pipeline.needed_passes(chain))
+    with saved_output(scene), only_passes(scene, view_layer, names), \
+            compat.temporary_compositor(scene) as (tree, outputs):
+        render = scene.render
+        render.use_compositing = True
+        render.use_sequencer = False
+        started = time.perf_counter()
+        scene.frame_set(frame)  # frame handlers (the water) and the animated lens
+        frame_change = time.perf_counter() - started
+        lens_chain = chain_with_camera(chain, scene)
+        extra = extra_of(scene, chain) if extra_of is not None else None
+        layers = tree.nodes.new("CompositorNodeRLayers")
+        layers.scene = scene
+        layers.layer = view_layer.name
+        layers.location = (-300, 0)
+        nodes = build(tree, lens_chain, render_layer_sources(layers, names), outputs[0],
+                      width=frame_size(scene)[0], extra=extra)
+        for out in outputs[1:]:
+            tree.links.new(nodes[-1].outputs["Image"], out)
+        started = time.perf_counter()
+        bpy.ops.render.render(write_still=False, scene=scene.name, layer=view_layer.name)
+        seconds = time.perf_counter() - started
+        result = bpy.data.images.get("Render Result")
+        if result is None:
+            raise RuntimeError("the render left no Render Result")
+        started = time.perf_counter()
+        with atomic_path(path) as tmp:
+            result.save_render(tmp, scene=scene)
+            check_complete(tmp, render.image_settings.file_format, name=path)
+        written = time.perf_counter() - started
+    if times is not None:
+        times.update(render=seconds, frame_change=frame_change, write=written)
+    return seconds
