@@ -12,6 +12,7 @@ afterwards, also on failure, and the file's own node groups are never rebuilt
 (:func:`addon.nodes.chain_tree.own_groups`).
 """
 
+import os
 import time
 
 from .. import compat
@@ -31,6 +32,51 @@ PATH_HELP = {
     "nodes": "the chain as RTFX node groups in a temporary compositor tree, run within the "
              "render (no passes file)",
 }
+
+#: What each effect costs per megapixel on each path, ``(numpy, nodes)`` in
+#: seconds: the numpy chain (median of 3) and the group in Blender's CPU compositor
+#: beyond a pass-through tree (interleaved rounds, as ``bench nodes`` measures),
+#: each effect at its defaults at 1920x1080 on 2 shared cores (bpy 5.0.1, numpy
+#: 1.26); ``bench render`` prints both paths per frame beside what this predicts.
+COST_PER_MPX = {
+    "glare": (0.22, 1.59),
+    "dof": (0.24, 1.51),
+    "heat_haze": (1.02, 0.88),
+    "edges": (0.29, 0.56),
+    "illustration": (0.41, 0.62),
+    "camera": (0.33, 0.37),
+    "projector": (0.17, 0.35),
+}
+#: The numpy path's own steps per megapixel and pass: writing the passes EXR and
+#: reading it back (the node path has neither).
+PASSES_FILE_PER_MPX = 0.02
+#: The cores those figures were measured on. Blender's compositor scaled 1.8-2.1x
+#: from 1 to 2 cores here and is taken to scale on with the cores (unmeasured
+#: beyond 2); the numpy chain, bound by memory, gained nothing from a second
+#: thread here and is taken not to.
+MEASURED_CORES = 2
+
+
+def render_cores(scene):
+    """The cores Blender renders and composites with (the scene's fixed thread
+    count, or every core)."""
+    r = scene.render
+    if r.threads_mode == "FIXED":
+        return max(1, r.threads)
+    return max(1, os.cpu_count() or 1)
+
+
+def estimate(chain, size, cores):
+    """``(numpy, nodes)``: the estimated seconds per frame each path adds to the
+    render for ``chain`` at ``size`` (width, height) with ``cores`` (from
+    :data:`COST_PER_MPX`; the result's write, about the same on both, left out)."""
+    mpx = size[0] * size[1] / 1e6
+    items = pipeline.active(chain)
+    numpy_s = sum(COST_PER_MPX[name][0] for name, _ in items)
+    numpy_s += PASSES_FILE_PER_MPX * len(pipeline.needed_passes(chain))
+    nodes_s = sum(COST_PER_MPX[name][1] for name, _ in items) * MEASURED_CORES / max(1, cores)
+    return numpy_s * mpx, nodes_s * mpx
+
 
 def frame_size(scene):
     """The rendered frame's ``(width, height)`` in pixels."""
@@ -64,11 +110,13 @@ def choose(requested, chain, scene, *, keep_compositor=False, reduced=None, keep
     """``(path, reason)``: the path a job takes, ``"numpy"`` or ``"nodes"``, and one
     line saying why. ``requested``: one of :data:`PATHS`. A job the node path cannot
     render takes the numpy path whatever was requested, and the reason says what
-    stands in the way. Under ``auto`` the node path is taken where it is the cheaper
-    (measured: no passes file to write and read, and Blender's compositor instead of
-    the numpy chain) and where its groups equal the numpy core to float rounding
-    (5.x; 4.5's Translate cannot extend the border texel, which darkens the glare and
-    blur near the frame's border)."""
+    stands in the way. Under ``auto`` the node path is taken where its groups equal
+    the numpy core within their tolerance (5.x: 4.5's Translate cannot extend the
+    border texel, which darkens the glare and blur near the frame's border) and
+    where :func:`estimate` puts it below the numpy path for this chain, frame size
+    and core count. On the 2 cores the figures were measured on, that is never but
+    for heat haze alone: the numpy core is 2-10x cheaper per effect than the groups
+    in Blender's CPU compositor, more than the passes file it needs costs."""
     if requested not in PATHS:
         raise ValueError(f"path: must be one of {', '.join(PATHS)}, got {requested!r}")
     if requested == "numpy":
@@ -85,9 +133,12 @@ def choose(requested, chain, scene, *, keep_compositor=False, reduced=None, keep
     if not compat.has_extend():
         return "numpy", ("this Blender's Translate cannot extend the border texel: the node "
                          "groups would darken the frame's border against the numpy core")
-    width, height = frame_size(scene)
-    return "nodes", (f"{width}x{height}: no passes file to write and read back, and "
-                     "Blender's compositor runs the chain within the render")
+    size, cores = frame_size(scene), render_cores(scene)
+    numpy_s, nodes_s = estimate(chain, size, cores)
+    path = "nodes" if nodes_s < numpy_s else "numpy"
+    return path, (f"the cheaper at {size[0]}x{size[1]} on {cores} cores: estimated "
+                  f"{numpy_s:.2f} s per frame after the render for numpy (passes file, "
+                  f"read, chain), {nodes_s:.2f} s for the nodes in the compositor")
 
 
 def render_frame_nodes(scene, frame, chain, path, *, view_layer, extra_of=None, times=None):

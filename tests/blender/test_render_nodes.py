@@ -99,15 +99,52 @@ def test_node_path_equals_the_numpy_path_within_the_groups_tolerance(bpy, scene,
 
 
 def test_auto_says_which_path_and_why(bpy, scene, tmp_path):
+    import re
+
     from addon import compat
 
     proc = _render(scene, tmp_path / "a", *CHAINS["glare"])
     line = _path_line(proc)
-    if compat.has_extend():
-        assert line.startswith("rtfx: render path nodes: 128x64")
-        assert "effects as nodes" in frame_lines(proc.stdout)[0]
-    else:
+    if not compat.has_extend():
         assert line.startswith("rtfx: render path numpy: ") and "border" in line
+        return
+    m = re.fullmatch(r"rtfx: render path (\w+): the cheaper at 128x64 on (\d+) cores: "
+                     r"estimated ([0-9.]+) s per frame after the render for numpy \(passes "
+                     r"file, read, chain\), ([0-9.]+) s for the nodes in the compositor", line)
+    assert m, line
+    assert int(m.group(2)) == os.cpu_count()
+    assert m.group(1) == ("nodes" if float(m.group(4)) < float(m.group(3)) else "numpy")
+    assert ("effects as nodes" in frame_lines(proc.stdout)[0]) == (m.group(1) == "nodes")
+
+
+def test_auto_takes_the_cheaper_estimate_for_the_chain_and_the_cores(bpy, empty_scene):
+    from addon import compat
+    from addon.passes import render_nodes
+
+    scene = empty_scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.render.resolution_percentage = 100
+    scene.render.threads_mode = "FIXED"
+    picks = {}
+    for threads in (1, 2, 64):
+        scene.render.threads = threads
+        for chain in ([("glare", {})], [("heat_haze", {})]):
+            path, why = render_nodes.choose("auto", chain, scene)
+            numpy_s, nodes_s = render_nodes.estimate(chain, (1920, 1080), threads)
+            assert f"on {threads} cores" in why or not compat.has_extend()
+            picks[(threads, chain[0][0])] = path
+            if compat.has_extend():
+                assert path == ("nodes" if nodes_s < numpy_s else "numpy")
+    if compat.has_extend():
+        # On the measured 2 cores the numpy core is the cheaper for glare, the groups
+        # for heat haze; with many cores the compositor's share shrinks.
+        assert picks[(1, "glare")] == picks[(2, "glare")] == "numpy"
+        assert picks[(2, "heat_haze")] == picks[(64, "glare")] == "nodes"
+    else:
+        assert set(picks.values()) == {"numpy"}
+    numpy_2, nodes_2 = render_nodes.estimate([("glare", {})], (1920, 1080), 2)
+    numpy_4k, nodes_4k = render_nodes.estimate([("glare", {})], (3840, 2160), 2)
+    assert numpy_4k == pytest.approx(4 * numpy_2) and nodes_4k == pytest.approx(4 * nodes_2)
 
 
 @pytest.mark.parametrize("args, reason", [

@@ -1,8 +1,16 @@
 """Render path: per frame of the example scene at 640x360, 1920x1080 and 3840x2160,
-every step of the frame line with its own figure: the Cycles render, writing the
-passes EXR (uncompressed multilayer), reading it back (numpy), the effect chain
-(numpy) and writing the result, and what RTFX adds after the render (passes file
-+ read + post + write) against the render.
+every step of the frame line with its own figure, for both paths.
+
+numpy path: the Cycles render, writing the passes EXR (uncompressed multilayer),
+reading it back (numpy), the effect chain (numpy) and writing the result, and what
+RTFX adds after the render (passes file + read + post + write) against the render.
+
+node path: the same chain as node groups in Blender's compositor, fed with the
+same rendered passes (Image nodes): its cost beyond a pass-through tree
+(interleaved rounds, as ``bench nodes`` measures groups), saving the composite
+(the Render Result in the scene's format), its difference from the numpy path's
+frame, whether the groups cover that frame size, and what ``render --path auto``
+estimates and picks beside what was measured.
 
 Full run: Cycles on the CPU, 16 samples (4 at 3840x2160), one render per size; each
 post step is the median of 3. Quick run: 160x90, 2 samples.
@@ -10,6 +18,8 @@ post step is the median of 3. Quick run: 160x90, 2 samples.
 
 import os
 import tempfile
+
+import numpy as np
 
 from .. import REPO as ROOT
 from .measure import timed
@@ -66,6 +76,77 @@ def _size_rows(scene, width, height, samples, repeats):
             ))
         rows.append(dict(effect="render", path="write result", size=size, seconds=write_s,
                          error={}, note=f"{scene.render.image_settings.file_format}, atomic"))
+        numpy_after = {label: file_s + read_s + row_post + write_s
+                       for label, row_post in _posts(rows, size)}
+        rows += _node_rows(scene, passes, size, repeats, numpy_after, folder)
+    return rows
+
+
+def _posts(rows, size):
+    return [(r["effect"], r["seconds"]) for r in rows
+            if r["size"] == size and r["path"] == "post (numpy)"]
+
+
+def _node_rows(scene, passes, size, repeats, numpy_after, folder):
+    """The node path of each chain on the rendered ``passes``: compositor cost,
+    saving the composite, difference from the numpy path, and auto's pick."""
+    import bpy
+
+    from ... import compat
+    from ...core import pipeline
+    from ...nodes.chain_tree import build, not_as_nodes, own_groups
+    from ...passes import render_nodes
+    from .nodes import _Rounds
+
+    height, width = passes["image"].shape[:2]
+    cores = render_nodes.render_cores(scene)
+    rows = []
+    with own_groups():
+        rounds = _Rounds(passes["image"])
+        try:
+            for label, chain in CHAINS:
+                def tree(scratch, src, chain=chain):
+                    sources = {"image": src}
+                    for name in pipeline.needed_passes(chain):
+                        if name != "image":
+                            sources[name] = scratch.source(name, passes[name])
+                    sink = scratch.tree.nodes.new("NodeReroute")
+                    nodes = build(scratch.tree, chain, sources, sink.inputs[0], width=width)
+                    return nodes[-1], nodes[-1].outputs["Image"]
+                rounds.add(label, tree)
+            got = rounds.run(repeats)
+            # Saving the composite: the Render Result of the last composite, in the
+            # scene's output format (what the node path writes).
+            out = os.path.join(folder, "nodes" + scene.render.file_extension)
+            result = bpy.data.images["Render Result"]
+            write_s = timed(lambda: result.save_render(out, scene=scene), repeats)[0]
+        finally:
+            rounds.close()
+    for label, chain in CHAINS:
+        comp_s, image = got[label]
+        want = pipeline.run(chain, passes)
+        diff = np.abs(image[..., :3] - want[..., :3])
+        peak = max(float(np.abs(want[..., :3]).max()), 1e-6)
+        change = max(float(np.abs(want[..., :3] - passes["image"][..., :3]).mean()), 1e-9)
+        error = {"max_rel_peak": float(diff.max()) / peak,
+                 "mean_rel_change": float(diff.mean()) / change}
+        cover = not_as_nodes(chain, (width, height))
+        rows.append(dict(effect=label, path="nodes: compositor", size=size, seconds=comp_s,
+                         error=error, note=(
+                             "the chain's groups beyond a pass-through tree; against the numpy "
+                             "path's frame; " + (f"not taken: {cover}" if cover else
+                                                 "the groups cover this frame size"))))
+        after = comp_s + write_s
+        est_numpy, est_nodes = render_nodes.estimate(chain, (width, height), cores)
+        measured = "nodes" if after < numpy_after[label] else "numpy"
+        pick = "numpy" if cover or not compat.has_extend() else (
+            "nodes" if est_nodes < est_numpy else "numpy")
+        rows.append(dict(effect=label, path="nodes: after the render", size=size,
+                         seconds=after, error={}, note=(
+                             f"compositor + write {write_s:.3f} s, against numpy's "
+                             f"{numpy_after[label]:.3f} s: {measured} the cheaper here; auto "
+                             f"estimates numpy {est_numpy:.3f} s, nodes {est_nodes:.3f} s "
+                             f"on {cores} cores and takes {pick}")))
     return rows
 
 
