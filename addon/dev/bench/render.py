@@ -13,7 +13,10 @@ frame, whether the groups cover that frame size, and what ``render --path auto``
 estimates and picks beside what was measured.
 
 Full run: Cycles on the CPU, 16 samples (4 at 3840x2160), one render per size; each
-post step is the median of 3. Quick run: 160x90, 2 samples.
+post step is the median of 3, the compositor's of 3 rounds. Quick run: 192x108, 2
+samples. At 1920x1080 (and in the quick run) each effect alone is also measured
+on both paths per megapixel, beside the figures ``render --path auto`` estimates
+from.
 """
 
 import os
@@ -37,6 +40,8 @@ SIZES = ((640, 360, 16), (1920, 1080, 16), (3840, 2160, 4))
 
 
 def _size_rows(scene, width, height, samples, repeats):
+    import bpy
+
     from ...core import pipeline
     from ...passes.read import split_exr
     from ...passes.render import render_frame
@@ -51,6 +56,11 @@ def _size_rows(scene, width, height, samples, repeats):
         times = {}
         passes, exr, render_s = render_frame(scene, scene.frame_current, names, folder,
                                              times=times)
+        # The node path saves the Render Result in the scene's format: the same call
+        # on this render's result costs what it costs there.
+        result = bpy.data.images["Render Result"]
+        composite = os.path.join(folder, "composite" + scene.render.file_extension)
+        save_s = timed(lambda: result.save_render(composite, scene=scene), repeats)[0]
         read_s = timed(lambda: split_exr(exr, names), repeats)[0]
         file_s = times["passes_file"]
         out = os.path.join(folder, "out" + scene.render.file_extension)
@@ -76,9 +86,72 @@ def _size_rows(scene, width, height, samples, repeats):
             ))
         rows.append(dict(effect="render", path="write result", size=size, seconds=write_s,
                          error={}, note=f"{scene.render.image_settings.file_format}, atomic"))
+        rows.append(dict(effect="render", path="nodes: save composite", size=size,
+                         seconds=save_s, error={}, note=(
+                             "the Render Result saved in the scene's format, as the node path "
+                             "writes its frame (no pixels copied into a new image)")))
         numpy_after = {label: file_s + read_s + row_post + write_s
                        for label, row_post in _posts(rows, size)}
-        rows += _node_rows(scene, passes, size, repeats, numpy_after, folder)
+        rows += _node_rows(scene, passes, size, repeats, numpy_after, save_s)
+        if (width, height) in (PER_EFFECT_SIZE, QUICK_SIZE):
+            rows += _per_effect_rows(passes, size, repeats)
+    return rows
+
+
+#: The frame size at which each effect's cost per megapixel is measured on both
+#: paths (the figures ``render --path auto`` estimates from).
+PER_EFFECT_SIZE = (1920, 1080)
+QUICK_SIZE = (192, 108)
+
+
+def _chain_tree(chain, passes, width):
+    """A ``_Rounds`` tree builder: ``chain``'s groups fed with ``passes``."""
+    from ...core import pipeline
+    from ...nodes.chain_tree import build
+
+    def tree(scratch, src):
+        sources = {"image": src}
+        for name in pipeline.needed_passes(chain):
+            if name != "image":
+                sources[name] = scratch.source(name, passes[name])
+        sink = scratch.tree.nodes.new("NodeReroute")
+        nodes = build(scratch.tree, chain, sources, sink.inputs[0], width=width)
+        return nodes[-1], nodes[-1].outputs["Image"]
+
+    return tree
+
+
+def _per_effect_rows(passes, size, repeats):
+    """Each effect at its defaults, alone, on both paths, in seconds per megapixel,
+    beside the figure :data:`addon.passes.render_nodes.COST_PER_MPX` holds."""
+    from ...core import params, pipeline
+    from ...nodes.chain_tree import own_groups
+    from ...passes import render_nodes
+    from .nodes import _Rounds
+
+    height, width = passes["image"].shape[:2]
+    mpx = width * height / 1e6
+    names = list(params.effects())
+    with own_groups():
+        rounds = _Rounds(passes["image"])
+        try:
+            for name in names:
+                rounds.add(name, _chain_tree([(name, {})], passes, width))
+            got = rounds.run(repeats)
+        finally:
+            rounds.close()
+    rows = []
+    for name in names:
+        chain = [(name, {})]
+        pipeline.run(chain, passes)  # warm-up
+        numpy_s = timed(lambda chain=chain: pipeline.run(chain, passes), repeats)[0]
+        table = render_nodes.COST_PER_MPX[name]
+        for path, seconds, held in (("numpy", numpy_s, table[0]),
+                                    ("nodes", got[name][0], table[1])):
+            rows.append(dict(effect=name, path=f"{path}: per megapixel", size=size,
+                             seconds=seconds / mpx, error={}, note=(
+                                 f"s per megapixel, the effect alone at its defaults; "
+                                 f"render --path auto estimates from {held:.2f}")))
     return rows
 
 
@@ -87,14 +160,13 @@ def _posts(rows, size):
             if r["size"] == size and r["path"] == "post (numpy)"]
 
 
-def _node_rows(scene, passes, size, repeats, numpy_after, folder):
+def _node_rows(scene, passes, size, repeats, numpy_after, write_s):
     """The node path of each chain on the rendered ``passes``: compositor cost,
-    saving the composite, difference from the numpy path, and auto's pick."""
-    import bpy
-
+    difference from the numpy path, and what it adds to the render with saving the
+    composite (``write_s``), beside auto's pick."""
     from ... import compat
     from ...core import pipeline
-    from ...nodes.chain_tree import build, not_as_nodes, own_groups
+    from ...nodes.chain_tree import not_as_nodes, own_groups
     from ...passes import render_nodes
     from .nodes import _Rounds
 
@@ -105,21 +177,8 @@ def _node_rows(scene, passes, size, repeats, numpy_after, folder):
         rounds = _Rounds(passes["image"])
         try:
             for label, chain in CHAINS:
-                def tree(scratch, src, chain=chain):
-                    sources = {"image": src}
-                    for name in pipeline.needed_passes(chain):
-                        if name != "image":
-                            sources[name] = scratch.source(name, passes[name])
-                    sink = scratch.tree.nodes.new("NodeReroute")
-                    nodes = build(scratch.tree, chain, sources, sink.inputs[0], width=width)
-                    return nodes[-1], nodes[-1].outputs["Image"]
-                rounds.add(label, tree)
+                rounds.add(label, _chain_tree(chain, passes, width))
             got = rounds.run(repeats)
-            # Saving the composite: the Render Result of the last composite, in the
-            # scene's output format (what the node path writes).
-            out = os.path.join(folder, "nodes" + scene.render.file_extension)
-            result = bpy.data.images["Render Result"]
-            write_s = timed(lambda: result.save_render(out, scene=scene), repeats)[0]
         finally:
             rounds.close()
     for label, chain in CHAINS:
@@ -161,6 +220,6 @@ def run(quick=False):
     scene.cycles.device = "CPU"
     scene.render.resolution_percentage = 100
     rows = []
-    for width, height, samples in ((160, 90, 2),) if quick else SIZES:
+    for width, height, samples in (QUICK_SIZE + (2,),) if quick else SIZES:
         rows += _size_rows(scene, width, height, samples, 1 if quick else 3)
     return rows
