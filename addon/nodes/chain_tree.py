@@ -15,23 +15,10 @@ import bpy
 
 from .. import api, compat
 from ..core import glare as glare_core
-from ..core import params, pipeline
+from ..core import pipeline
+from ..core.effects import REGISTRY
 from ..core.image import buffer_size
 from .specs import dof as dof_spec
-from .specs import filters as filter_specs
-from .specs import glare as glare_spec
-from .specs import haze as haze_spec
-
-#: Core effect -> the node group that builds it.
-GROUPS = {
-    "dof": dof_spec.NAME,
-    "heat_haze": haze_spec.NAME,
-    "glare": glare_spec.NAME,
-    "edges": filter_specs.EDGES,
-    "illustration": filter_specs.ILLUSTRATION,
-    "camera": filter_specs.CAMERA,
-    "projector": filter_specs.PROJECTOR,
-}
 
 #: Settings that are no socket of their group, with the one value at which the
 #: group does what the core does (the group has no branch for other values).
@@ -42,17 +29,6 @@ FIXED = {
             "blur_lookup": ("exact", "the node group computes the exact circle of "
                                      "confusion, not a lookup table")},
 }
-
-#: Settings that only matter while a FIXED setting has another value (the bokeh
-#: aperture, the lookup table's range), or that the render applies before the
-#: chain runs (the camera's lens in the DOF settings).
-UNUSED = {
-    "dof": ("aperture_blades", "aperture_rotation", "aperture_ratio", "table_near",
-            "table_far", "use_camera"),
-}
-
-#: Settings that choose a group's structure (its variant) rather than a socket.
-STRUCTURE = {"glare": ("weight_source", "glow_passes"), "dof": ()}
 
 #: The glare's glow levels are its buffer at 1, 1/2 and 1/4 of its size, with even
 #: sides in the group (Blender places an odd-sized buffer half a texel off) and
@@ -79,8 +55,7 @@ def not_as_nodes(chain, size=None):
     item that has no group, keeps state, or has a setting no variant of its group
     covers. ``size``: the frame's ``(width, height)``, for the DOF octaves."""
     for name, settings in pipeline.active(chain):
-        group = GROUPS.get(name)
-        if group is None:
+        if not REGISTRY.effect(name).group:
             return f"{name} has no node group"
         for key, (value, why) in FIXED.get(name, {}).items():
             if settings[key] != value:
@@ -115,20 +90,22 @@ def _glare_size(settings, size):
             f"{GLARE_EXACT_MULTIPLE}, or even and at least {GLARE_CLOSE_SIDE}, match)")
 
 
-def _socket_values(name, settings):
-    """The group's socket values (by socket name) for the core ``settings``."""
-    effect = params.effect(name)
-    skip = set(STRUCTURE.get(name, ())) | set(FIXED.get(name, {})) | set(UNUSED.get(name, ()))
-    if name == "dof" and not settings["near_blur"]:
-        skip.add("near_blur")  # the variant without near blur has no such socket
-    return {effect.param(key).label: value for key, value in settings.items() if key not in skip}
+def _set_sockets(node, name, settings):
+    """The group node's setting sockets from the core ``settings`` (rows with a
+    socket; one built only for some variants is skipped where it was not built)."""
+    for param in REGISTRY.effect(name).params:
+        if not param.socket:
+            continue
+        if param.socket_when and node.inputs.get(param.label) is None:
+            continue
+        compat.find_socket(node.inputs, param.label).default_value = settings[param.name]
 
 
 def _group_for(name, settings, width):
     variant = dict(settings)
     if name == "dof":
         variant["width"] = width
-    return api.ensure_node_group(GROUPS[name], **variant)
+    return api.ensure_node_group(REGISTRY.effect(name).group, **variant)
 
 
 def build(tree, chain, sources, output, *, width, extra=None):
@@ -152,11 +129,12 @@ def build(tree, chain, sources, output, *, width, extra=None):
         node.location = (x, 0)
         x += 250
         tree.links.new(image, node.inputs["Image"])
-        values = _socket_values(name, settings)
+        _set_sockets(node, name, settings)
         if name == "dof":
             given = extra.get("dof", {})
-            values["Sensor Fit"] = dof_spec.sensor_fit_code(given.get("sensor_fit", "AUTO"))
-            values["Orthographic"] = bool(given.get("ortho", False))
+            node.inputs["Sensor Fit"].default_value = dof_spec.sensor_fit_code(
+                given.get("sensor_fit", "AUTO"))
+            node.inputs["Orthographic"].default_value = bool(given.get("ortho", False))
             tree.links.new(sources["depth"], node.inputs["Depth"])
         if name == "glare":
             source = settings["weight_source"]
@@ -167,8 +145,6 @@ def build(tree, chain, sources, output, *, width, extra=None):
                 split.location = (x - 400, -250)
                 tree.links.new(image, split.inputs[0])
                 tree.links.new(split.outputs[3], node.inputs["Glare Weight"])
-        for socket_name, value in values.items():
-            compat.find_socket(node.inputs, socket_name).default_value = value
         image = node.outputs["Image"]
         nodes.append(node)
     tree.links.new(image, output)

@@ -124,14 +124,15 @@ def _chain_tree(chain, passes, width):
 def _per_effect_rows(passes, size, repeats):
     """Each effect at its defaults, alone, on both paths, in seconds per megapixel,
     beside the figure :data:`addon.passes.render_nodes.COST_PER_MPX` holds."""
-    from ...core import params, pipeline
+    from ...core import pipeline
+    from ...core.effects import REGISTRY
     from ...nodes.chain_tree import own_groups
     from ...passes import render_nodes
     from .nodes import _Rounds
 
     height, width = passes["image"].shape[:2]
     mpx = width * height / 1e6
-    names = list(params.effects())
+    names = list(REGISTRY.names())
     with own_groups():
         rounds = _Rounds(passes["image"])
         try:
