@@ -136,3 +136,17 @@ def test_the_pipeline_runs_the_entry_point_of_the_effect_it_is_given():
 
     out = pipeline.run([("double", {})], {"image": np.ones((2, 3, 3), np.float32)}, registry=reg)
     assert np.all(out == 2.0) and seen == [{"k": 1.0}]
+
+
+def test_every_pass_an_effect_can_need_feeds_one_of_its_sockets():
+    """The passes an effect needs (always, or for some settings) and the group inputs
+    they feed are declared apart (the pipeline needs the first, the node group the
+    second): they must name the same passes."""
+    for effect in (*effects.REGISTRY, *effects.TABLES):
+        if not effect.group:
+            continue
+        can_need = set(effect.passes) | set(effect.optional_passes)
+        fed = {p.feed for p in effect.ports if p.feed}
+        assert can_need == fed, effect.name
+        for _, (param, value) in effect.optional_passes.items():
+            assert value in effect.param(param).choices or effect.param(param).kind == "bool"
