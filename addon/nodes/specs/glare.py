@@ -1,4 +1,5 @@
-"""RTFX Glare: the step-by-step recipe of :mod:`addon.core.glare` as nodes.
+"""RTFX Glare: the step-by-step recipe of :mod:`addon.core.glare` as nodes (the recipe,
+one step per part of the group: ``docs/effects/glare.md``).
 
 Structure that depends on settings (the variant): whether streak branches are
 built (``streaks`` 0 builds none; any other value builds one branch per direction
