@@ -640,11 +640,12 @@ def _gain(lum, a, s, own):
 
 
 def _excess(lum):
-    # max(1 - 1/max(lum, EPS), 0), with the bounds as arrays (image.constant).
-    a = np.maximum(lum, constant(lum.shape, hdr_alpha.EPS))
+    # max(1 - 1/max(lum, EPS), 0) as 1 - 1/max(lum, 1), the same bits: below 1,
+    # 1/max(lum, EPS) rounds to 1 or more, so the first gives 0 as the second
+    # does; from 1 up both are 1 - 1/lum. The bound is an array (image.constant).
+    a = np.maximum(lum, constant(lum.shape, 1.0))
     np.divide(np.float32(1.0), a, out=a)
-    np.subtract(np.float32(1.0), a, out=a)
-    return np.maximum(a, constant(lum.shape, 0.0), out=a)
+    return np.subtract(np.float32(1.0), a, out=a)
 
 
 def _shrink(arr, n_out, axis, out=None):

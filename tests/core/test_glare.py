@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from addon.core import glare as gl
+from addon.core import hdr_alpha
 from addon.core import image as im
 
 #: Float32 round-off on sums of a few hundred thousand positive values.
@@ -137,6 +138,18 @@ def test_fast_bright_buffer_is_the_shrunk_exact_bright_pass(source, shape, setti
     exact = im.area_downsample(gl.bright(img, glare_weight=wt, **s), 18, 22)
     fast = gl._hwc(gl._bright_buffer(img, gl._weight_from(img, wt, source), s, 18, 22))
     np.testing.assert_allclose(fast, exact, rtol=1e-5, atol=1e-6 * exact.max())
+
+
+def test_excess_weight_shortcut_is_the_formula_bit_for_bit():
+    # 1 - 1/max(lum, 1) against max(1 - 1/max(lum, EPS), 0): every 97th float32
+    # from 0 to 2 (all of [EPS, 1), where the shortcut relies on rounding), and
+    # the edges.
+    lum = np.arange(0, 0x40000000, 97, dtype=np.uint32).view(np.float32)
+    lum = np.concatenate([lum, np.float32([-0.0, -3.0, 1.0, 65504.0, np.nextafter(1, 0)])])
+    eps = np.float32(hdr_alpha.EPS)
+    formula = np.maximum(np.float32(1) - np.float32(1) / np.maximum(lum, eps), np.float32(0))
+    got = gl._excess(lum.copy())
+    np.testing.assert_array_equal(got.view(np.uint32), formula.view(np.uint32))
 
 
 # ---------------------------------------------------------------- glow
