@@ -18,6 +18,10 @@ Everything else in RTFX calls these functions instead of checking
 - The Blur node's circular (non-separable) filter: 4.5 draws a disc only with its
   ``use_bokeh`` property set as well as the Separable socket off (the socket alone
   gives a square); 5.x has the socket only (option ``"blur_disc"``).
+- The Bokeh Blur node with a Bokeh Image: on 5.x a point spreads into the Bokeh
+  Image's polygon with circumradius Size + 1/2 px; on 4.5 Size - 1/2 px, no larger
+  than at Size 10, and one 640x360 blur of Size 5 costs 14-18 s (5.x: 0.1 s):
+  :func:`bokeh_blur_size`, :data:`HAS_USABLE_BOKEH_BLUR`.
 - Multilayer EXR: ``file_format = 'OPEN_EXR_MULTILAYER'`` (4.5) vs
   ``media_type = 'MULTI_LAYER_IMAGE'`` (5.x).
 """
@@ -113,6 +117,17 @@ def set_blur_disc(node, on=True):
     node.inputs["Separable"].default_value = not on
     if hasattr(node, "use_bokeh"):
         node.use_bokeh = on
+
+
+#: Blender's Bokeh Blur node is fast enough to blur a frame per depth layer (5.x; on
+#: 4.5 one 640x360 blur of Size 5 costs 14-18 s, more than Defocus on the frame).
+HAS_USABLE_BOKEH_BLUR = IS_5X
+
+
+def bokeh_blur_size(radius):
+    """The Bokeh Blur node's Size for a Bokeh Image polygon of circumradius ``radius``
+    px (measured by a point's spread: 5.x draws Size + 1/2, 4.5 Size - 1/2)."""
+    return max(0.0, radius - 0.5) if IS_5X else radius + 0.5
 
 
 def has_extend():

@@ -138,7 +138,8 @@ def defocus_structure(scene, quality):
                 "quality": quality.lower()}
     if settings["quality"] == "bokeh":
         lens = camera.lens_settings(scene)
-        settings.update({k: lens[k] for k in ("aperture_blades", "aperture_ratio") if k in lens})
+        settings.update({k: lens[k] for k in ("aperture_blades", "aperture_rotation", "aperture_ratio")
+                         if k in lens})
     return settings
 
 

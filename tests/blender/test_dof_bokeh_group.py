@@ -142,15 +142,27 @@ def test_bokeh_group_variant_and_refusals(nodes, bpy):
     assert "Near Blur" not in [s.name for s in compat.interface_sockets(group, "INPUT")]
     blurs = [n for n in group.nodes if n.bl_idname == "CompositorNodeBlur"]
     assert blurs and all(not n.inputs["Separable"].default_value for n in blurs)
-    # Polygon apertures are refused by name, not drawn as circles; blades 1 and 2
-    # are a circle (as in the core and Cycles).
+    # Polygons: drawn by Bokeh Blur on 5.x, refused by name where it is unusable
+    # (4.5) and with an anamorphic ratio; blades 1 and 2 are a circle (as in the core
+    # and Cycles).
     for blades in (3, 6):
-        with pytest.raises(ValueError, match=f"aperture_blades={blades}"):
+        with pytest.raises(ValueError, match=f"aperture_blades={blades} with aperture_ratio"):
             api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
-                                  max_blur=0.03, aperture_blades=blades)
-    assert builder.meta(builder.find(spec.NAME))["variant"] == variant  # left as it was
-    api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03,
-                          aperture_blades=2)
+                                  max_blur=0.03, aperture_blades=blades, aperture_ratio=2.0)
+        assert builder.meta(builder.find(spec.NAME))["variant"] == variant  # left as it was
+    if not compat.HAS_USABLE_BOKEH_BLUR:
+        with pytest.raises(ValueError, match="aperture_blades=6 needs Blender's Bokeh Blur"):
+            api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
+                                  max_blur=0.03, aperture_blades=6)
+    else:
+        polygon = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
+                                        max_blur=0.03, aperture_blades=6,
+                                        aperture_rotation=15.0)
+        assert builder.meta(polygon)["variant"]["blades"] == 6
+        assert [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBokehBlur"]
+    circle = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03,
+                                   aperture_blades=2, aperture_rotation=40.0)
+    assert builder.meta(circle)["variant"] == variant  # rotation means nothing to a circle
     with pytest.raises(ValueError, match="quality"):
         api.ensure_node_group("RTFX Z Defocus", quality="best")
     # The fast quality ignores the aperture, as the core's fast path does.
@@ -161,3 +173,99 @@ def test_bokeh_group_variant_and_refusals(nodes, bpy):
                           max_blur=0.01, aperture_ratio=1.5, f_stop=2.0)
     assert builder.meta(node.node_tree)["variant"]["ratio"] == 1.5
     assert node.inputs["F-Stop"].default_value == 2.0
+
+
+#: The Bokeh Blur node's Size against the polygon a point spreads into: the fitted
+#: circumradius (px) within this of compat.bokeh_blur_size's inverse.
+BOKEH_BLUR_FIT_PX = 0.3
+
+
+@pytest.mark.parametrize("size", [4.0, 6.0, 10.0])
+def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size):
+    """A point through Bokeh Blur with a 5-blade Bokeh Image: the mask of its spread
+    fitted by Cycles' pentagon (the core's inside_aperture) over radii; the radius
+    compat.bokeh_blur_size maps to this Size, and the orientation bokeh_image_angle
+    gives, fit best."""
+    from addon import compat
+    from addon.core import dof_bokeh
+    from addon.nodes.specs import dof_bokeh as spec
+
+    _, run = nodes
+    n = 64
+    arr = np.zeros((n, n, 4), np.float32)
+    arr[..., 3] = 1.0
+    arr[n // 2, n // 2, :3] = 1.0
+    rotation = 10.0
+    with run.Scratch(n, n) as scratch:
+        image = scratch.tree.nodes.new("CompositorNodeBokehImage")
+        image.inputs["Flaps"].default_value = 5
+        image.inputs["Angle"].default_value = spec.bokeh_image_angle(5, rotation)
+        if hasattr(image, "flaps"):  # 4.5 keeps them as properties too
+            image.flaps, image.angle = 5, spec.bokeh_image_angle(5, rotation)
+        node = scratch.tree.nodes.new("CompositorNodeBokehBlur")
+        scratch.tree.links.new(scratch.source("point", arr), node.inputs["Image"])
+        scratch.tree.links.new(image.outputs["Image"], node.inputs["Bokeh"])
+        node.inputs["Size"].default_value = size
+        scratch.tree.links.new(node.outputs["Image"], compat.output_socket(scratch.tree))
+        out = scratch.render()[0][..., 0]
+    assert out.sum() == pytest.approx(1.0, rel=1e-3)
+    mask = out > 0.5 * out.max()
+    yy, xx = np.mgrid[0:n, 0:n]
+    fits = []
+    for radius in np.arange(0.5, 1.5, 0.01) * size:
+        for rot in (rotation, rotation + 180.0):
+            inside = dof_bokeh.inside_aperture((xx - n // 2) / radius, (yy - n // 2) / radius,
+                                               5, math.radians(rot), 1.0)
+            fits.append((int((inside != mask).sum()), float(radius), rot))
+    best = min(fits)
+    near_best = [f[1] for f in fits if f[0] == best[0] and f[2] == best[2]]
+    assert best[2] == rotation  # the far field's polygon as the camera sees it
+    want = size + 0.5 if compat.IS_5X else size - 0.5
+    assert compat.bokeh_blur_size(want) == pytest.approx(size)
+    assert abs(float(np.mean(near_best)) - want) <= BOKEH_BLUR_FIT_PX
+
+
+#: A point light through a polygon aperture (5.x): the group's spread against the
+#: core's, L1 of the difference over the core's L1, at most this (measured on 5.0:
+#: 0.22 hexagon, 0.25 pentagon, 0.32 pentagon in the near field).
+POLYGON_L1 = 0.35
+#: ... and closer to it than to the polygon turned by half a side (measured 0.28,
+#: 0.34, 0.35) or to the circle (0.34, 0.48, 0.50) by this factor: the spread is 3.6
+#: texels in radius at its octave, so shapes are coarse there.
+POLYGON_APART = 0.95
+
+
+@pytest.mark.parametrize("blades, rotation, near", [(6, 15.0, False), (5, 0.0, False),
+                                                    (5, 0.0, True)])
+def test_bokeh_group_polygon_is_the_cores(nodes, blades, rotation, near):
+    from addon import compat
+    from addon.core import dof
+
+    if not compat.HAS_USABLE_BOKEH_BLUR:
+        pytest.skip("polygons are refused where Bokeh Blur is unusable (tested above)")
+    api, run = nodes
+    img, depth, s, target = _point_light(1.0)
+    s.update(aperture_blades=blades, aperture_rotation=rotation)
+    if near:  # in front of the focus plane (on the same bin): the polygon turned by 180
+        depth[:] = 2.0
+        s.update(near_blur=1.0, f_stop=1.0)
+        r1 = float(dof.signed_radius(depth, dof.EFFECT.settings(s))[0, 0])
+        s["f_stop"] = -r1 / target
+    sockets = {"Focal Length": 50.0, "F-Stop": s["f_stop"], "Focus Distance": 5.0,
+               "Max Blur": 0.08, **({"Near Blur": 1.0} if near else {})}
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, **s)
+    out = run.run_group(group, {"Image": img, "Depth": depth, **sockets})
+
+    def spread(pic):
+        return pic[..., :3].mean(axis=2).astype(np.float64) - 0.1
+
+    def diff(settings):
+        ref = spread(dof.apply(img, {"depth": depth}, **settings))
+        return np.abs(spread(out) - ref).sum() / np.abs(ref).sum()
+
+    got = diff(s)
+    assert got <= POLYGON_L1
+    # ... and it tells the polygon's orientation and shape apart
+    assert got <= POLYGON_APART * diff({**s, "aperture_rotation": rotation + 180.0 / blades})
+    assert got <= POLYGON_APART * diff({**s, "aperture_blades": 0})
+    assert _disc_stats(out)[0] == pytest.approx(100.0 - 0.1, rel=POINT_ENERGY_REL)

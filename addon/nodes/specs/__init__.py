@@ -28,7 +28,7 @@ def _defocus_variant(**settings):
     quality = dof_core.EFFECT.param("quality").check(settings.get("quality", "fast"))
     if quality == "bokeh":
         mb = settings.get("max_blur")
-        keys = ("near_blur", "width", "aperture_blades", "aperture_ratio")
+        keys = ("near_blur", "width", "aperture_blades", "aperture_rotation", "aperture_ratio")
         return dof_bokeh.variant(
             max_blur=dof_core.EFFECT.param("max_blur").default if mb is None else mb,
             **{k: settings[k] for k in keys if k in settings})

@@ -4,10 +4,13 @@ Built with ``api.ensure_node_group("RTFX Z Defocus", quality="bokeh", ...)``. Th
 structure (the variant): the largest radius built (``blur_px``, from Max Blur and the
 render width), which sets the bins (the core's :func:`~addon.core.dof_bokeh.bin_radii`)
 and the octave each is blurred at; the near field's occlusion input (``near``); and
-the aperture's anamorphic ratio (``ratio``). Each bin is halved to its octave and
-blurred by the Blur node's circular filter (:func:`disc_size`). The steps, and where
-the group differs from the core (no highlight sprites, hard-edged discs, no polygon
-apertures, even octave sizes): ``docs/effects/dof.md``, "In Blender".
+the aperture's anamorphic ratio (``ratio``), blade count and rotation (``blades``,
+``rotation`` in degrees; 0 blades is a circle). Each bin is halved to its octave and
+blurred by the Blur node's circular filter (:func:`disc_size`), or for a polygon by
+Bokeh Blur with a Bokeh Image (:func:`bokeh_image_angle`, :func:`polygon_radii`; 5.x
+only). The steps, and where the group differs from the core (no highlight sprites,
+hard-edged discs, polygons on 5.x only and not anamorphic, even octave sizes):
+``docs/effects/dof.md``, "In Blender".
 """
 
 import functools
@@ -27,16 +30,38 @@ LAYER_TEXELS = bokeh.LAYER_TEXELS
 
 
 def variant(*, max_blur, near_blur=0.0, width=fast.DEFAULT_WIDTH, aperture_blades=0,
-            aperture_ratio=1.0):
-    """The bokeh group's structure; raises ValueError for an aperture it cannot draw."""
-    blades, _, ratio = bokeh.check_aperture(aperture_blades, 0.0, aperture_ratio)
+            aperture_rotation=0.0, aperture_ratio=1.0):
+    """The bokeh group's structure; raises ValueError for an aperture it cannot draw
+    (a polygon on Blender 4.5, or a polygon with an anamorphic ratio)."""
+    blades, _, ratio = bokeh.check_aperture(aperture_blades, math.radians(aperture_rotation),
+                                            aperture_ratio)
     if blades:
-        raise ValueError(
-            f"RTFX Z Defocus: the bokeh node group draws round (or anamorphic) bokeh "
-            f"only; aperture_blades={aperture_blades} is not built as nodes (use blades "
-            "0, or the numpy core: quality bokeh in the chain)")
+        from ... import compat
+
+        if not compat.HAS_USABLE_BOKEH_BLUR:
+            raise ValueError(
+                f"RTFX Z Defocus: aperture_blades={aperture_blades} needs Blender's Bokeh "
+                "Blur node, which on this Blender costs seconds per layer (more than "
+                "Defocus); the bokeh node group draws round or anamorphic bokeh here (use "
+                "blades 0, or the numpy core: quality bokeh in the chain)")
+        if ratio != 1.0:
+            raise ValueError(
+                f"RTFX Z Defocus: aperture_blades={aperture_blades} with "
+                f"aperture_ratio={aperture_ratio}: the bokeh node group draws polygons "
+                "(Bokeh Blur) or ellipses (Blur), not both (use ratio 1 or blades 0, or the "
+                "numpy core)")
     return {"quality": "bokeh", "blur_px": max(1, math.ceil(max_blur * width - 1e-9)),
-            "near": bool(near_blur), "width": int(width), "ratio": float(ratio)}
+            "near": bool(near_blur), "width": int(width), "ratio": float(ratio),
+            "blades": blades, "rotation": float(aperture_rotation) if blades else 0.0}
+
+
+def bokeh_image_angle(blades, rotation_deg):
+    """The Bokeh Image node's Angle (radians) for Cycles' polygon of ``blades`` sides
+    rotated ``rotation_deg``: Cycles puts vertices at rotation + (2k + 1) 180 / blades
+    degrees, the Bokeh Image at 90 - Angle + 360 k / blades (measured, the same on
+    4.5 and 5.x)."""
+    step = 360.0 / blades
+    return math.radians((90.0 - rotation_deg - 180.0 / blades) % step)
 
 
 def octaves(blur_px):
@@ -108,13 +133,50 @@ def _hat(g, signed, bins, i):
     return 1.0 if w is None else w
 
 
-def _disc(g, image, rho, ratio):
-    """``image`` (RGBA) blurred by the aperture disc of ``rho`` texels (x squeezed by
-    1 / ratio): the Blur node's circular flat filter (:func:`disc_size`)."""
+def _disc(g, image, rho, ratio, polygon=None):
+    """``image`` (RGBA) blurred by the aperture of ``rho`` texels: the Blur node's
+    circular flat filter (:func:`disc_size`; x squeezed by 1 / ratio), or with
+    ``polygon`` (a Bokeh Image output) the Bokeh Blur node drawing that polygon
+    inscribed in the circle of ``rho`` texels."""
+    if polygon is not None:
+        return _polygon_blur(g, image, rho, polygon)
     size = disc_size(rho)
     key = g.node("CompositorNodeBlur", {"Image": image, "Size": (size / ratio, size)},
                  options={"filter_type": "FLAT", "blur_disc": True})
     return f"{key}.Image"
+
+
+def polygon_radii(rho):
+    """``((circumradius, weight), ...)``: Bokeh Blur truncates its Size to a whole
+    number, so its polygons come in circumradii a whole pixel apart; the two around
+    ``rho`` texels are mixed with the weights that give the area (and the variance)
+    of the polygon of circumradius ``rho``."""
+    from ... import compat
+
+    lo = math.floor(compat.bokeh_blur_size(rho))
+    r_lo, r_hi = (rho - compat.bokeh_blur_size(rho) + lo + k for k in (0, 1))
+    t = (rho * rho - r_lo * r_lo) / (r_hi * r_hi - r_lo * r_lo)
+    return tuple((r, w) for r, w in ((r_lo, 1.0 - t), (r_hi, t)) if w > 1e-3)
+
+
+def _polygon_blur(g, image, rho, polygon):
+    """``image`` (RGBA) blurred by the Bokeh Image ``polygon`` inscribed in the circle
+    of ``rho`` texels: the mix of :func:`polygon_radii`, alpha included."""
+    from ... import compat
+
+    parts = []
+    for radius, weight in polygon_radii(rho):
+        key = g.node("CompositorNodeBokehBlur", {
+            "Image": image, "Bokeh": polygon, "Size": float(round(compat.bokeh_blur_size(radius)))})
+        parts.append((f"{key}.Image", weight))
+    if len(parts) == 1:
+        return parts[0][0]
+    (a, wa), (b, wb) = parts
+    rgb = g.node("ShaderNodeVectorMath", {"#0": b, "#1": (wb,) * 3,
+                                          "#2": g.vmath("SCALE", a, scale=wa)},
+                 props={"operation": "MULTIPLY_ADD"})
+    alpha = g.math("MULTIPLY_ADD", g.separate(b)[3], wb, g.mul(g.separate(a)[3], wa))
+    return g.set_alpha(f"{rgb}.Vector", alpha)
 
 
 def _visible(g, s_b, inner, recv, near):
@@ -134,8 +196,14 @@ def _visible(g, s_b, inner, recv, near):
     return g.sub(1.0, hidden)
 
 
-def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
+def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, rotation=0.0):
     g = Graph(effect=EFFECT)
+    polygons = {}
+    if blades:  # the far field's polygon, and the near field's turned by 180 degrees
+        for side, turn in ((1, 0.0), (-1, 180.0)):
+            key = g.node("CompositorNodeBokehImage", {
+                "Flaps": int(blades), "Angle": bokeh_image_angle(blades, rotation + turn)})
+            polygons[side] = f"{key}.Image"
     alpha = g.sanitize(g.separate(g.param("image"))[3])
     sharp = g.vsanitize(g.param("image"))
     signed, limit = fast._radius(g, spread=_max3)
@@ -152,7 +220,8 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
         low = common.halve(g, pair, o)
         rgb, weight = low, g.separate(low)[3]
         if s_b != 0.0:
-            rgb = _disc(g, low, texel_radius(abs(s_b), o), ratio)
+            rgb = _disc(g, low, texel_radius(abs(s_b), o), ratio,
+                        polygons.get(1 if s_b > 0 else -1))
             weight = g.separate(rgb)[3]
             inner = abs(bins[i - 1 if s_b > 0 else i + 1])
             recv = g.separate(radius_pyramid[o])[0] if o else signed
@@ -181,5 +250,6 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0):
         outputs=[socket("Image", "RGBA", doc="The image with bokeh depth of field")],
         meta={"passes": fed_by_passes(EFFECT),
               "variant": {"quality": "bokeh", "blur_px": blur_px, "near": near,
-                          "width": width, "ratio": ratio}},
+                          "width": width, "ratio": ratio, "blades": blades,
+                          "rotation": rotation}},
     )
