@@ -19,14 +19,16 @@ Everything else in RTFX calls these functions instead of checking
   ``use_bokeh`` property set as well as the Separable socket off (the socket alone
   gives a square); 5.x has the socket only (option ``"blur_disc"``).
 - The Bokeh Blur node with a Bokeh Image: on 5.x a point spreads into the Bokeh
-  Image's polygon with circumradius Size + 1/2 px; on 4.5 Size - 1/2 px, no larger
-  than at Size 10, and one 640x360 blur of Size 5 costs 14-18 s (5.x: 0.1 s):
-  :func:`bokeh_blur_size`, :data:`HAS_USABLE_BOKEH_BLUR`.
+  Image's polygon with circumradius Size + 1/2 px (Size truncated to a whole
+  number); on 4.5 Size is relative to the image (about Size x the larger side /
+  102.4 px, no larger than at Size 10), and one 640x360 blur of Size 5 costs 14-18 s
+  (5.x: 0.1 s): :func:`bokeh_blur_radius`, :data:`HAS_USABLE_BOKEH_BLUR`.
 - Multilayer EXR: ``file_format = 'OPEN_EXR_MULTILAYER'`` (4.5) vs
   ``media_type = 'MULTI_LAYER_IMAGE'`` (5.x).
 """
 
 import contextlib
+import math
 
 import bpy
 
@@ -124,10 +126,22 @@ def set_blur_disc(node, on=True):
 HAS_USABLE_BOKEH_BLUR = IS_5X
 
 
+def bokeh_blur_radius(size, side):
+    """Circumradius in px of the polygon a point spreads into through the Bokeh Blur
+    node with Size ``size`` on an image whose larger side is ``side`` px (measured by
+    a point's spread, tests/blender/test_dof_bokeh_group.py)."""
+    if IS_5X:
+        return math.floor(size) + 0.5
+    return min(size, 10.0) * side / 102.4
+
+
 def bokeh_blur_size(radius):
-    """The Bokeh Blur node's Size for a Bokeh Image polygon of circumradius ``radius``
-    px (measured by a point's spread: 5.x draws Size + 1/2, 4.5 Size - 1/2)."""
-    return max(0.0, radius - 0.5) if IS_5X else radius + 0.5
+    """The Bokeh Blur node's Size for a polygon of circumradius ``radius`` px, where
+    Bokeh Blur is usable (:data:`HAS_USABLE_BOKEH_BLUR`; there Size is in pixels and
+    whole)."""
+    if not HAS_USABLE_BOKEH_BLUR:
+        raise ValueError("Bokeh Blur is not used on this Blender (too slow)")
+    return max(0.0, radius - 0.5)
 
 
 def has_extend():

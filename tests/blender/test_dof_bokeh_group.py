@@ -176,12 +176,13 @@ def test_bokeh_group_variant_and_refusals(nodes, bpy):
 
 
 #: The Bokeh Blur node's Size against the polygon a point spreads into: the fitted
-#: circumradius (px) within this of compat.bokeh_blur_size's inverse.
-BOKEH_BLUR_FIT_PX = 0.3
+#: circumradius (px) within this of compat.bokeh_blur_radius (4.5's is relative to
+#: the image and only roughly linear: measured 2.5, 3.5, 6.5 px at 64 px, 7.5 at 128).
+BOKEH_BLUR_FIT_PX = 0.6
 
 
-@pytest.mark.parametrize("size", [4.0, 6.0, 10.0])
-def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size):
+@pytest.mark.parametrize("size, n", [(4.0, 64), (6.0, 64), (10.0, 64), (6.0, 128)])
+def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size, n):
     """A point through Bokeh Blur with a 5-blade Bokeh Image: the mask of its spread
     fitted by Cycles' pentagon (the core's inside_aperture) over radii; the radius
     compat.bokeh_blur_size maps to this Size, and the orientation bokeh_image_angle
@@ -191,7 +192,6 @@ def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size):
     from addon.nodes.specs import dof_bokeh as spec
 
     _, run = nodes
-    n = 64
     arr = np.zeros((n, n, 4), np.float32)
     arr[..., 3] = 1.0
     arr[n // 2, n // 2, :3] = 1.0
@@ -220,9 +220,10 @@ def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size):
     best = min(fits)
     near_best = [f[1] for f in fits if f[0] == best[0] and f[2] == best[2]]
     assert best[2] == rotation  # the far field's polygon as the camera sees it
-    want = size + 0.5 if compat.IS_5X else size - 0.5
-    assert compat.bokeh_blur_size(want) == pytest.approx(size)
+    want = compat.bokeh_blur_radius(size, n)
     assert abs(float(np.mean(near_best)) - want) <= BOKEH_BLUR_FIT_PX
+    if compat.HAS_USABLE_BOKEH_BLUR:
+        assert compat.bokeh_blur_size(want) == pytest.approx(size)
 
 
 #: A point light through a polygon aperture (5.x): the group's spread against the

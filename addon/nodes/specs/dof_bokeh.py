@@ -35,6 +35,12 @@ def variant(*, max_blur, near_blur=0.0, width=fast.DEFAULT_WIDTH, aperture_blade
     (a polygon on Blender 4.5, or a polygon with an anamorphic ratio)."""
     blades, _, ratio = bokeh.check_aperture(aperture_blades, math.radians(aperture_rotation),
                                             aperture_ratio)
+    if blades and ratio != 1.0:
+        raise ValueError(
+            f"RTFX Z Defocus: aperture_blades={aperture_blades} with "
+            f"aperture_ratio={aperture_ratio}: the bokeh node group draws polygons "
+            "(Bokeh Blur) or ellipses (Blur), not both (use ratio 1 or blades 0, or the "
+            "numpy core)")
     if blades:
         from ... import compat
 
@@ -44,12 +50,6 @@ def variant(*, max_blur, near_blur=0.0, width=fast.DEFAULT_WIDTH, aperture_blade
                 "Blur node, which on this Blender costs seconds per layer (more than "
                 "Defocus); the bokeh node group draws round or anamorphic bokeh here (use "
                 "blades 0, or the numpy core: quality bokeh in the chain)")
-        if ratio != 1.0:
-            raise ValueError(
-                f"RTFX Z Defocus: aperture_blades={aperture_blades} with "
-                f"aperture_ratio={aperture_ratio}: the bokeh node group draws polygons "
-                "(Bokeh Blur) or ellipses (Blur), not both (use ratio 1 or blades 0, or the "
-                "numpy core)")
     return {"quality": "bokeh", "blur_px": max(1, math.ceil(max_blur * width - 1e-9)),
             "near": bool(near_blur), "width": int(width), "ratio": float(ratio),
             "blades": blades, "rotation": float(aperture_rotation) if blades else 0.0}
