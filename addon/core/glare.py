@@ -139,7 +139,7 @@ def glow_variance(passes, u=1.0):
 
 
 def glow_offsets(height, h0, level, glow_size, glow_passes):
-    """Tap offset scale u of glow level ``level`` (see the module docstring).
+    """Tap offset scale u of glow level ``level`` (``docs/effects/glare.md``, step 3).
 
     height: frame height H in pixels; h0: glare buffer height in texels.
     Returns ``(u, h_r)``: the scale of the offsets ``(k + 0.5) * u`` in level
