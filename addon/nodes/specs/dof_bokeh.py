@@ -73,12 +73,6 @@ def bin_octave(radius, levels):
     return min(bokeh._octave(abs(float(radius)), LAYER_TEXELS), levels)
 
 
-def texel_radius(radius, octave):
-    """The disc radius in texels of octave ``octave`` for a bin of ``radius`` px, less
-    what the halvings and the bilinear way back blur by themselves (the core's rule)."""
-    return math.sqrt(max(radius * radius - (4.0**octave - 1.0), 0.25)) / (1 << octave)
-
-
 def _disc_variance(size):
     """Per-axis variance (texels^2) of the Blur node's flat circular kernel of ``size``:
     the texels with ``x**2 + y**2 <= size**2``."""
@@ -220,8 +214,10 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
         low = common.halve(g, pair, o)
         rgb, weight = low, g.separate(low)[3]
         if s_b != 0.0:
-            rgb = _disc(g, low, texel_radius(abs(s_b), o), ratio,
-                        polygons.get(1 if s_b > 0 else -1))
+            # The disc less what the halvings and the bilinear way back blur by
+            # themselves, each axis on its own (the core's octave_kernel).
+            rho, (_, _, ratio_o) = bokeh.octave_kernel(abs(s_b), o, (blades, 0.0, ratio))
+            rgb = _disc(g, low, rho, ratio_o, polygons.get(1 if s_b > 0 else -1))
             weight = g.separate(rgb)[3]
             inner = abs(bins[i - 1 if s_b > 0 else i + 1])
             recv = g.separate(radius_pyramid[o])[0] if o else signed
