@@ -100,6 +100,40 @@ def disc_size(rho):
     return min(sizes, key=lambda size: abs(_disc_variance(size) - want))
 
 
+def _ellipse_variances(sx, sy):
+    """Per-axis variances (texels^2) of the Blur node's flat elliptic kernel of Size
+    ``(sx, sy)``: the texels with ``(x / sx)**2 + (y / sy)**2 <= 1``."""
+    x = np.arange(-int(sx), int(sx) + 1, dtype=np.float64)[None, :]
+    y = np.arange(-int(sy), int(sy) + 1, dtype=np.float64)[:, None]
+    inside = (x / sx) ** 2 + (y / sy) ** 2 <= 1.0
+    n = inside.sum()
+    return float((inside * x * x).sum() / n), float((inside * y * y).sum() / n)
+
+
+@functools.lru_cache(maxsize=1024)
+def ellipse_size(rho, ratio):
+    """The Blur node Size ``(x, y)`` for the aperture of radius ``rho`` texels squeezed
+    in x by ``1 / ratio``: :func:`disc_size` for a circle; for an ellipse the sizes
+    whose per-axis variances are nearest those of the core's anti-aliased kernel (on
+    the texel lattice a narrow axis is only a few texels wide, so scaling one size
+    would miss it)."""
+    if ratio == 1.0:
+        size = disc_size(rho)
+        return size, size
+    kern = bokeh.aperture_kernel(round(float(rho), 3), 0, 0.0, round(float(ratio), 4))
+    k = kern.shape[0] // 2
+    x = np.arange(-k, k + 1, dtype=np.float64)
+    want = (float((kern * x[None, :] ** 2).sum()), float((kern * x[:, None] ** 2).sum()))
+
+    def miss(size):
+        got = _ellipse_variances(*size)
+        return sum((g - w) ** 2 / max(w, 1e-3) ** 2 for g, w in zip(got, want, strict=True))
+
+    tall = np.arange(max(0.5, rho - 1.0), rho + 1.05, 0.1)
+    wide = np.arange(0.5, rho / ratio + 1.05, 0.05)
+    return min(((float(sx), float(sy)) for sx in wide for sy in tall), key=miss)
+
+
 def _max3(g, value):
     """3x3 maximum of a positive per-pixel value: nearest-neighbour moves by one
     texel, x then y (outside reads 0 on 4.5 and the border texel on 5.x: neither
@@ -129,13 +163,12 @@ def _hat(g, signed, bins, i):
 
 def _disc(g, image, rho, ratio, polygon=None):
     """``image`` (RGBA) blurred by the aperture of ``rho`` texels: the Blur node's
-    circular flat filter (:func:`disc_size`; x squeezed by 1 / ratio), or with
+    circular flat filter (:func:`ellipse_size`; x squeezed by 1 / ratio), or with
     ``polygon`` (a Bokeh Image output) the Bokeh Blur node drawing that polygon
     inscribed in the circle of ``rho`` texels."""
     if polygon is not None:
         return _polygon_blur(g, image, rho, polygon)
-    size = disc_size(rho)
-    key = g.node("CompositorNodeBlur", {"Image": image, "Size": (size / ratio, size)},
+    key = g.node("CompositorNodeBlur", {"Image": image, "Size": ellipse_size(rho, ratio)},
                  options={"filter_type": "FLAT", "blur_disc": True})
     return f"{key}.Image"
 
