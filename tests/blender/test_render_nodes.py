@@ -280,3 +280,29 @@ def test_what_the_groups_cover_at_a_frame_size(bpy, chain, size, reason):
 
     got = not_as_nodes(chain, size)
     assert (reason in got) if reason else got == "", got
+
+
+def test_the_render_operator_takes_the_node_path_when_asked(bpy, own_scene, tmp_path, capsys):
+    from addon import compat
+    from addon.passes import operator as operators
+    from addon.scene import chain
+
+    chain.register()
+    operators.register()
+    try:
+        scene = own_scene
+        chain.chain_to_scene(scene, [("edges", {})])
+        scene.render.filepath = str(tmp_path / "f_####")
+        before = _state(bpy, scene)
+        assert bpy.ops.rtfx.render_passes(render_path="nodes") == {"FINISHED"}
+        out = capsys.readouterr().out
+        lines = [ln for ln in out.splitlines() if ln.startswith("RTFX frame")]
+        assert len(lines) == 1 and "effects as nodes" in lines[0]
+        assert os.listdir(tmp_path) == [f"f_{scene.frame_current:04d}.exr"]
+        assert _state(bpy, scene) == before
+        assert bpy.ops.rtfx.render_passes(render_path="numpy") == {"FINISHED"}
+        assert "passes file" in capsys.readouterr().out
+        assert compat.scene_compositor(scene) is not None  # the scene's own tree is kept
+    finally:
+        operators.unregister()
+        chain.unregister()
