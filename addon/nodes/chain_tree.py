@@ -35,14 +35,13 @@ FIXED = {
 #: rounded in the core: they are the same buffers where both sides of the glare
 #: buffer are multiples of 8, and otherwise differ by a scale of about one texel in
 #: the smallest level. Measured against the core (peak-relative max error, the
-#: group's stated tolerance 1e-4): 1.3e-5 with a 480x270 buffer (1920x1080), 1.1e-4
-#: with 320x180 (1280x720), 1.1e-3 with 160x90 (640x360). Where the core starts the
-#: glow from a halved buffer (:func:`addon.core.glare.glow_start`: 3840x2160 at the
-#: default Buffer and Glow Size) the group, which has no such step, is 3e-2 off.
+#: group's stated tolerance 1e-4): 1.3e-5 on a test frame but 1.7e-4 on the example
+#: night street with a 480x270 buffer (1920x1080), 1.1e-4 with 320x180 (1280x720),
+#: 1.1e-3 with 160x90 (640x360), float rounding (2e-7) with 256x256 (1024x1024).
+#: Where the core starts the glow from a halved buffer
+#: (:func:`addon.core.glare.glow_start`: 3840x2160 at the default Buffer and Glow
+#: Size) the group, which has no such step, is 3e-2 off.
 GLARE_EXACT_MULTIPLE = 8
-#: Buffers this many rows and columns or more, with even sides, stay within the
-#: tolerance without being exact.
-GLARE_CLOSE_SIDE = 256
 
 #: DOF's octaves are exact 2x2 halvings while their sizes stay even; the group
 #: rounds an odd half up to even, which the core does not: with the first octave
@@ -83,11 +82,9 @@ def _glare_size(settings, size):
     sides = (width, height)
     if all(s % GLARE_EXACT_MULTIPLE == 0 for s in sides):
         return ""
-    if all(s % 2 == 0 and s >= GLARE_CLOSE_SIDE for s in sides):
-        return ""
     return (f"glare at {size[0]}x{size[1]}: its {width}x{height} buffer gives the node "
-            "group's glow levels other sizes than the core's (sides multiples of "
-            f"{GLARE_EXACT_MULTIPLE}, or even and at least {GLARE_CLOSE_SIDE}, match)")
+            "group's glow levels other sizes than the core's (buffer sides multiples of "
+            f"{GLARE_EXACT_MULTIPLE} match)")
 
 
 def _set_sockets(node, name, settings):

@@ -122,7 +122,7 @@ def test_auto_takes_the_cheaper_estimate_for_the_chain_and_the_cores(bpy, empty_
     from addon.passes import render_nodes
 
     scene = empty_scene
-    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.render.resolution_x, scene.render.resolution_y = 2048, 1024
     scene.render.resolution_percentage = 100
     scene.render.threads_mode = "FIXED"
     picks = {}
@@ -130,7 +130,7 @@ def test_auto_takes_the_cheaper_estimate_for_the_chain_and_the_cores(bpy, empty_
         scene.render.threads = threads
         for chain in ([("glare", {})], [("heat_haze", {})]):
             path, why = render_nodes.choose("auto", chain, scene)
-            numpy_s, nodes_s = render_nodes.estimate(chain, (1920, 1080), threads)
+            numpy_s, nodes_s = render_nodes.estimate(chain, (2048, 1024), threads)
             assert f"on {threads} cores" in why or not compat.has_extend()
             picks[(threads, chain[0][0])] = path
             if compat.has_extend():
@@ -262,13 +262,14 @@ def test_a_frame_that_fails_to_build_restores_everything(bpy, own_scene, tmp_pat
 
 
 @pytest.mark.parametrize("chain, size, reason", [
-    ([("glare", {})], (1920, 1080), ""),
+    ([("glare", {})], (1920, 1080), "its 480x270 buffer"),
+    ([("glare", {})], (2048, 1024), ""),
     ([("glare", {})], (128, 64), ""),
     ([("glare", {})], (1024, 1024), ""),
     ([("glare", {})], (640, 360), "its 160x90 buffer"),
     ([("glare", {})], (1280, 720), "its 320x180 buffer"),
     ([("glare", {})], (3840, 2160), "halved to 270 rows"),
-    ([("glare", {"buffer_size": 0.5})], (1920, 1080), "halved to"),
+    ([("glare", {"buffer_size": 0.5})], (2048, 1024), "halved to"),
     ([("dof", {})], (3840, 2160), ""),
     ([("dof", {})], (96, 54), "multiples of 4"),
     ([("dof", {"blur_lookup": "table_w"})], (128, 64), "dof.blur_lookup = 'table_w'"),

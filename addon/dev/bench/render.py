@@ -203,7 +203,8 @@ def _node_rows(scene, passes, size, repeats, numpy_after, write_s):
             "nodes" if est_nodes < est_numpy else "numpy")
         rows.append(dict(effect=label, path="nodes: after the render", size=size,
                          seconds=after, error={}, note=(
-                             f"compositor + write {write_s:.3f} s, against numpy's "
+                             f"compositor {comp_s:.3f} s + write {write_s:.3f} s, against "
+                             "numpy's "
                              f"{numpy_after[label]:.3f} s: {measured} the cheaper here; auto "
                              f"estimates numpy {est_numpy:.3f} s, nodes {est_nodes:.3f} s "
                              f"on {cores} cores and takes {pick}")))
