@@ -298,8 +298,7 @@ _CLASSES = (
 )
 
 
-_register, _unregister = registrar(_CLASSES)
-register = _register
+register, _unregister = registrar(_CLASSES)
 
 
 def unregister():
