@@ -7,7 +7,7 @@ operator and ``render`` (when no ``--reduced`` is given) read it with
 import bpy
 
 from ..core import reduced
-from ..scene.chain import _property, read_group
+from ..scene.rows import prop, read_group
 from ..util.registration import registrar
 
 PROP = "rtfx_reduced"
@@ -25,7 +25,7 @@ def _group_class():
             type=bpy.types.Collection, name="Collection",
             description="The translucent objects (smoke, fire, particle sprites) to render small"),
     }
-    annotations.update({p.name: _property(p) for p in reduced.SETTINGS.params})
+    annotations.update({p.name: prop(p) for p in reduced.SETTINGS.params})
     return type("RTFX_PG_reduced", (bpy.types.PropertyGroup,),
                 {"__annotations__": annotations, "__doc__": reduced.SETTINGS.doc})
 

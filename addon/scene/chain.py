@@ -4,10 +4,9 @@ parameter table.
 ``scene.rtfx_chain`` is an ordered collection of items; each item has an effect
 type, an enabled switch and one settings group per effect type (only the group of
 its own type is used, so switching the type back keeps what was set). Each settings
-group is generated from that effect's :class:`~addon.core.params.Param` rows: the
-property names are the parameter names, the UI names their labels, the tooltips
-``Param.describe()``, and numbers keep the table's hard ranges. Adding a row to the
-table adds the property here.
+group is generated from that effect's :class:`~addon.core.params.Param` rows by
+:mod:`addon.scene.rows` (names, labels, tooltips and ranges from the rows). Adding
+a row to the table adds the property here.
 
 :func:`chain_from_scene` and :func:`chain_to_scene` convert to and from the plain
 chain the pipeline, the presets and the CLI use: ``[(effect, settings)]``.
@@ -17,20 +16,17 @@ The properties are made at register time from a registry of effects
 functions here use the registry the chain was registered with (:func:`registry`).
 """
 
-import math
-
 import bpy
-import numpy as np
 
 from ..core import effects, pipeline
 from ..util.registration import registrar
+from . import rows
 
 CHAIN = "rtfx_chain"
 INDEX = "rtfx_chain_index"
 
 #: Names PropertyGroup already uses; a parameter cannot take them.
 _RESERVED = {"name", "rna_type", "effect", "enabled"}
-_ACRONYMS = {"aov": "AOV", "rgb": "RGB", "rgba": "RGBA", "hdr": "HDR"}
 
 _made = []  # the classes made at register time (settings groups, then the item)
 _registered = [effects.REGISTRY]  # the registry those classes were made from
@@ -45,45 +41,11 @@ def _settings_attr(effect_name):
     return f"settings_{effect_name}"
 
 
-def _choice_label(choice):
-    text = str(choice)
-    return _ACRONYMS.get(text.lower(), text.replace("_", " ").capitalize())
-
-
-def _property(param, **extra):
-    """The bpy property for one parameter row (``extra``: more keyword arguments for
-    it, such as ``update``)."""
-    common = {"name": param.label, "description": param.describe(), **extra}
-    if param.choices:
-        # Ints with a few allowed values (streak directions) are menus too.
-        items = [(str(c), _choice_label(c), param.doc) for c in param.choices]
-        return bpy.props.EnumProperty(items=items, default=str(param.default), **common)
-    if param.kind == "bool":
-        return bpy.props.BoolProperty(default=param.default, **common)
-    bounds = {k: v for k, v in (("min", param.min), ("max", param.max),
-                                ("soft_max", param.soft_max)) if v is not None}
-    if param.kind == "int":
-        return bpy.props.IntProperty(default=param.default, **bounds, **common)
-    return bpy.props.FloatProperty(
-        default=param.default, precision=_precision(param), **bounds, **common
-    )
-
-
-def _precision(param):
-    """Decimals shown: three, plus one per decade the range stays under 1, so small
-    fractions of the frame (0.0015) are not displayed as 0.002."""
-    bounds = [abs(v) for v in (param.min, param.max) if v is not None]
-    top = max(bounds) if len(bounds) == 2 else 1.0
-    if top == 0.0 or top >= 1.0:
-        return 3
-    return min(6, 3 + math.ceil(-math.log10(top)))
-
-
 def _settings_class(effect):
     for p in effect.params:
         if p.name in _RESERVED or p.name.startswith(("bl_", "settings_")):
             raise ValueError(f"{effect.name}.{p.name}: a name Blender properties cannot use")
-    annotations = {p.name: _property(p) for p in effect.params}
+    annotations = {p.name: rows.prop(p) for p in effect.params}
     return type(
         f"RTFX_PG_{effect.name}",
         (bpy.types.PropertyGroup,),
@@ -113,29 +75,6 @@ def _item_class(table, settings_classes):
 # --------------------------------------------------------------------------- values
 
 
-def _from_blender(param, value):
-    if param.choices:
-        value = value if param.kind == "enum" else int(value)
-    elif param.kind == "float":
-        # Blender stores floats in single precision: give back the shortest decimal
-        # that the stored value stands for (0.6, not 0.6000000238).
-        value = float(str(np.float32(value)))
-    elif param.kind == "int":
-        value = int(value)
-    else:
-        value = bool(value)
-    return param.check(value)
-
-
-def read_group(group, rows):
-    """The checked settings of parameter ``rows`` stored in the property ``group``."""
-    return {p.name: _from_blender(p, getattr(group, p.name)) for p in rows}
-
-
-def _to_blender(param, value):
-    return str(value) if param.choices else value
-
-
 def settings_group(item):
     """The property group holding the settings of ``item``'s own effect type."""
     return getattr(item, _settings_attr(item.effect))
@@ -143,7 +82,7 @@ def settings_group(item):
 
 def item_settings(item):
     """The full settings dict of one chain item."""
-    return read_group(settings_group(item), registry().effect(item.effect).params)
+    return rows.read_group(settings_group(item), registry().effect(item.effect).params)
 
 
 def set_item(item, name, settings=None, enabled=True):
@@ -155,7 +94,7 @@ def set_item(item, name, settings=None, enabled=True):
     item.name = effect.label
     group = settings_group(item)
     for p in effect.params:
-        setattr(group, p.name, _to_blender(p, full[p.name]))
+        setattr(group, p.name, rows.to_blender(p, full[p.name]))
 
 
 def chain_from_scene(scene, *, include_disabled=False):

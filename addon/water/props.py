@@ -16,7 +16,7 @@ from bpy.props import (
 )
 
 from ..core import water as core
-from ..scene.chain import _property
+from ..scene.rows import prop
 from ..util.registration import registrar
 
 #: Folders may be given relative to the .blend ("//...").
@@ -36,7 +36,7 @@ def _settings_class():
     export options."""
     annotations = {
         "enabled": BoolProperty(name="Enabled", default=False, update=_invalidate),
-        **{p.name: _property(p, update=_invalidate) for p in core.SETTINGS.params},
+        **{p.name: prop(p, update=_invalidate) for p in core.SETTINGS.params},
         "collider_collection": PointerProperty(
             name="Colliders", type=bpy.types.Collection,
             description="Objects in this collection push the surface as they cross the plane",

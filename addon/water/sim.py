@@ -22,7 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..core import water as core
-from ..scene.chain import read_group
+from ..scene.rows import read_group
 from . import colliders, image
 
 #: object name -> _Cache
