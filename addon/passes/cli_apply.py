@@ -158,12 +158,18 @@ def _camera_from(spec):
 def _with_camera(chain, given, source):
     """The chain with the camera of ``--camera-from`` or of the input's header applied
     to its DOF items (Use Scene Camera on), and the camera's extra arguments; the
-    chain unchanged when neither has one."""
-    from ..scene.camera import LENS_KEYS, chain_with_lens, ignored_lens, record_from_exr
+    chain unchanged when neither has one (saying so for each DOF item that wanted a
+    camera)."""
+    from ..scene.camera import (LENS_KEYS, cameraless_lens, chain_with_lens, ignored_lens,
+                                record_from_exr)
     from .read import is_exr
 
     record = given or (record_from_exr(source) if is_exr(source) else None)
     if not record:
+        for line in cameraless_lens(chain):
+            print(f"rtfx: note: {source}: {line} (no camera record in its header; give "
+                  "--camera-from SCENE.blend[:CAMERA] or set dof.use_camera=false)",
+                  file=sys.stderr)
         return chain, None
     lens = {k: record[k] for k in LENS_KEYS if k in record}
     for line in ignored_lens(chain, lens):

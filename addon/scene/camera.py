@@ -143,6 +143,23 @@ def ignored_lens(chain, lens):
     return out
 
 
+def cameraless_lens(chain):
+    """For each DOF item with Use Scene Camera on, when there is no camera to read:
+    a line saying that its own lens values are used instead, and which."""
+    from ..core import pipeline
+
+    out = []
+    for index, name, settings, enabled in pipeline.chain_items(chain):
+        if name != "dof" or not enabled or not settings.get(
+                "use_camera", EFFECT.param("use_camera").default):
+            continue
+        full = EFFECT.settings(settings)
+        used = ", ".join(f"{k}={full[k]:g}" for k in LENS_KEYS)
+        out.append(f"dof (effect {index + 1}): Use Scene Camera is on but there is no "
+                   f"camera to read, so its own lens values are used ({used})")
+    return out
+
+
 def camera_record(scene, camera_object=None):
     """Everything the DOF effect takes from a camera, as one JSON-ready dict: the
     lens settings plus ``sensor_fit`` and ``ortho``; {} without a camera."""

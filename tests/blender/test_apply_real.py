@@ -141,6 +141,21 @@ def test_karma_depth_missing_lists_what_is_there(bpy, tmp_path, capsys):
     assert not (tmp_path / "o.exr").exists()
 
 
+def test_a_file_without_a_camera_record_says_whose_lens_is_used(bpy, tmp_path, capsys):
+    # Another renderer's file carries no RTFX camera record: with Use Scene Camera on,
+    # the settings' own lens is used, and the user is told so, with the values.
+    _real()
+    path = os.path.join(REAL, "bl_callab_normal_zip32.exr")
+    chain = ["--effects", "dof", "--set", "dof.f_stop=2.8"]
+    assert cli.main(["apply", path, "-o", str(tmp_path / "o.exr"), *chain]) == 0
+    err = capsys.readouterr().err
+    assert "Use Scene Camera is on but there is no camera" in err and "f_stop=2.8" in err
+    assert (tmp_path / "o.exr").exists()
+    assert cli.main(["apply", path, "-o", str(tmp_path / "p.exr"), *chain,
+                     "--set", "dof.use_camera=false"]) == 0
+    assert "no camera" not in capsys.readouterr().err
+
+
 def test_view_and_part_choices(bpy, tmp_path, capsys):
     _real()
     beach = os.path.join(REAL, "oei_Beachball_multipart.0001.exr")
