@@ -160,8 +160,13 @@ def _with_camera(chain, given, source):
     to its DOF items (Use Scene Camera on), and the camera's extra arguments; the
     chain unchanged when neither has one (saying so for each DOF item that wanted a
     camera)."""
-    from ..scene.camera import (LENS_KEYS, cameraless_lens, chain_with_lens, ignored_lens,
-                                record_from_exr)
+    from ..scene.camera import (
+        LENS_KEYS,
+        cameraless_lens,
+        chain_with_lens,
+        ignored_lens,
+        record_from_exr,
+    )
     from .read import is_exr
 
     record = given or (record_from_exr(source) if is_exr(source) else None)
