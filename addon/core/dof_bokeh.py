@@ -30,7 +30,8 @@ HIGHLIGHT_SHARE = 0.005
 SPRITE_TEXELS = 3.0
 #: Covered texels per batch of sprites (bounds the sprites' temporary arrays).
 SPRITE_CHUNK = 1 << 20
-#: Layers are blurred at the coarsest octave where their radius is this many texels.
+#: Layers are blurred at the coarsest octave where their radius (along the aperture's
+#: narrower axis) is this many texels.
 LAYER_TEXELS = 3.0
 #: Layers are gathered in tiles of this many texels of their octave (only the tiles
 #: holding some of the layer's pixels are blurred).
@@ -315,6 +316,15 @@ def _octave(radius, texels):
     return max(0, int(math.floor(math.log2(max(radius, 1e-6) / texels)))) if radius > 0 else 0
 
 
+def narrow_axis(aperture):
+    """The aperture's narrower half-axis per unit radius: ``1 / ratio`` when the
+    ratio squeezes the width below the height, else 1 (the height is the radius).
+    Octaves are chosen from it: an anamorphic kernel chosen from its height would be
+    only ``texels / ratio`` texels across its width, where the area scaling's own blur
+    and the texel grid would decide its shape."""
+    return min(1.0, 1.0 / float(aperture[2]))
+
+
 def _down(arr, o):
     """Area-scale by 2**o (both sizes are multiples of 2**o): ``o`` exact halvings."""
     for _ in range(o):
@@ -510,7 +520,7 @@ def _layers(premult, signed, recv, aperture, near_blur, acc, levels, sprites=Non
     def one(i):
         s_b = float(bins[i])
         big = abs(s_b)
-        o = min(_octave(big, LAYER_TEXELS), levels)
+        o = min(_octave(big * narrow_axis(aperture), LAYER_TEXELS), levels)
         n = 1 << o
         active = marks[o][..., i]
         if not active.any():
@@ -580,7 +590,7 @@ def _sprites(ys, xs, excess, signed, recv, aperture, levels):
     out = []
     # The octave from the aperture's narrower axis (an anamorphic sprite stays as
     # many texels across its width).
-    narrow = np.float32(min(1.0, 1.0 / aperture[2]))
+    narrow = np.float32(narrow_axis(aperture))
     octs = np.minimum(np.floor(np.log2(np.maximum(r[ys, xs] * narrow, 1e-6) / SPRITE_TEXELS)),
                       levels)
     octs = np.maximum(octs, 0).astype(np.int64)
@@ -680,15 +690,17 @@ def _add_doubled(fine, coarse):
     threads.run_bands(work, range(0, fine.shape[0], UP_BAND))
 
 
-def border_pads(signed, align):
+def border_pads(signed, align, aperture=(0, 0.0, 1.0)):
     """``((top, bottom), (left, right))`` pixels to extend the frame by: on each side
-    the largest radius along that edge plus one (what the lens sees past the frame
-    reaches in that far), the ends raised so that both sizes are multiples of
-    ``align``."""
+    the aperture's half-extent across that edge at the largest radius along it, plus
+    one (what the lens sees past the frame reaches in that far: the radius up and
+    down, ``radius / ratio`` left and right), the ends raised so that both sizes are
+    multiples of ``align``."""
     h, w = signed.shape
     r = np.abs(signed)
-    reach = [int(math.ceil(float(edge.max()))) + 1 if edge.max() > 0 else 0
-             for edge in (r[0], r[-1], r[:, 0], r[:, -1])]
+    across = (1.0, 1.0, 1.0 / aperture[2], 1.0 / aperture[2])
+    reach = [int(math.ceil(float(edge.max()) * k)) + 1 if edge.max() > 0 else 0
+             for edge, k in zip((r[0], r[-1], r[:, 0], r[:, -1]), across, strict=True)]
     bottom = reach[1] + (-(h + reach[0] + reach[1])) % align
     right = reach[3] + (-(w + reach[2] + reach[3])) % align
     return (reach[0], bottom), (reach[2], right)
@@ -717,10 +729,11 @@ def bokeh(image, signed, near_blur, *, aperture=(0, 0.0, 1.0)):
     if not largest > 0:
         return image.copy()
     aperture = check_aperture(*aperture)
-    levels = max(_octave(largest, LAYER_TEXELS), _octave(largest, SPRITE_TEXELS))
+    narrow = largest * narrow_axis(aperture)
+    levels = max(_octave(narrow, LAYER_TEXELS), _octave(narrow, SPRITE_TEXELS))
     while levels > 0 and min(h, w) < (1 << levels):
         levels -= 1
-    pads = border_pads(signed, 1 << levels)
+    pads = border_pads(signed, 1 << levels, aperture)
     (top, bottom), (left, right) = pads
     frame = (slice(top, top + h), slice(left, left + w))
     rgb = image[..., :3] if c >= 3 else np.repeat(image, 3, axis=2)

@@ -27,6 +27,9 @@ BORDER_ATOL = 1e-5
 TILE_ATOL = 1e-5
 #: Inside a blurred near object, the far background shows by less than this.
 HIDDEN_ATOL = 1e-4
+#: An anamorphic layer's response may miss the exact kernel by this much more (L1 of
+#: unit energy) than a round one's at the same radius.
+LAYER_L1_SLACK = 0.02
 
 CAMERA = dict(focal_length=50.0, sensor_width=36.0, f_stop=1.0, focus_distance=5.0)
 #: A lens that gives the lone light at 50 m a 6 px radius on a 192 px wide frame.
@@ -107,15 +110,18 @@ def test_a_lone_far_highlight_becomes_a_disc_of_its_radius_with_its_energy():
     assert ring > 0.8
 
 
-def test_a_frame_that_varies_along_y_only_blurs_the_same_in_every_column():
+@pytest.mark.parametrize("ratio", [1.0, 0.5])
+def test_a_frame_that_varies_along_y_only_blurs_the_same_in_every_column(ratio):
     # Past the frame the lens sees what continues there: the border is extended, so
     # the border columns blur like the middle one (renormalising over the part of the
-    # disc inside the frame would weigh the rows of a border pixel by half-disc chords).
+    # disc inside the frame would weigh the rows of a border pixel by half-disc chords);
+    # below ratio 1 the aperture is radius / ratio wide, and the extension as wide.
     h, w = 64, 96
     rows = (0.2 + 0.6 * (np.arange(h) // 6 % 2)).astype(np.float32)
     image = np.repeat(np.repeat(rows[:, None, None], w, axis=1), 3, axis=2)
     depth = np.full((h, w), 1e10, np.float32)
-    out = dof.apply(image, {"depth": depth}, quality="bokeh", **WIDE_OPEN)
+    out = dof.apply(image, {"depth": depth}, quality="bokeh", aperture_ratio=ratio,
+                    **WIDE_OPEN)
     assert out[:, w // 2].std() > 0.05  # blurred, not flattened
     np.testing.assert_allclose(out, np.repeat(out[:, w // 2 : w // 2 + 1], w, axis=1),
                                atol=BORDER_ATOL)
@@ -164,6 +170,33 @@ def test_the_tiles_do_not_change_the_result(monkeypatch, ratio):
         got.append(dof.apply(image, {"depth": depth}, quality="bokeh",
                              aperture_ratio=ratio, **WIDE_OPEN))
     np.testing.assert_allclose(got[0], got[1], atol=TILE_ATOL)
+
+
+def _layer_impulse_error(radius, ratio):
+    """L1 distance of the bokeh quality's response to a dim point (a layer, not a
+    sprite) of uniform ``radius`` from the exact aperture kernel (unit energy)."""
+    h = w = 128
+    image = np.zeros((h, w, 3), np.float32)
+    image[64, 64] = 0.5  # under HIGHLIGHT_MIN: no sprite
+    signed = np.full((h, w), radius, np.float32)
+    out = dof_bokeh.bokeh(image, signed, 1.0, aperture=(0, 0.0, ratio))[..., 0] / 0.5
+    kern = dof_bokeh.aperture_kernel(float(radius), 0, 0.0, ratio)[::-1]  # dy up
+    k = kern.shape[0] // 2
+    want = np.zeros((h, w), np.float32)
+    want[64 - k : 64 + k + 1, 64 - k : 64 + k + 1] = kern
+    return float(np.abs(out - want).sum())
+
+
+@pytest.mark.parametrize("ratio", [2.0, 3.0])
+def test_an_anamorphic_layer_is_drawn_as_well_as_a_round_one(ratio):
+    # A layer's octave comes from the aperture's narrower axis: chosen from its height,
+    # a ratio-2 kernel of 10 px is 1.2 texels wide at octave 2, and the area scaling's
+    # own blur and the texel grid decide its width (the old error: 0.25-0.45, against
+    # the round kernel's 0.16-0.29 at the same radii).
+    radii = [r for r in dof_bokeh.bin_radii(30.0) if 7.0 < r < 30.0]
+    for r in radii:
+        round_err = _layer_impulse_error(r, 1.0)
+        assert _layer_impulse_error(r, ratio) <= round_err + LAYER_L1_SLACK, r
 
 
 @pytest.mark.parametrize("ratio", [0.5, 1.0, 2.0])
