@@ -986,7 +986,14 @@ def reference_gather(image, depth, radius, *, aperture=(0, 0.0, 1.0), near=None)
     bool, the pixels in front of the focus plane, which spread with the shape turned
     by 180 degrees. A pixel at offset ``d`` from the sample is covered
     ``clamp(1/2 + (r - g(d)) / |grad g|, 0, 1)``, ``g`` the aperture's gauge (the
-    distance for a circle)."""
+    distance for a circle).
+
+    Past the frame the lens sees what continues there: the samples are the frame
+    extended by its edge pixels (colour, radius, depth, near field) as far as any
+    aperture reaches, the border policy of the bokeh quality
+    (:func:`addon.core.dof_bokeh.border_pads`), so that a border pixel receives as
+    an inner one does rather than being renormalised over the part of the discs
+    inside the frame."""
     from .dof_bokeh import aperture_gauge
 
     h, w, c = image.shape
@@ -995,11 +1002,11 @@ def reference_gather(image, depth, radius, *, aperture=(0, 0.0, 1.0), near=None)
     top = _reach(radius, aperture)
     inv_norm = np.float32(1.0) / _coverage_norm(radius, aperture)
     pad = ((top, top), (top, top))
-    img_p = np.pad(image, pad + ((0, 0),))
-    r_p = np.pad(radius, pad, constant_values=-1.0)  # outside the frame covers nothing
-    z_p = np.pad(depth, pad)
-    inv_p = np.pad(inv_norm, pad)
-    near_p = None if near is None or not near.any() else np.pad(near, pad)
+    img_p = np.pad(image, pad + ((0, 0),), mode="edge")
+    r_p = np.pad(radius, pad, mode="edge")
+    z_p = np.pad(depth, pad, mode="edge")
+    inv_p = np.pad(inv_norm, pad, mode="edge")
+    near_p = None if near is None or not near.any() else np.pad(near, pad, mode="edge")
     row_max = r_p.max(axis=1)
     acc = np.zeros_like(image)
     total = np.zeros((h, w), np.float32)
@@ -1036,8 +1043,9 @@ def reference_gather(image, depth, radius, *, aperture=(0, 0.0, 1.0), near=None)
 
 def reference(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settings):
     """Depth of field, exact reference: the same blur radius per pixel as :func:`apply`
-    (thin-lens CoC clamped to Max Blur) rendered as a scatter of the aperture's shape
-    (:func:`reference_gather`; quality does not matter). Same arguments as :func:`apply`; near_blur and
+    (Cycles' thin-lens CoC clamped to Max Blur) rendered as a scatter of the aperture's
+    shape, the frame extended by its edge pixels (:func:`reference_gather`; quality
+    does not matter). Same arguments as :func:`apply`; near_blur and
     debug_view are ignored (the reference is the physical blur only). Slow."""
     s = EFFECT.settings(settings)
     arr = _finite_image(image)

@@ -335,6 +335,77 @@ def test_reference_scatters_unit_energy_discs_and_keeps_sharp_foreground():
     np.testing.assert_allclose(out[10:30, 10:30], bg[10:30, 10:30], rtol=1e-5)
 
 
+#: The reference's lone point (analytic anti-aliased coverage) against the aperture
+#: kernel integrated on an 8x8 grid per texel, at 7.3 px: L1 of unit energy (measured
+#: 0.007-0.016 for circle, hexagon, ellipses and a rotated pentagon).
+DISC_L1 = 0.02
+#: Sums of float32 weights over a disc.
+ENERGY_RTOL = 1e-5
+APERTURES = [(0, 0.0, 1.0), (6, math.radians(15.0), 1.0), (0, 0.0, 2.0), (5, 0.3, 0.5),
+             (6, math.radians(15.0), 2.0)]
+
+
+@pytest.mark.parametrize("aperture", APERTURES)
+def test_reference_point_far_from_the_border_is_the_apertures_disc(aperture):
+    from addon.core import dof_bokeh
+
+    n, r = 81, 7.3
+    image = np.zeros((n, n, 3), np.float32)
+    image[40, 40] = 1.0
+    radius = np.full((n, n), r, np.float32)
+    depth = np.ones((n, n), np.float32)
+    far = dof.reference_gather(image, depth, radius, aperture=aperture)[..., 0]
+    near = dof.reference_gather(image, depth, radius, aperture=aperture,
+                                near=np.ones((n, n), bool))[..., 0]
+    assert far.sum() == pytest.approx(1.0, rel=ENERGY_RTOL)  # all its energy, in the frame
+    kern = dof_bokeh.aperture_kernel(r, *aperture)  # [k + dy, k + dx], as the frame's rows
+    k = kern.shape[0] // 2
+    want = np.zeros((n, n), np.float32)
+    want[40 - k : 41 + k, 40 - k : 41 + k] = kern
+    assert np.abs(far - want).sum() <= DISC_L1
+    # In front of the focus plane the same shape turned by 180 degrees.
+    np.testing.assert_allclose(near, far[::-1, ::-1], atol=1e-7)
+
+
+@pytest.mark.parametrize("aperture", [(0, 0.0, 1.0), (0, 0.0, 2.0), (6, 0.0, 0.5)])
+def test_reference_extends_the_frame_by_its_edge_pixels(aperture):
+    # A frame varying along y only: past its left and right borders the lens sees
+    # what continues there, so every column blurs like the middle one, up to the
+    # border (renormalised over the part of each disc inside the frame, the border
+    # columns weighed the rows by half-disc chords: 0.02 off).
+    h, w = 48, 64
+    rows = (0.2 + 0.6 * (np.arange(h) // 5 % 2)).astype(np.float32)
+    image = np.repeat(np.repeat(rows[:, None, None], w, axis=1), 3, axis=2)
+    depth = np.ones((h, w), np.float32)
+    radius = np.linspace(3.0, 9.0, h, dtype=np.float32)[:, None].repeat(w, axis=1)
+    out = dof.reference_gather(image, depth, radius, aperture=aperture)
+    assert out[:, w // 2].std() > 0.05  # blurred, not flattened
+    np.testing.assert_allclose(out, np.repeat(out[:, w // 2 : w // 2 + 1], w, axis=1),
+                               atol=1e-6)
+
+
+def test_reference_keeps_a_flat_frame_flat_and_mirrors_with_its_input():
+    rng = np.random.default_rng(5)
+    h, w = 40, 56
+    depth = rng.uniform(1.0, 30.0, (h, w)).astype(np.float32)
+    radius = rng.uniform(0.0, 8.0, (h, w)).astype(np.float32)
+    near = rng.random((h, w)) < 0.3
+    flat = np.full((h, w, 3), 0.7, np.float32)
+    out = dof.reference_gather(flat, depth, radius, aperture=(0, 0.0, 2.0), near=near)
+    np.testing.assert_allclose(out, 0.7, rtol=1e-5)  # up to the border, whatever the depths
+    # An ellipse is its own mirror image: mirroring the frame mirrors the result, the
+    # border included.
+    image = rng.random((h, w, 3), dtype=np.float32)
+    ap = (0, 0.0, 2.0)
+    a = dof.reference_gather(image, depth, radius, aperture=ap, near=near)
+    b = dof.reference_gather(image[:, ::-1], depth[:, ::-1], radius[:, ::-1], aperture=ap,
+                             near=near[:, ::-1])
+    np.testing.assert_allclose(b, a[:, ::-1], atol=1e-6)
+    c = dof.reference_gather(image[::-1], depth[::-1], radius[::-1], aperture=ap,
+                             near=near[::-1])
+    np.testing.assert_allclose(c, a[::-1], atol=1e-6)
+
+
 # --- parameters and hard cases ---------------------------------------------------------
 
 

@@ -17,7 +17,7 @@ HEXAGON_AREA = 3 * math.sqrt(3) / (2 * math.pi)
 #: Coverage integrated on an 8x8 grid per texel: area within 2% at 12 texels radius.
 AREA_RTOL = 0.02
 #: Bokeh against the exact reference on the benchmark scene at 240x135 (measured
-#: 33.5 dB; the fast path measures 26.2 dB there).
+#: 33.8 dB; the fast path measures 26.3 dB there).
 REFERENCE_PSNR_DB = 32.5
 #: A lone highlight keeps its energy to 1% (the layers' normalisation, sprite splats).
 ENERGY_RTOL = 0.01
