@@ -22,6 +22,7 @@ from .image import (
     check_image,
     double_axis,
     kawase_pass,
+    kawase_planes,
     kawase_variance,
     pixel_view,
     sanitize,
@@ -397,16 +398,20 @@ def _downsample(arr, height, width):
 
     def work(r0):
         r1 = min(height, r0 + HALVE_BAND)
-        rows = arr[2 * r0 : 2 * r1]
-        pixels = pixel_view(np.add(rows[0::2], rows[1::2]))
-        even = np.ascontiguousarray(pixels[:, 0::2]).view(np.float32)
-        odd = np.ascontiguousarray(pixels[:, 1::2]).view(np.float32)
-        band = out[r0:r1]
-        np.add(even.reshape(band.shape), odd.reshape(band.shape), out=band)
-        band *= np.float32(0.25)
+        _halve_band(arr[2 * r0 : 2 * r1], out[r0:r1])
 
     run_bands(work, range(0, height, HALVE_BAND))
     return out
+
+
+def _halve_band(rows, out):
+    """The exact halving of ``rows`` (an even number of them, even width) into ``out``
+    (the sums of :func:`_downsample`)."""
+    pixels = pixel_view(np.add(rows[0::2], rows[1::2]))
+    even = np.ascontiguousarray(pixels[:, 0::2]).view(np.float32)
+    odd = np.ascontiguousarray(pixels[:, 1::2]).view(np.float32)
+    np.add(even.reshape(out.shape), odd.reshape(out.shape), out=out)
+    out *= np.float32(0.25)
 
 
 def _min_axis(arr, n_out, axis):
@@ -424,6 +429,13 @@ def _min_axis(arr, n_out, axis):
     return np.minimum(np.minimum(take(lo), take(mid)), take(hi))
 
 
+def _min_halve(rows, out):
+    """The minimum of each 2x2 block of ``rows`` (even sizes) into ``out``: pairs of
+    whole rows first (contiguous), then pairs of columns."""
+    pairs = np.minimum(rows[0::2], rows[1::2])
+    return np.minimum(pairs[:, 0::2], pairs[:, 1::2], out=out)
+
+
 def _min_pyramid(radius, octaves):
     """Radius maps of octaves 0 .. ``octaves`` scaled by the minimum instead of the
     mean: a texel that holds any sharper pixel counts as that sharp."""
@@ -432,10 +444,7 @@ def _min_pyramid(radius, octaves):
         prev = out[-1]
         h, w = _half_size(*prev.shape)
         if prev.shape == (2 * h, 2 * w):  # exact halving: the minimum of each 2x2 block
-            low = np.minimum(prev[0::2, 0::2], prev[1::2, 0::2])
-            np.minimum(low, prev[0::2, 1::2], out=low)
-            np.minimum(low, prev[1::2, 1::2], out=low)
-            out.append(low)
+            out.append(_min_halve(prev, np.empty((h, w), np.float32)))
         else:
             out.append(_min_axis(_min_axis(prev, h, 0), w, 1))
     return out
@@ -450,6 +459,27 @@ def _pyramid(image, octaves):
     return sizes, scaled
 
 
+def _radius_pyramids(radius, octaves):
+    """The mean (:func:`_pyramid`) and minimum (:func:`_min_pyramid`) pyramids of the
+    radius map, octaves 0 .. ``octaves``; where the frame halves exactly, octave 1 of
+    both in one pass band by band of rows (each band read once, in cache)."""
+    h, w = radius.shape
+    if octaves == 0 or h % 2 or w % 2:
+        return _pyramid(radius, octaves)[1], _min_pyramid(radius, octaves)
+    radius = np.ascontiguousarray(radius)
+    mean, low = (np.empty((h // 2, w // 2), np.float32) for _ in range(2))
+
+    def work(r0):
+        r1 = min(h // 2, r0 + HALVE_BAND)
+        rows = radius[2 * r0 : 2 * r1]
+        _halve_band(rows, mean[r0:r1])
+        _min_halve(rows, low[r0:r1])
+
+    run_bands(work, range(0, h // 2, HALVE_BAND))
+    return ([radius] + _pyramid(mean, octaves - 1)[1],
+            [radius] + _min_pyramid(low, octaves - 1))
+
+
 def _passes(image, passes, scale=True):
     for k in passes:
         image = kawase_pass(image, k, scale=scale)
@@ -460,12 +490,16 @@ def _passes(image, passes, scale=True):
 LEAK = 1e-3
 
 
-def level_weight(radius, j):
+def level_weight(radius, j, out=None):
     """How much a pixel of blur ``radius`` (pixels) takes part in level ``j``: 0 up to
-    ``R_(j-1)``, rising linearly to 1 at ``R_j``, plus :data:`LEAK`."""
+    ``R_(j-1)``, rising linearly to 1 at ``R_j``, plus :data:`LEAK` (into ``out`` when
+    given)."""
     lo, hi = level_radius(j - 1), level_radius(j)
-    return np.clip((radius - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0) + \
-        np.float32(LEAK)
+    out = np.subtract(radius, np.float32(lo), out=out)
+    out *= np.float32(1.0 / (hi - lo))
+    np.clip(out, 0.0, 1.0, out=out)
+    out += np.float32(LEAK)
+    return out
 
 
 def _weighted(image, weight):
@@ -488,21 +522,51 @@ def _blur_pair(pair, passes, scale=True):
             None if weight is None else _passes(weight, passes, scale))
 
 
-def _normalised(pair):
-    colour, weight = pair
-    if weight is None:
-        colour, weight = colour[..., :3], colour[..., 3]
-    out = np.empty(colour.shape, np.float32)
-    for c in range(colour.shape[2]):  # one channel at a time (see _weighted)
-        np.divide(colour[..., c], weight, out=out[..., c])
+#: Bytes of image per band of :func:`_weighted_planes`.
+WEIGHT_BAND_BYTES = 256 * 1024
+
+
+def _weighted_planes(image, radius, j):
+    """The premultiplied planes ``image * w`` and ``w``, ``w`` level ``j``'s
+    :func:`level_weight` of ``radius``, channel first ``(C + 1, H, W)``, band by band
+    of rows: one blur pass per plane serves colour and weight, and the ratio and the
+    mixes then run on contiguous planes (an operation on one channel of an interleaved
+    image strides, and runs at a fraction of numpy's contiguous rate)."""
+    h, w, channels = image.shape
+    out = np.empty((channels + 1, h, w), np.float32)
+    rows = max(1, WEIGHT_BAND_BYTES // max(1, w * channels * 4))
+
+    def work(r0):
+        r1 = r0 + rows
+        weight = level_weight(radius[r0:r1], j, out[channels, r0:r1])
+        for c in range(channels):
+            np.multiply(image[r0:r1, :, c], weight, out=out[c, r0:r1])
+
+    run_bands(work, range(0, h, rows))
+    return out
+
+
+def _normalised_planes(sums, r0=0, r1=None):
+    """Rows ``r0 .. r1 - 1`` of the blurred colour planes over the blurred weight (the
+    last plane): ``(C, rows, W)``."""
+    return np.divide(sums[:-1, r0:r1], sums[-1, r0:r1])
+
+
+def _interleaved(planes):
+    """``(C, H, W)`` planes as a new ``(H, W, C)`` image (one plane at a time: numpy's
+    strided copies are fast where its strided arithmetic is not)."""
+    out = np.empty(planes.shape[1:] + planes.shape[:1], np.float32)
+    for c in range(planes.shape[0]):
+        out[..., c] = planes[c]
     return out
 
 
 class _Levels:
     """Blur level images, each built once from its octave's buffer and radius map:
     ``blur(octave * w) / blur(w)``. An odd level ``2m + 1`` continues the blurred sums of
-    level ``2m`` (same weight) with two more passes. The sums are kept unscaled (16
-    times the mean per pass, exactly): the ratio does not need the scale."""
+    level ``2m`` (same weight) with two more passes. The sums are channel-first planes,
+    kept unscaled (16 times the mean per pass, exactly): the ratio does not need the
+    scale."""
 
     def __init__(self, scaled, radii):
         self.scaled, self.radii, self.sums, self.cache = scaled, radii, {}, {}
@@ -511,12 +575,12 @@ class _Levels:
         if i not in self.sums:
             octave, passes = level_spec(i)
             if i > 1 and i % 2 == 1:
-                done = level_spec(i - 1)[1]
-                self.sums[i] = _blur_pair(self._sums(i - 1), passes[len(done):], False)
+                sums, passes = self._sums(i - 1), passes[len(level_spec(i - 1)[1]):]
             else:
-                weight = level_weight(self.radii[octave], i)
-                self.sums[i] = _blur_pair(_weighted(self.scaled[octave], weight), passes,
-                                          False)
+                sums = _weighted_planes(self.scaled[octave], self.radii[octave], i)
+            for k in passes:
+                sums = kawase_planes(sums, k, scale=False)
+            self.sums[i] = sums
         return self.sums[i]
 
     def prepare(self, i):
@@ -527,20 +591,21 @@ class _Levels:
             self._sums(i)
 
     def rows(self, i, r0, r1):
-        """Rows ``r0 .. r1 - 1`` of level ``i`` (prepared): level 1's own, or the ratio
-        of the blurred sums' rows (a level above 1 is never stored whole)."""
+        """Rows ``r0 .. r1 - 1`` of level ``i`` (prepared): level 1's own ``(rows, W, C)``,
+        or the ratio of the blurred sums' rows as ``(C, rows, W)`` planes (a level above
+        1 is never stored whole)."""
         if i == 1:
             return self[1][r0:r1]
-        colour, weight = self.sums[i]
-        return _normalised((colour[r0:r1], None if weight is None else weight[r0:r1]))
+        return _normalised_planes(self.sums[i], r0, r1)
 
     def __getitem__(self, i):
+        """Level ``i`` as an ``(H, W, C)`` image."""
         if i not in self.cache:
             if i == 1:  # too small a blur to carry a halo: a plain blur
                 octave, passes = level_spec(1)
                 self.cache[i] = _passes(self.scaled[octave], passes)
             else:
-                self.cache[i] = _normalised(self._sums(i))
+                self.cache[i] = _interleaved(_normalised_planes(self._sums(i)))
         return self.cache[i]
 
 
@@ -591,8 +656,8 @@ def blend_levels(sharp, radius, pyramid=None):
         return sharp.copy()
     top = level_spec(n)[0]
     sizes, scaled = pyramid or _pyramid(sharp, top)
-    _, radii = _pyramid(radius, top)
-    levels = _Levels(scaled, _min_pyramid(radius, top))
+    radii, minima = _radius_pyramids(radius, top)
+    levels = _Levels(scaled, minima)
     halves = [sizes[o] == (2 * sizes[o + 1][0], 2 * sizes[o + 1][1]) for o in range(top)]
     if halves[0] and sizes[1][0] >= 2 and (top == 1 or halves[1]):
         coarse = None if top == 1 else _blend_down(levels, radii, sizes, n, 2)
@@ -630,34 +695,59 @@ def _double_rows(a, i0, i1, out):
     return out
 
 
+def _mix_planes(b, a, t):
+    """:func:`_mix_into` for ``(C, rows, W)`` planes and a ``(rows, W)`` factor."""
+    b -= a
+    b *= t
+    b += a
+    return b
+
+
 def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
     """Octave 1 and the full-resolution tail, band by band of rows, where the frame
     and octave 1 halve exactly: the blend at octave 1 (``coarse``, the blend at octave
     2, doubled, or level ``n`` when it is at octave 1, mixed with the levels of octave
     1) is made for the band's rows and the row each side, doubled to the frame's size
     and mixed with the sharp frame (:func:`_sharp_mix`), so octave 1's levels and
-    blend are never stored whole. The same sums as :func:`_blend_down` and
-    :func:`_sharp_mix`, so the same result."""
+    blend are never stored whole. The blend is mixed with levels 3 and 2 as
+    channel-first planes (contiguous arithmetic), then interleaved for level 1 and the
+    doublings. The same sums as :func:`_blend_down` and :func:`_sharp_mix`, so the
+    same result."""
     h, w = radius_1.shape
     fine = [j for j in range(min(n - 1, 3), 0, -1)]
     for j in set(fine) | ({n} if coarse is None else set()):
         levels.prepare(j)
-    wide = None if coarse is None else double_axis(coarse, 1)
+    wide = None
+    if coarse is not None:  # octave 2's blend as planes, doubled along columns
+        planes = np.ascontiguousarray(np.moveaxis(coarse, 2, 0))
+        c, ch, cw = planes.shape
+        wide = double_axis(planes.reshape(c * ch, cw), 1).reshape(c, ch, 2 * cw)
     out = np.empty(sharp.shape, np.float32)
     rows = max(1, TAIL_BAND // 2)
 
     def work(i0):
         i1 = min(h, i0 + rows)
         lo, hi = max(i0 - 1, 0), min(i1 + 1, h)  # octave-1 rows the doubling reads
+        planar = wide is not None or n > 1  # level 1 alone is interleaved
         if wide is None:
-            blend = np.array(levels.rows(n, lo, hi))
+            blend = levels.rows(n, lo, hi)
+            if n == 1:
+                blend = np.array(blend)
         else:
-            j0 = lo // 2
-            blend = _double_rows(wide, j0, (hi + 1) // 2,
-                                 np.empty((2 * ((hi + 1) // 2 - j0),) + wide.shape[1:],
-                                          np.float32))[lo - 2 * j0 : hi - 2 * j0]
+            j0, j1 = lo // 2, (hi + 1) // 2
+            doubled = np.empty((wide.shape[0], 2 * (j1 - j0), wide.shape[2]), np.float32)
+            _double_rows(wide.transpose(1, 0, 2), j0, j1, doubled.transpose(1, 0, 2))
+            blend = doubled[:, lo - 2 * j0 : hi - 2 * j0]
         for j in fine:
-            _mix_into(blend, levels.rows(j, lo, hi), _mix_t(radius_1[lo:hi], j))
+            t = _mix_t(radius_1[lo:hi], j)
+            if j > 1:
+                _mix_planes(blend, levels.rows(j, lo, hi), t)
+                continue
+            if planar:
+                blend, planar = _interleaved(blend), False
+            _mix_into(blend, levels.rows(1, lo, hi), t)
+        if planar:
+            blend = _interleaved(blend)
         band = _double_rows(double_axis(blend, 1), i0 - lo, i1 - lo,
                             out[2 * i0 : 2 * i1])
         base = sharp[2 * i0 : 2 * i1]

@@ -325,25 +325,17 @@ def _kawase_taps(p, k, axis, out):
     return np.add(pairs[(slice(None),) * axis + (slice(0, count),)], shifted, out=out)
 
 
-def kawase_pass(image, k, *, edge="clamp", scale=True):
-    """One pass of the 4-tap jittered filter (talk: "Kawase blur").
-
-    Each output texel is the mean of four bilinear taps at (+-(k+0.5), +-(k+0.5))
-    texels, i.e. a separable 4-tap kernel per axis with variance ``k^2 + k + 1/2``.
-
-    k: whole number >= 0, the pass index in texels. edge: ``"clamp"`` (repeat the
-    border texel) or ``"wrap"`` (tile). scale: False leaves out the factor 1/16 (the
-    result is 16 times the mean, exactly, barring overflow and subnormals): a ratio of
-    two images blurred alike needs no scale.
-    """
-    arr = check_image(image, allow_2d=True)
+def _check_pass(k, edge):
     if int(k) != k or k < 0:
         raise ValueError(f"k: must be a whole number >= 0, got {k!r}")
     if edge not in EDGES:
         raise ValueError(f"edge: must be one of {EDGES}, got {edge!r}")
-    if arr.size == 0:
-        return arr.copy()
-    k = int(k)
+    return int(k)
+
+
+def _kawase_bands(arr, k, edge, scale, out):
+    """``(work, bands)`` of one pass of ``arr`` (non-empty) into ``out``: ``work(band)``
+    for each band of rows writes that band of ``out``."""
     # Band by band of rows (with the m = k + 1 rows each side that the vertical taps
     # read), so that both axes of a band run in cache; a band's columns are extended
     # by m texels at both ends in its own buffer. The sums per texel do not depend on
@@ -351,7 +343,6 @@ def kawase_pass(image, k, *, edge="clamp", scale=True):
     (n, w), m = arr.shape[:2], k + 1
     rows = max(2 * m, KAWASE_BAND_BYTES // (arr[0].size * 4))
     row_index, col_index = _edge_index(n, m, edge), _edge_index(w, m, edge)
-    out = np.empty(arr.shape, np.float32)
 
     def work(band):
         r0, r1 = band
@@ -371,7 +362,43 @@ def kawase_pass(image, k, *, edge="clamp", scale=True):
         bands = [(0, m), *((r, min(r + rows, n - m)) for r in range(m, n - m, rows)), (n - m, n)]
     else:
         bands = [(0, n)]
-    run_bands(work, bands)
+    return work, bands
+
+
+def kawase_pass(image, k, *, edge="clamp", scale=True):
+    """One pass of the 4-tap jittered filter (talk: "Kawase blur").
+
+    Each output texel is the mean of four bilinear taps at (+-(k+0.5), +-(k+0.5))
+    texels, i.e. a separable 4-tap kernel per axis with variance ``k^2 + k + 1/2``.
+
+    k: whole number >= 0, the pass index in texels. edge: ``"clamp"`` (repeat the
+    border texel) or ``"wrap"`` (tile). scale: False leaves out the factor 1/16 (the
+    result is 16 times the mean, exactly, barring overflow and subnormals): a ratio of
+    two images blurred alike needs no scale.
+    """
+    arr = check_image(image, allow_2d=True)
+    k = _check_pass(k, edge)
+    if arr.size == 0:
+        return arr.copy()
+    out = np.empty(arr.shape, np.float32)
+    run_bands(*_kawase_bands(arr, k, edge, scale, out))
+    return out
+
+
+def kawase_planes(planes, k, *, edge="clamp", scale=True):
+    """:func:`kawase_pass` of each plane of a channel-first ``(P, H, W)`` float32 array
+    (the same sums per texel), the bands of every plane on the thread pool at once."""
+    arr = np.asarray(planes)
+    if arr.ndim != 3 or arr.dtype != np.float32:
+        raise ValueError(f"planes: expected a (P, H, W) float32 array, got {arr.shape} "
+                         f"{arr.dtype}")
+    k = _check_pass(k, edge)
+    out = np.empty(arr.shape, np.float32)
+    if arr.size == 0:
+        return out
+    plans = [_kawase_bands(arr[i], k, edge, scale, out[i]) for i in range(arr.shape[0])]
+    run_bands(lambda job: plans[job[0]][0](job[1]),
+              [(i, band) for i, (_, bands) in enumerate(plans) for band in bands])
     return out
 
 

@@ -238,8 +238,10 @@ def test_resolution_independence():
 
 def test_only_the_levels_the_largest_blur_needs_are_built(monkeypatch):
     calls = []
-    real = dof.kawase_pass
-    monkeypatch.setattr(dof, "kawase_pass", lambda img, k, **kw: calls.append(k) or real(img, k))
+    for name in ("kawase_pass", "kawase_planes"):  # one call per pass, however many planes
+        real = getattr(dof, name)
+        monkeypatch.setattr(dof, name, lambda img, k, real=real, **kw: calls.append(k)
+                            or real(img, k, **kw))
     image = np.random.default_rng(1).random((64, 96, 3), dtype=np.float32)
     below = [dof.level_radius(i) - 1e-3 for i in (1, 2, 3, 4)]
     for largest, passes in zip(below, (1, 3, 5, 7), strict=True):
