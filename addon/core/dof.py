@@ -598,14 +598,19 @@ class _Levels:
             return self[1][r0:r1]
         return _normalised_planes(self.sums[i], r0, r1)
 
+    def planes(self, i):
+        """Level ``i`` as ``(C, H, W)`` planes (level 1 as a strided view)."""
+        return np.moveaxis(self[1], 2, 0) if i == 1 else self[i]
+
     def __getitem__(self, i):
-        """Level ``i`` as an ``(H, W, C)`` image."""
+        """Level ``i``: level 1 as an ``(H, W, C)`` image (too small a blur to carry a
+        halo: a plain blur), a level above as ``(C, H, W)`` planes."""
         if i not in self.cache:
-            if i == 1:  # too small a blur to carry a halo: a plain blur
+            if i == 1:
                 octave, passes = level_spec(1)
                 self.cache[i] = _passes(self.scaled[octave], passes)
             else:
-                self.cache[i] = _interleaved(_normalised_planes(self._sums(i)))
+                self.cache[i] = _normalised_planes(self._sums(i))
         return self.cache[i]
 
 
@@ -626,17 +631,36 @@ def _mix_into(b, a, t):
     return b
 
 
+def _mix_planes(b, a, t):
+    """:func:`_mix_into` for ``(C, rows, W)`` planes and a ``(rows, W)`` factor."""
+    b -= a
+    b *= t
+    b += a
+    return b
+
+
+def _upsample_planes(planes, height, width):
+    """:func:`upsample` of ``(C, h, w)`` planes (the same sums per texel)."""
+    c, h, w = planes.shape
+    if (2 * h, 2 * w) != (height, width):
+        return np.ascontiguousarray(np.moveaxis(
+            upsample(np.moveaxis(planes, 0, 2), height, width), 2, 0))
+    wide = double_axis(planes.reshape(c * h, w), 1).reshape(c, h, 2 * w)
+    return double_axis(wide, 1)
+
+
 def _blend_down(levels, radii, sizes, n, last):
     """Mix levels ``n - 1 .. 1`` into level ``n``, coarse to fine, as long as a level's
-    octave is at least ``last``; returns the blend at the octave it reached."""
-    blend, octave = levels[n].copy(), level_spec(n)[0]
+    octave is at least ``last``; returns the blend at the octave it reached as
+    ``(C, H, W)`` planes."""
+    blend, octave = np.array(levels.planes(n)), level_spec(n)[0]
     for j in range(n - 1, 0, -1):
         if level_spec(j)[0] < last:
             break
         while octave > level_spec(j)[0]:
             octave -= 1
-            blend = upsample(blend, *sizes[octave])
-        blend = _mix_into(blend, levels[j], _mix_t(radii[octave], j))
+            blend = _upsample_planes(blend, *sizes[octave])
+        blend = _mix_planes(blend, levels.planes(j), _mix_t(radii[octave], j))
     return blend
 
 
@@ -662,7 +686,7 @@ def blend_levels(sharp, radius, pyramid=None):
     if halves[0] and sizes[1][0] >= 2 and (top == 1 or halves[1]):
         coarse = None if top == 1 else _blend_down(levels, radii, sizes, n, 2)
         return _fine_tail(levels, radii[1], coarse, sharp, radius, n)
-    return _sharp_mix(_blend_down(levels, radii, sizes, n, 1), sharp, radius)
+    return _sharp_mix(_interleaved(_blend_down(levels, radii, sizes, n, 1)), sharp, radius)
 
 
 #: Output rows per band of the full-resolution tail (two per row of octave 1).
@@ -695,14 +719,6 @@ def _double_rows(a, i0, i1, out):
     return out
 
 
-def _mix_planes(b, a, t):
-    """:func:`_mix_into` for ``(C, rows, W)`` planes and a ``(rows, W)`` factor."""
-    b -= a
-    b *= t
-    b += a
-    return b
-
-
 def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
     """Octave 1 and the full-resolution tail, band by band of rows, where the frame
     and octave 1 halve exactly: the blend at octave 1 (``coarse``, the blend at octave
@@ -718,10 +734,9 @@ def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
     for j in set(fine) | ({n} if coarse is None else set()):
         levels.prepare(j)
     wide = None
-    if coarse is not None:  # octave 2's blend as planes, doubled along columns
-        planes = np.ascontiguousarray(np.moveaxis(coarse, 2, 0))
-        c, ch, cw = planes.shape
-        wide = double_axis(planes.reshape(c * ch, cw), 1).reshape(c, ch, 2 * cw)
+    if coarse is not None:  # octave 2's blend (planes), doubled along columns
+        c, ch, cw = coarse.shape
+        wide = double_axis(coarse.reshape(c * ch, cw), 1).reshape(c, ch, 2 * cw)
     out = np.empty(sharp.shape, np.float32)
     rows = max(1, TAIL_BAND // 2)
 

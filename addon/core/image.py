@@ -320,8 +320,16 @@ def _kawase_taps(p, k, axis, out):
     def part(start, length):
         return p[(slice(None),) * axis + (slice(start, start + length),)]
 
-    pairs = np.add(part(0, count + 2 * k + 1), part(1, count + 2 * k + 1))
-    shifted = pairs[(slice(None),) * axis + (slice(2 * k + 1, None),)]
+    if axis == 1 and p.flags.c_contiguous:
+        # Along whole rows, the pairs are one flat sum over the band (one loop, not one
+        # per row); the sum of the last texel of a row with the next row's first is
+        # never read.
+        texel = math.prod(p.shape[2:])
+        flat, pairs = p.reshape(-1), np.empty(p.shape, np.float32)
+        np.add(flat[:-texel], flat[texel:], out=pairs.reshape(-1)[:-texel])
+    else:
+        pairs = np.add(part(0, count + 2 * k + 1), part(1, count + 2 * k + 1))
+    shifted = pairs[(slice(None),) * axis + (slice(2 * k + 1, 2 * k + 1 + count),)]
     return np.add(pairs[(slice(None),) * axis + (slice(0, count),)], shifted, out=out)
 
 

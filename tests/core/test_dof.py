@@ -530,7 +530,8 @@ def test_octave_one_and_the_tail_in_bands_are_the_stored_blend_bit_for_bit(
     sizes, scaled = dof._pyramid(image, top)
     _, radii = dof._pyramid(radius, top)
     levels = dof._Levels(scaled, dof._min_pyramid(radius, top))
-    expected = dof._sharp_mix(dof._blend_down(levels, radii, sizes, n, 1), image, radius)
+    blend = dof._interleaved(dof._blend_down(levels, radii, sizes, n, 1))
+    expected = dof._sharp_mix(blend, image, radius)
     for band in (2, 4, 6, 1 << 20):
         monkeypatch.setattr(dof, "TAIL_BAND", band)
         assert np.array_equal(dof.blend_levels(image, radius), expected), band
