@@ -29,7 +29,7 @@ from .image import (
     upsample,
 )
 from .params import Effect, Param, Port
-from .threads import run_bands
+from .threads import run_bands, temporary
 
 #: Weight the sharp frame always keeps (talk: a 100% weight on a blur image aliases).
 SHARP_FLOOR = 1.0 / 32.0
@@ -407,10 +407,12 @@ def _downsample(arr, height, width):
 def _halve_band(rows, out):
     """The exact halving of ``rows`` (an even number of them, even width) into ``out``
     (the sums of :func:`_downsample`)."""
-    pixels = pixel_view(np.add(rows[0::2], rows[1::2]))
-    even = np.ascontiguousarray(pixels[:, 0::2]).view(np.float32)
-    odd = np.ascontiguousarray(pixels[:, 1::2]).view(np.float32)
-    np.add(even.reshape(out.shape), odd.reshape(out.shape), out=out)
+    first = rows[0::2]
+    pixels = pixel_view(np.add(first, rows[1::2], out=temporary("halve rows", first.shape)))
+    even, odd = (temporary(name, out.shape) for name in ("halve even", "halve odd"))
+    pixel_view(even)[...] = pixels[:, 0::2]
+    pixel_view(odd)[...] = pixels[:, 1::2]
+    np.add(even, odd, out=out)
     out *= np.float32(0.25)
 
 
@@ -546,16 +548,17 @@ def _weighted_planes(image, radius, j):
     return out
 
 
-def _normalised_planes(sums, r0=0, r1=None):
+def _normalised_planes(sums, r0=0, r1=None, out=None):
     """Rows ``r0 .. r1 - 1`` of the blurred colour planes over the blurred weight (the
     last plane): ``(C, rows, W)``."""
-    return np.divide(sums[:-1, r0:r1], sums[-1, r0:r1])
+    return np.divide(sums[:-1, r0:r1], sums[-1, r0:r1], out=out)
 
 
-def _interleaved(planes):
-    """``(C, H, W)`` planes as a new ``(H, W, C)`` image (one plane at a time: numpy's
-    strided copies are fast where its strided arithmetic is not)."""
-    out = np.empty(planes.shape[1:] + planes.shape[:1], np.float32)
+def _interleaved(planes, out=None):
+    """``(C, H, W)`` planes as an ``(H, W, C)`` image (one plane at a time: numpy's
+    strided copies are fast where its strided arithmetic is not), new or ``out``."""
+    if out is None:
+        out = np.empty(planes.shape[1:] + planes.shape[:1], np.float32)
     for c in range(planes.shape[0]):
         out[..., c] = planes[c]
     return out
@@ -593,10 +596,12 @@ class _Levels:
     def rows(self, i, r0, r1):
         """Rows ``r0 .. r1 - 1`` of level ``i`` (prepared): level 1's own ``(rows, W, C)``,
         or the ratio of the blurred sums' rows as ``(C, rows, W)`` planes (a level above
-        1 is never stored whole)."""
+        1 is never stored whole) in this thread's temporary, valid until the next call."""
         if i == 1:
             return self[1][r0:r1]
-        return _normalised_planes(self.sums[i], r0, r1)
+        sums = self.sums[i]
+        shape = (sums.shape[0] - 1, r1 - r0, sums.shape[2])
+        return _normalised_planes(sums, r0, r1, temporary("level rows", shape))
 
     def planes(self, i):
         """Level ``i`` as ``(C, H, W)`` planes (level 1 as a strided view)."""
@@ -664,10 +669,13 @@ def _blend_down(levels, radii, sizes, n, last):
     return blend
 
 
-def _mix_t(radius, j):
-    """Factor of the mix of level ``j + 1``'s blend into level ``j``."""
+def _mix_t(radius, j, out=None):
+    """Factor of the mix of level ``j + 1``'s blend into level ``j`` (into ``out``
+    when given)."""
     lo, hi = level_radius(j), level_radius(j + 1)
-    return np.clip((radius - np.float32(lo)) * np.float32(1.0 / (hi - lo)), 0.0, 1.0)
+    t = np.subtract(radius, np.float32(lo), out=out)
+    t *= np.float32(1.0 / (hi - lo))
+    return np.clip(t, 0.0, 1.0, out=t)
 
 
 def blend_levels(sharp, radius, pyramid=None):
@@ -693,8 +701,8 @@ def blend_levels(sharp, radius, pyramid=None):
 TAIL_BAND = 32
 
 
-def _sharp_t(radius):
-    t = radius * np.float32((1.0 - SHARP_FLOOR) / level_radius(1))
+def _sharp_t(radius, out=None):
+    t = np.multiply(radius, np.float32((1.0 - SHARP_FLOOR) / level_radius(1)), out=out)
     return np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
 
 
@@ -705,7 +713,8 @@ def _double_rows(a, i0, i1, out):
     the sums of :func:`double_axis`)."""
     h = a.shape[0]
     s0, s1 = max(i0 - 1, 0), min(i1, h - 1)
-    step = a[s0 + 1 : s1 + 1] - a[s0:s1]  # step[i - s0] = (a[i+1] - a[i]) / 4
+    later = a[s0 + 1 : s1 + 1]  # step[i - s0] = (a[i+1] - a[i]) / 4
+    step = np.subtract(later, a[s0:s1], out=temporary("double rows step", later.shape))
     step *= np.float32(0.25)
     even, odd = out[0::2], out[1::2]
     lo = max(i0, 1)
@@ -744,30 +753,32 @@ def _fine_tail(levels, radius_1, coarse, sharp, radius, n):
         i1 = min(h, i0 + rows)
         lo, hi = max(i0 - 1, 0), min(i1 + 1, h)  # octave-1 rows the doubling reads
         planar = wide is not None or n > 1  # level 1 alone is interleaved
-        if wide is None:
-            blend = levels.rows(n, lo, hi)
-            if n == 1:
-                blend = np.array(blend)
+        if wide is None:  # level n's rows (a temporary or a view: copied)
+            level = levels.rows(n, lo, hi)
+            blend = temporary("tail blend", level.shape)
+            blend[...] = level
         else:
             j0, j1 = lo // 2, (hi + 1) // 2
-            doubled = np.empty((wide.shape[0], 2 * (j1 - j0), wide.shape[2]), np.float32)
+            doubled = temporary("tail blend", (wide.shape[0], 2 * (j1 - j0), wide.shape[2]))
             _double_rows(wide.transpose(1, 0, 2), j0, j1, doubled.transpose(1, 0, 2))
             blend = doubled[:, lo - 2 * j0 : hi - 2 * j0]
+        pixels = (hi - lo, w, sharp.shape[2])
         for j in fine:
-            t = _mix_t(radius_1[lo:hi], j)
+            t = _mix_t(radius_1[lo:hi], j, temporary("tail mix", (hi - lo, w)))
             if j > 1:
                 _mix_planes(blend, levels.rows(j, lo, hi), t)
                 continue
             if planar:
-                blend, planar = _interleaved(blend), False
+                blend = _interleaved(blend, temporary("tail pixels", pixels))
+                planar = False
             _mix_into(blend, levels.rows(1, lo, hi), t)
         if planar:
-            blend = _interleaved(blend)
-        band = _double_rows(double_axis(blend, 1), i0 - lo, i1 - lo,
-                            out[2 * i0 : 2 * i1])
+            blend = _interleaved(blend, temporary("tail pixels", pixels))
+        wide_band = double_axis(blend, 1, temporary("tail columns", (hi - lo, 2 * w) + pixels[2:]))
+        band = _double_rows(wide_band, i0 - lo, i1 - lo, out[2 * i0 : 2 * i1])
         base = sharp[2 * i0 : 2 * i1]
         band -= base
-        t = _sharp_t(radius[2 * i0 : 2 * i1])
+        t = _sharp_t(radius[2 * i0 : 2 * i1], temporary("tail sharp", band.shape[:2]))
         for c in range(band.shape[2]):
             band[..., c] *= t
         band += base

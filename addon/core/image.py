@@ -12,7 +12,7 @@ import threading
 
 import numpy as np
 
-from .threads import run_bands
+from .threads import run_bands, temporary
 
 #: Largest magnitude kept by :func:`sanitize`: the largest finite half float, which is
 #: what an OpenEXR half channel can hold. One +Inf pixel becomes this instead of
@@ -249,8 +249,9 @@ def pixel_view(arr):
     return arr.view(np.complex128 if size == 16 else np.dtype((np.void, size)))[..., 0]
 
 
-def double_axis(arr, axis):
-    """Bilinear x2 along ``axis`` (0 rows, 1 columns), float32."""
+def double_axis(arr, axis, out=None):
+    """Bilinear x2 along ``axis`` (0 rows, 1 columns), float32 (into ``out`` when
+    given)."""
     # Bilinear x2 with GPU pixel centres: output 2i samples a[i] - (a[i] - a[i-1]) / 4,
     # output 2i+1 samples a[i] + (a[i+1] - a[i]) / 4 (edges clamp). The even and odd
     # outputs are computed on whole rows, then interleaved.
@@ -260,14 +261,16 @@ def double_axis(arr, axis):
         return (slice(None),) * axis + (slice(lo, hi),)
 
     arr = np.ascontiguousarray(arr)
-    step = arr[part(1, None)] - arr[part(None, -1)]
+    later = arr[part(1, None)]
+    step = np.subtract(later, arr[part(None, -1)], out=temporary("double step", later.shape))
     step *= np.float32(0.25)
-    even, odd = np.empty_like(arr), np.empty_like(arr)
+    even, odd = temporary("double even", arr.shape), temporary("double odd", arr.shape)
     np.subtract(arr[part(1, None)], step, out=even[part(1, None)])
     np.add(arr[part(None, -1)], step, out=odd[part(None, -1)])
     even[part(0, 1)] = arr[part(0, 1)]
     odd[part(n - 1, n)] = arr[part(n - 1, n)]
-    out = np.empty(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :], np.float32)
+    if out is None:
+        out = np.empty(arr.shape[:axis] + (2 * n,) + arr.shape[axis + 1 :], np.float32)
     pixels, every = pixel_view(out), (slice(None),) * axis
     pixels[every + (slice(0, None, 2),)] = pixel_view(even)
     pixels[every + (slice(1, None, 2),)] = pixel_view(odd)
@@ -325,10 +328,12 @@ def _kawase_taps(p, k, axis, out):
         # per row); the sum of the last texel of a row with the next row's first is
         # never read.
         texel = math.prod(p.shape[2:])
-        flat, pairs = p.reshape(-1), np.empty(p.shape, np.float32)
+        flat, pairs = p.reshape(-1), temporary("kawase pairs", p.shape)
         np.add(flat[:-texel], flat[texel:], out=pairs.reshape(-1)[:-texel])
     else:
-        pairs = np.add(part(0, count + 2 * k + 1), part(1, count + 2 * k + 1))
+        first = part(0, count + 2 * k + 1)
+        pairs = np.add(first, part(1, count + 2 * k + 1),
+                       out=temporary("kawase pairs", first.shape))
     shifted = pairs[(slice(None),) * axis + (slice(2 * k + 1, 2 * k + 1 + count),)]
     return np.add(pairs[(slice(None),) * axis + (slice(0, count),)], shifted, out=out)
 
@@ -357,8 +362,9 @@ def _kawase_bands(arr, k, edge, scale, out):
         if r0 >= m and r1 + m <= n:  # reads rows of the image itself
             p = arr[r0 - m : r1 + m]
         else:
-            p = np.take(arr, row_index[r0 : r1 + 2 * m], axis=0)
-        wide = np.empty((r1 - r0, w + 2 * m) + arr.shape[2:], np.float32)
+            p = np.take(arr, row_index[r0 : r1 + 2 * m], axis=0, mode="clip",
+                        out=temporary("kawase rows", (r1 - r0 + 2 * m,) + arr.shape[1:]))
+        wide = temporary("kawase wide", (r1 - r0, w + 2 * m) + arr.shape[2:])
         _kawase_taps(p, k, 0, wide[:, m : m + w])
         wide[:, :m] = wide[:, col_index[:m] + m]
         wide[:, m + w :] = wide[:, col_index[m + w :] + m]

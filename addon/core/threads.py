@@ -66,6 +66,20 @@ def scratch(name, shape, dtype=np.float32):
     return buf[:size].reshape(shape)
 
 
+#: Largest temporary (bytes) that :func:`temporary` keeps per thread and name.
+TEMPORARY_BYTES = 4 * 1024 * 1024
+
+
+def temporary(name, shape, dtype=np.float32):
+    """:func:`scratch` for a temporary of at most :data:`TEMPORARY_BYTES` (a band's:
+    numpy's fresh arrays of more than a few hundred KiB come from the system as new
+    pages, and faulting them in costs more than the arithmetic done on them), else a
+    new array (a whole image's is not kept)."""
+    if math.prod(shape) * np.dtype(dtype).itemsize > TEMPORARY_BYTES:
+        return np.empty(shape, dtype)
+    return scratch(name, shape, dtype)
+
+
 def run_bands(work, starts):
     """Call ``work(start)`` for every start row in ``starts``, on the pool when there
     are several threads and several bands (a band's exception is raised here).
