@@ -1060,7 +1060,8 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
             debug_tint(out, r, s["max_blur"] * arr.shape[1])
         return out
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
-    radius = np.abs(r)
+    signed_needed = s["near_blur"] > 0 or s["debug_view"]
+    radius = np.abs(r, out=None if signed_needed else r)  # r is a new array: no copy kept
     n = levels_needed(float(radius.max()))
     pyramid = _pyramid(arr, level_spec(n)[0] if n else 0)
     out = blend_levels(arr, radius, pyramid)

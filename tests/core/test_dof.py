@@ -515,7 +515,7 @@ def test_full_resolution_tail_is_the_plain_doubling_and_mix(monkeypatch):
 
 
 @pytest.mark.parametrize(("shape", "largest"), [
-    ((48, 64, 4), 3.0), ((48, 64, 3), 9.0), ((48, 64, 4), 30.0), ((40, 56, 1), 13.0),
+    ((48, 64, 4), 3.0), ((48, 64, 4), 5.0), ((48, 64, 3), 9.0), ((48, 64, 4), 30.0), ((40, 56, 1), 13.0),
     ((4, 6, 4), 20.0), ((45, 61, 4), 30.0), ((46, 62, 3), 9.0)])
 def test_octave_one_and_the_tail_in_bands_are_the_stored_blend_bit_for_bit(
         monkeypatch, shape, largest):

@@ -14,6 +14,10 @@ def _results():
     return {
         "glare": glare.apply(rgba, {}),
         "dof": dof.apply(rgba, {"depth": depth}, **SETTINGS),
+        # Blur levels on three octaves (the planes, the fused tail) and the near layer.
+        "dof, wide blur": dof.apply(rgba[:88], {"depth": depth[:88]},
+                                    **dict(SETTINGS, max_blur=0.08), near_blur=1.0),
+        "kawase planes": image.kawase_planes(np.moveaxis(rgba, 2, 0).copy(), 1),
         "edges": filters.apply_edges(rgba, {}, thickness=0.02),
         "kawase": image.kawase_pass(rgba, 2, edge="wrap"),
         "normals": water.normals(rgb[..., 0] * 3.0, strength=2.0),
@@ -32,6 +36,7 @@ def test_any_thread_count_gives_the_same_result_bit_for_bit(monkeypatch):
     monkeypatch.setattr(dof, "HALVE_BAND", 1)
     monkeypatch.setattr(dof, "COC_BAND_BYTES", 1)
     monkeypatch.setattr(dof, "CHECK_BAND_BYTES", 1)
+    monkeypatch.setattr(dof, "WEIGHT_BAND_BYTES", 1)
     monkeypatch.setattr(water, "NORMAL_BAND_BYTES", 1)
     monkeypatch.setattr(water, "BAND_BYTES", 1)
     monkeypatch.setenv(threads.ENV, "1")
@@ -77,6 +82,15 @@ def test_scratch_is_reused_per_thread_and_name(monkeypatch):
     seen = []
     threads.run_bands(lambda start: seen.append(threads.scratch("test a", (40, 50))), range(2))
     assert all(not np.shares_memory(s, mine) for s in seen)
+
+
+def test_temporaries_are_kept_per_thread_up_to_a_size(monkeypatch):
+    monkeypatch.setattr(threads, "TEMPORARY_BYTES", 4000)
+    small = threads.temporary("test t", (10, 100))  # 4000 bytes: kept
+    assert np.shares_memory(threads.temporary("test t", (5, 100)), small)
+    big = threads.temporary("test t", (10, 101))  # larger: a new array each time
+    assert big.shape == (10, 101) and not np.shares_memory(big, small)
+    assert not np.shares_memory(threads.temporary("test t", (10, 101)), big)
 
 
 def test_map_in_order_yields_every_result_in_order_and_raises_a_tasks_error(monkeypatch):
