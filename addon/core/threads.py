@@ -52,18 +52,39 @@ def _executor(count):
 
 _local = threading.local()
 
+#: Views of a thread's scratch buffers kept for their shapes (beyond this many, dropped).
+_VIEWS_KEPT = 256
+
+
+def _views():
+    try:
+        return _local.views
+    except AttributeError:
+        _local.views, _local.buffers = {}, {}
+        return _local.views
+
 
 def scratch(name, shape, dtype=np.float32):
-    """A temporary array of ``shape`` for a band's work, owned by the calling thread
-    and reused by its later calls with the same ``name`` (so it stays in that core's
-    cache instead of being allocated and faulted in for every band). Its contents are
-    whatever the last use left; it is valid until the thread asks for ``name`` again."""
+    """A temporary array of ``shape`` (a tuple) for a band's work, owned by the
+    calling thread and reused by its later calls with the same ``name`` (so it stays in
+    that core's cache instead of being allocated and faulted in for every band). Its
+    contents are whatever the last use left; it is valid until the thread asks for
+    ``name`` again."""
+    views = _views()
+    key = (name, dtype, shape)
+    view = views.get(key)
+    if view is not None:  # the common case, a band of the shape before: no allocation
+        return view
     size = math.prod(shape)
-    buffers = _local.__dict__.setdefault("buffers", {})
-    buf = buffers.get((name, np.dtype(dtype)))
+    buf = _local.buffers.get((name, dtype))
     if buf is None or buf.size < size:
-        buf = buffers[(name, np.dtype(dtype))] = np.empty(size, dtype)
-    return buf[:size].reshape(shape)
+        buf = _local.buffers[(name, dtype)] = np.empty(size, dtype)
+        for old in [k for k in views if k[:2] == (name, dtype)]:
+            del views[old]  # views of the buffer given up
+    if len(views) >= _VIEWS_KEPT:
+        views.clear()
+    view = views[key] = buf[:size].reshape(shape)
+    return view
 
 
 #: Largest temporary (bytes) that :func:`temporary` keeps per thread and name.
@@ -75,6 +96,9 @@ def temporary(name, shape, dtype=np.float32):
     numpy's fresh arrays of more than a few hundred KiB come from the system as new
     pages, and faulting them in costs more than the arithmetic done on them), else a
     new array (a whole image's is not kept)."""
+    view = _views().get((name, dtype, shape))
+    if view is not None:
+        return view
     if math.prod(shape) * np.dtype(dtype).itemsize > TEMPORARY_BYTES:
         return np.empty(shape, dtype)
     return scratch(name, shape, dtype)
