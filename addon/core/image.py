@@ -372,7 +372,8 @@ def _kawase_bands(arr, k, edge, scale, out):
         if scale:
             band *= np.float32(1.0 / 16.0)
 
-    if n > 2 * m:  # the m rows at each end read a short extended copy, the rest the image
+    if n > max(2 * m, rows):  # the m rows at each end read a short extended copy, the rest
+        # the image (an image of one band's size is one band, read through the copy)
         bands = [(0, m), *((r, min(r + rows, n - m)) for r in range(m, n - m, rows)), (n - m, n)]
     else:
         bands = [(0, n)]
