@@ -393,15 +393,28 @@ def _downsample(arr, height, width):
     h, w = arr.shape[:2]
     if (h, w) != (2 * height, 2 * width):
         return area_downsample(arr, height, width)
+    return _halving(arr)[0]
+
+
+def _halving(arr, check=False):
+    """The exact halving of an even-sized ``arr`` band by band (:func:`_downsample`),
+    and with ``check`` whether ``arr`` is finite and within the sanitising ceiling (as
+    :func:`_finite_image`, each band's minimum and maximum taken while the band is in
+    cache): ``(out, finite)``."""
     arr = np.ascontiguousarray(arr)
-    out = np.empty((height, width) + arr.shape[2:], np.float32)
+    h, w = arr.shape[0] // 2, arr.shape[1] // 2
+    out = np.empty((h, w) + arr.shape[2:], np.float32)
+    bad = []
 
     def work(r0):
-        r1 = min(height, r0 + HALVE_BAND)
-        _halve_band(arr[2 * r0 : 2 * r1], out[r0:r1])
+        r1 = min(h, r0 + HALVE_BAND)
+        rows = arr[2 * r0 : 2 * r1]
+        _halve_band(rows, out[r0:r1])
+        if check and not (-CEILING <= float(rows.min()) and float(rows.max()) <= CEILING):
+            bad.append(r0)  # NaN fails both comparisons
 
-    run_bands(work, range(0, height, HALVE_BAND))
-    return out
+    run_bands(work, range(0, h, HALVE_BAND))
+    return out, not bad
 
 
 def _halve_band(rows, out):
@@ -459,6 +472,21 @@ def _pyramid(image, octaves):
         sizes.append(_half_size(*sizes[-1]))
         scaled.append(_downsample(scaled[-1], *sizes[-1]))
     return sizes, scaled
+
+
+def _finite_pyramid(image, octaves):
+    """``(arr, (sizes, scaled))``: :func:`_finite_image` of ``image`` and
+    :func:`_pyramid` of it, the frame checked in the bands of its first halving where
+    that is exact (read once; a frame that fails is sanitised and halved again)."""
+    arr = check_image(image)
+    h, w = arr.shape[:2]
+    if octaves and arr.size and h % 2 == 0 and w % 2 == 0:
+        half, finite = _halving(arr, check=True)
+        if finite:
+            sizes, scaled = _pyramid(half, octaves - 1)
+            return arr, ([arr.shape[:2], *sizes], [arr, *scaled])
+    arr = _finite_image(arr)
+    return arr, _pyramid(arr, octaves)
 
 
 def _radius_pyramids(radius, octaves):
@@ -1037,7 +1065,7 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
     Returns a new (H, W, C) float32 image.
     """
     s = EFFECT.settings(settings)
-    arr = _finite_image(image)
+    arr = check_image(image)  # made finite below (fast: with its first halving)
     depth = _depth_pass(passes, arr.shape[:2])
     if sensor_fit not in SENSOR_FITS:
         raise ValueError(f"sensor_fit: must be one of {SENSOR_FITS}, got {sensor_fit!r}")
@@ -1049,6 +1077,8 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
         return arr.copy()
     if s["quality"] == "bokeh":
         from . import dof_bokeh
+
+        arr = _finite_image(arr)
 
         z = depth
         if not np.isfinite(float(depth.min())):  # NaN (a miss) is far; -Inf is at the lens
@@ -1063,7 +1093,7 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
     signed_needed = s["near_blur"] > 0 or s["debug_view"]
     radius = np.abs(r, out=None if signed_needed else r)  # r is a new array: no copy kept
     n = levels_needed(float(radius.max()))
-    pyramid = _pyramid(arr, level_spec(n)[0] if n else 0)
+    arr, pyramid = _finite_pyramid(arr, level_spec(n)[0] if n else 0)
     out = blend_levels(arr, radius, pyramid)
     near_spread(out, arr, r, s["near_blur"], pyramid)
     if s["debug_view"]:

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from addon.core import dof
-from addon.core.image import area_downsample, bilinear_upsample, double_axis, upsample
+from addon.core.image import (
+    area_downsample,
+    bilinear_upsample,
+    double_axis,
+    sanitize,
+    upsample,
+)
 from addon.dev.bench import dof as bench
 
 CAMERA = dict(focal_length_mm=50.0, sensor_width_mm=36.0, sensor_fit="AUTO", image_width=1920,
@@ -441,6 +447,20 @@ def test_bad_image_and_depth_values_give_finite_output():
     out = _finite(image, depth)
     assert out.max() <= 65504.0
     _finite(image, depth, near_blur=1.0, debug_view=True)
+
+
+@pytest.mark.parametrize("shape", [(48, 80), (45, 80), (48, 81)])
+@pytest.mark.parametrize("row", [0, 17, -1])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e30, -70000.0])
+def test_a_bad_value_anywhere_gives_the_sanitised_frames_result(shape, row, bad):
+    # Where the frame halves exactly it is checked in the bands of its first halving.
+    image, depth = bench.scene(*shape)
+    image = np.concatenate([image, np.ones(shape + (1,), np.float32)], axis=2)
+    image[row, 5, 3] = bad
+    got = dof.apply(image, {"depth": depth}, **bench.SETTINGS)
+    want = dof.apply(sanitize(image), {"depth": depth}, **bench.SETTINGS)
+    np.testing.assert_array_equal(got, want)
+    assert np.isfinite(got).all()
 
 
 @pytest.mark.parametrize("settings", [dict(focus_distance=0.0), dict(focus_distance=1e10),
