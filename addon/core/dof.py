@@ -520,6 +520,16 @@ def _passes(image, passes, scale=True):
 LEAK = 1e-3
 
 
+def _clip_to(x, hi):
+    """``clip(x, 0, hi)`` in place, for float32 ``x`` without NaN and ``0 < hi``
+    finite: on the bits as int32 (a non-negative float orders as its bits, a negative
+    one has negative bits), the same values by a loop numpy runs faster than its
+    float clip (about twice on numpy 1.26)."""
+    bits = x.view(np.int32)
+    np.clip(bits, 0, np.float32(hi).view(np.int32), out=bits)
+    return x
+
+
 def level_weight(radius, j, out=None):
     """How much a pixel of blur ``radius`` (pixels) takes part in level ``j``: 0 up to
     ``R_(j-1)``, rising linearly to 1 at ``R_j``, plus :data:`LEAK` (into ``out`` when
@@ -527,7 +537,7 @@ def level_weight(radius, j, out=None):
     lo, hi = level_radius(j - 1), level_radius(j)
     out = np.subtract(radius, np.float32(lo), out=out)
     out *= np.float32(1.0 / (hi - lo))
-    np.clip(out, 0.0, 1.0, out=out)
+    _clip_to(out, 1.0)
     out += np.float32(LEAK)
     return out
 
@@ -703,15 +713,39 @@ def _mix_t(radius, j, out=None):
     lo, hi = level_radius(j), level_radius(j + 1)
     t = np.subtract(radius, np.float32(lo), out=out)
     t *= np.float32(1.0 / (hi - lo))
-    return np.clip(t, 0.0, 1.0, out=t)
+    return _clip_to(t, 1.0)
 
 
-def blend_levels(sharp, radius, pyramid=None):
+#: Bytes of radius per band of :func:`_magnitude`.
+MAGNITUDE_BAND_BYTES = 256 * 1024
+
+
+def _magnitude(signed, out):
+    """``(|signed|, max |signed|)`` band by band of rows (each band's largest value
+    taken while it is in cache), into ``out`` (``signed`` itself allowed); 0.0 for an
+    empty map."""
+    if not signed.size:
+        return np.abs(signed, out=out), 0.0
+    rows = max(1, MAGNITUDE_BAND_BYTES // (4 * signed.shape[1]))
+    largest = []
+
+    def work(r0):
+        band = np.abs(signed[r0 : r0 + rows], out=out[r0 : r0 + rows])
+        largest.append(float(band.max()))
+
+    run_bands(work, range(0, signed.shape[0], rows))
+    return out, float(np.max(largest))  # NaN, were there one, wins in any order
+
+
+def blend_levels(sharp, radius, pyramid=None, largest=None):
     """The fast path's blend (``docs/effects/dof.md``): ``sharp`` (H, W, C) float32 finite,
     ``radius`` (H, W) blur radius in pixels, >= 0. Builds only the levels the largest
-    radius needs. ``pyramid``: ``(sizes, scaled)`` of ``sharp`` from :func:`_pyramid`
-    when already built (deep enough). Returns a new (H, W, C) float32 image."""
-    n = levels_needed(float(radius.max()) if radius.size else 0.0)
+    radius (``largest`` when the caller has it) needs. ``pyramid``: ``(sizes, scaled)``
+    of ``sharp`` from :func:`_pyramid` when already built (deep enough). Returns a new
+    (H, W, C) float32 image."""
+    if largest is None:
+        largest = float(radius.max()) if radius.size else 0.0
+    n = levels_needed(largest)
     if n == 0:
         return sharp.copy()
     top = level_spec(n)[0]
@@ -731,7 +765,7 @@ TAIL_BAND = 32
 
 def _sharp_t(radius, out=None):
     t = np.multiply(radius, np.float32((1.0 - SHARP_FLOOR) / level_radius(1)), out=out)
-    return np.clip(t, 0.0, 1.0 - SHARP_FLOOR, out=t)
+    return _clip_to(t, 1.0 - SHARP_FLOOR)
 
 
 def _double_rows(a, i0, i1, out):
@@ -1091,10 +1125,11 @@ def apply(image, passes, *, sensor_fit="AUTO", ortho=False, curve=None, **settin
         return out
     r = signed_radius(depth, s, sensor_fit=sensor_fit, ortho=bool(ortho), curve=curve)
     signed_needed = s["near_blur"] > 0 or s["debug_view"]
-    radius = np.abs(r, out=None if signed_needed else r)  # r is a new array: no copy kept
-    n = levels_needed(float(radius.max()))
+    # r is a new array: where nothing reads the sign after, the radius takes its place.
+    radius, largest = _magnitude(r, np.empty_like(r) if signed_needed else r)
+    n = levels_needed(largest)
     arr, pyramid = _finite_pyramid(arr, level_spec(n)[0] if n else 0)
-    out = blend_levels(arr, radius, pyramid)
+    out = blend_levels(arr, radius, pyramid, largest)
     near_spread(out, arr, r, s["near_blur"], pyramid)
     if s["debug_view"]:
         debug_tint(out, r, s["max_blur"] * arr.shape[1])

@@ -37,6 +37,7 @@ def test_any_thread_count_gives_the_same_result_bit_for_bit(monkeypatch):
     monkeypatch.setattr(dof, "COC_BAND_BYTES", 1)
     monkeypatch.setattr(dof, "CHECK_BAND_BYTES", 1)
     monkeypatch.setattr(dof, "WEIGHT_BAND_BYTES", 1)
+    monkeypatch.setattr(dof, "MAGNITUDE_BAND_BYTES", 1)
     monkeypatch.setattr(water, "NORMAL_BAND_BYTES", 1)
     monkeypatch.setattr(water, "BAND_BYTES", 1)
     monkeypatch.setenv(threads.ENV, "1")
