@@ -870,11 +870,12 @@ def hat_weight(radius, j, n):
     return np.where(radius <= mid, rising, falling)
 
 
-def _near_layer(near, sizes, scaled):
+def _near_sums(near, sizes, scaled):
     """Premultiplied near-field layer: every pixel scatters its colour with the blur
     levels of its own near radius (hat weights), summed coarse to fine. ``sizes`` and
     ``scaled``: the frame's pyramid (at least as deep as the near levels need).
-    Returns the layer's colour sum and coverage at full size."""
+    Returns the layer's colour sum and coverage at octave 1 (coverage ``None`` when it
+    is the colour's fourth channel, for an RGB frame)."""
     n = levels_needed(float(near.max()))
     top = level_spec(n)[0]
     _, radii = _pyramid(near, top)
@@ -893,10 +894,62 @@ def _near_layer(near, sizes, scaled):
                 for acc, add in zip(total, pair, strict=True):
                     if acc is not None:
                         acc += add
-    colour, weight = (None if a is None else upsample(a, *sizes[0]) for a in total)
+    return total
+
+
+def _near_layer(near, sizes, scaled):
+    """:func:`_near_sums` at full size: ``(colour, coverage)``."""
+    colour, weight = (None if a is None else upsample(a, *sizes[0])
+                      for a in _near_sums(near, sizes, scaled))
     if weight is None:
         return colour[..., :3], colour[..., 3]
     return colour, weight
+
+
+def _near_mix(target, colour, coverage, near, n, strength):
+    """Mix the near layer (full size) into ``target`` where its coverage exceeds the
+    sharp frame's own share: ``target + (colour / coverage - target) * excess``."""
+    own = np.float32(1.0) - hat_weight(near, 0, n)
+    excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
+    floor = np.maximum(coverage, np.float32(1e-6))
+    for c in range(colour.shape[2]):  # one channel at a time (see _weighted)
+        colour[..., c] /= floor
+    colour -= target
+    for c in range(colour.shape[2]):
+        colour[..., c] *= excess
+    target += colour
+
+
+#: Output rows per band of the near layer's doubling and mix (two per row of octave 1).
+NEAR_BAND = 32
+
+
+def _near_tail(target, sums, near, n, strength):
+    """:func:`_near_mix` of the octave-1 sums doubled to ``target``'s size (exactly
+    twice theirs), band by band of rows, so the full-size layer is never stored (the
+    sums of :func:`upsample`, so the same result)."""
+    colour1, weight1 = sums
+    h = colour1.shape[0]
+    rows = max(1, NEAR_BAND // 2)
+
+    def doubled(a, name, i0, i1, lo, hi):
+        wide = double_axis(a[lo:hi], 1, temporary(name + " columns",
+                                                  (hi - lo, 2 * a.shape[1]) + a.shape[2:]))
+        out = temporary(name, (2 * (i1 - i0), 2 * a.shape[1]) + a.shape[2:])
+        return _double_rows(wide, i0 - lo, i1 - lo, out)
+
+    def work(i0):
+        i1 = min(h, i0 + rows)
+        lo, hi = max(i0 - 1, 0), min(i1 + 1, h)  # octave-1 rows the doubling reads
+        colour = doubled(colour1, "near colour", i0, i1, lo, hi)
+        if weight1 is None:
+            colour, coverage = colour[..., :3], colour[..., 3]
+        else:
+            coverage = doubled(weight1, "near coverage", i0, i1, lo, hi)
+        _near_mix(target[2 * i0 : 2 * i1], colour, coverage, near[2 * i0 : 2 * i1], n,
+                  strength)
+
+    run_bands(work, range(0, h, rows))
 
 
 def _near_box(near, n):
@@ -932,12 +985,12 @@ def near_spread(out, sharp, signed_radius, strength, pyramid=None):
     else:
         box = (slice(None), slice(None))
         near = np.maximum(-signed_radius, 0.0)
-    colour, coverage = _near_layer(near, *pyramid)
-    own = np.float32(1.0) - hat_weight(near, 0, n)
-    excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
-    colour /= np.maximum(coverage, np.float32(1e-6))[..., None]
+    sizes, scaled = pyramid
     target = out[box]
-    target += (colour - target) * excess[..., None]
+    if sizes[0] == (2 * sizes[1][0], 2 * sizes[1][1]) and sizes[1][0] >= 2:
+        _near_tail(target, _near_sums(near, sizes, scaled), near, n, strength)
+    else:
+        _near_mix(target, *_near_layer(near, sizes, scaled), near, n, strength)
     return out
 
 

@@ -557,6 +557,28 @@ def test_octave_one_and_the_tail_in_bands_are_the_stored_blend_bit_for_bit(
         assert np.array_equal(dof.blend_levels(image, radius), expected), band
 
 
+@pytest.mark.parametrize("shape", [(48, 64, 4), (48, 64, 3), (40, 56, 1), (46, 62, 4)])
+def test_near_layer_in_bands_is_the_whole_layer_bit_for_bit(monkeypatch, shape):
+    # The near layer doubled and mixed band by band against the layer upsampled whole
+    # and mixed by the formula written out, for any band size.
+    rng = np.random.default_rng(8)
+    sharp = rng.uniform(0.0, 8.0, shape).astype(np.float32)
+    near = rng.uniform(0.0, 12.0, shape[:2]).astype(np.float32)
+    near[near < 4.0] = 0.0
+    n = dof.levels_needed(float(near.max()))
+    pyramid = dof._pyramid(sharp, dof.level_spec(n)[0])
+    base = rng.uniform(0.0, 8.0, shape).astype(np.float32)
+    colour, coverage = dof._near_layer(near, *pyramid)
+    excess = np.clip(coverage - (1.0 - dof.hat_weight(near, 0, n)), 0.0, 1.0) * np.float32(0.7)
+    layer = colour / np.maximum(coverage, np.float32(1e-6))[..., None]
+    expected = base + (layer - base) * excess[..., None]
+    for band in (2, 4, 6, 1 << 20):
+        monkeypatch.setattr(dof, "NEAR_BAND", band)
+        got = base.copy()
+        dof._near_tail(got, dof._near_sums(near, *pyramid), near, n, 0.7)
+        assert np.array_equal(got, expected), band
+
+
 def test_blur_lookup_is_a_set_option_and_a_preset_setting(tmp_path):
     from addon import presets
     from addon.core import pipeline

@@ -33,6 +33,7 @@ def test_any_thread_count_gives_the_same_result_bit_for_bit(monkeypatch):
     monkeypatch.setattr(glare, "BAND", 3)
     monkeypatch.setattr(glare, "UP_BAND", 5)
     monkeypatch.setattr(dof, "TAIL_BAND", 2)
+    monkeypatch.setattr(dof, "NEAR_BAND", 2)
     monkeypatch.setattr(dof, "HALVE_BAND", 1)
     monkeypatch.setattr(dof, "COC_BAND_BYTES", 1)
     monkeypatch.setattr(dof, "CHECK_BAND_BYTES", 1)
