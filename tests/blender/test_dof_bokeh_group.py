@@ -155,11 +155,19 @@ def test_bokeh_group_variant_and_refusals(nodes, bpy):
             api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
                                   max_blur=0.03, aperture_blades=6)
     else:
+        from addon.core import dof_bokeh
+        from addon.nodes.specs import dof_bokeh as bokeh_spec
+
         polygon = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh",
-                                        max_blur=0.03, aperture_blades=6,
+                                        max_blur=0.06, aperture_blades=6,
                                         aperture_rotation=15.0)
         assert builder.meta(polygon)["variant"]["blades"] == 6
-        assert [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBokehBlur"]
+        # One Bokeh Blur per bin from POLYGON_MIN_PX on; the smaller bins are discs.
+        bins = dof_bokeh.bin_radii(float(builder.meta(polygon)["variant"]["blur_px"]))
+        drawn = [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBokehBlur"]
+        assert len(drawn) == sum(abs(b) >= bokeh_spec.POLYGON_MIN_PX for b in bins) >= 2
+        discs = [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBlur"]
+        assert len(discs) == sum(0 < abs(b) < bokeh_spec.POLYGON_MIN_PX for b in bins)
     circle = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03,
                                    aperture_blades=2, aperture_rotation=40.0)
     assert builder.meta(circle)["variant"] == variant  # rotation means nothing to a circle
@@ -228,11 +236,12 @@ def test_bokeh_blur_size_is_calibrated_per_version(nodes, bpy, size, n):
 
 #: A point light through a polygon aperture (5.x): the group's spread against the
 #: core's, L1 of the difference over the core's L1, at most this (measured on 5.0:
-#: 0.22 hexagon, 0.25 pentagon, 0.32 pentagon in the near field).
+#: 0.22 hexagon, 0.26 pentagon, 0.33 pentagon in the near field).
 POLYGON_L1 = 0.35
-#: ... and closer to it than to the polygon turned by half a side (measured 0.28,
-#: 0.34, 0.35) or to the circle (0.34, 0.48, 0.50) by this factor: the spread is 3.6
-#: texels in radius at its octave, so shapes are coarse there.
+#: ... and closer to it than to the polygon turned by half a side (measured 0.25,
+#: 0.32, 0.36) or to the circle (0.35, 0.49, 0.52) by this factor: the spread is 3.6
+#: texels in radius at its octave, and Bokeh Blur draws whole-pixel sizes, so shapes
+#: are coarse there.
 POLYGON_APART = 0.95
 
 
@@ -270,3 +279,34 @@ def test_bokeh_group_polygon_is_the_cores(nodes, blades, rotation, near):
     assert got <= POLYGON_APART * diff({**s, "aperture_rotation": rotation + 180.0 / blades})
     assert got <= POLYGON_APART * diff({**s, "aperture_blades": 0})
     assert _disc_stats(out)[0] == pytest.approx(100.0 - 0.1, rel=POINT_ENERGY_REL)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 6])
+def test_blur_disc_whole_size_takes_the_same_texels(nodes, k):
+    """The Blur node's flat disc at Size k holds the texels with x**2 + y**2 <= k**2,
+    the same as at sqrt(k**2 + 1/2) (whose bounding square is a ring larger): the
+    group's disc_size uses k there."""
+    from addon import compat
+    from addon.nodes.specs import dof_bokeh as spec
+
+    _, run = nodes
+    n = 2 * k + 7
+    arr = np.zeros((n, n, 4), np.float32)
+    arr[n // 2, n // 2] = 1.0
+    outs = []
+    for size in (float(k), math.sqrt(k * k + 0.5)):
+        with run.Scratch(n, n) as scratch:
+            node = scratch.tree.nodes.new("CompositorNodeBlur")
+            compat.set_option(node, "filter_type", "FLAT")
+            compat.set_blur_disc(node, True)
+            node.inputs["Size"].default_value = (size, size)
+            scratch.tree.links.new(scratch.source("point", arr), node.inputs["Image"])
+            scratch.tree.links.new(node.outputs["Image"], compat.output_socket(scratch.tree))
+            outs.append(scratch.render()[0][..., 0])
+    yy, xx = np.mgrid[0:n, 0:n] - n // 2
+    inside = xx**2 + yy**2 <= k * k
+    assert np.array_equal(outs[0] > 0, inside)
+    assert np.allclose(outs[0], outs[1], atol=1e-7)
+    assert float(outs[0].sum()) == pytest.approx(1.0, rel=1e-5)
+    assert spec._texel_size(k * k) == float(k)
+    assert spec._texel_size(25) == pytest.approx(math.sqrt(25.5))  # (3, 4) on the circle

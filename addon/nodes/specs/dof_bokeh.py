@@ -83,21 +83,34 @@ def _disc_variance(size):
 
 
 @functools.lru_cache(maxsize=1024)
-def disc_size(rho):
+def disc_size(rho, blades=0):
     """The Blur node disc size whose per-axis variance is nearest that of the core's
-    anti-aliased aperture kernel of radius ``rho`` texels. Sizes are ``sqrt(n + 1/2)``
-    for the squared distances ``n = x**2 + y**2`` that texels have: halfway to the
-    next texels, so that float rounding cannot add or drop a ring. (A mix of the two
-    sizes around it, matching the variance exactly, scored the same against the
-    truth renders at twice the cost.)"""
-    kern = bokeh.aperture_kernel(round(float(rho), 3))
+    anti-aliased aperture kernel of radius ``rho`` texels (with ``blades``, the
+    polygon inscribed in that circle). Sizes are ``sqrt(n + 1/2)`` for the squared
+    distances ``n = x**2 + y**2`` that texels have: halfway to the next texels, so
+    that float rounding cannot add or drop a ring; or the whole number ``k`` where
+    ``n = k**2`` (:func:`_texel_size`). (A mix of the two sizes around it, matching
+    the variance exactly, scored the same against the truth renders at twice the
+    cost.)"""
+    kern = bokeh.aperture_kernel(round(float(rho), 3), int(blades))
     k = kern.shape[0] // 2
     x = np.arange(-k, k + 1, dtype=np.float64)
     want = float((kern * x[None, :] ** 2).sum())
     reach = k + 2
     squares = sorted({i * i + j * j for i in range(reach + 1) for j in range(reach + 1)})
-    sizes = [math.sqrt(n + 0.5) for n in squares if n <= reach * reach]
+    sizes = [_texel_size(n) for n in squares if n <= reach * reach]
     return min(sizes, key=lambda size: abs(_disc_variance(size) - want))
+
+
+def _texel_size(n):
+    """The Blur node disc Size that takes the texels with ``x**2 + y**2 <= n``.
+    The circular filter reads the whole square of half-width ``ceil(Size)``, so a
+    disc of ``n = k**2`` costs a ring less at Size ``k`` than at ``sqrt(n + 1/2)``:
+    ``k`` is used where the only texels at distance ``k`` lie on the axes, where
+    ``x / k`` is exactly 1 (measured: the same texels on 4.5, 5.0 and 5.3)."""
+    k = math.isqrt(n)
+    on_circle = any(math.isqrt(n - i * i) ** 2 == n - i * i for i in range(1, k))
+    return float(k) if k * k == n and k and not on_circle else math.sqrt(n + 0.5)
 
 
 def _ellipse_variances(sx, sy):
@@ -161,49 +174,59 @@ def _hat(g, signed, bins, i):
     return 1.0 if w is None else w
 
 
-def _disc(g, image, rho, ratio, polygon=None):
+def _disc(g, image, rho, ratio, polygon=None, blades=0):
     """``image`` (RGBA) blurred by the aperture of ``rho`` texels: the Blur node's
-    circular flat filter (:func:`ellipse_size`; x squeezed by 1 / ratio), or with
+    circular flat filter (:func:`ellipse_size`; x squeezed by 1 / ratio; with
+    ``blades`` and no ``polygon``, the disc of the polygon's variance), or with
     ``polygon`` (a Bokeh Image output) the Bokeh Blur node drawing that polygon
     inscribed in the circle of ``rho`` texels."""
     if polygon is not None:
         return _polygon_blur(g, image, rho, polygon)
-    key = g.node("CompositorNodeBlur", {"Image": image, "Size": ellipse_size(rho, ratio)},
+    size = ellipse_size(rho, ratio)
+    if blades:  # a polygon too small to show its sides: the disc of its variance
+        size = (disc_size(rho, blades),) * 2
+    key = g.node("CompositorNodeBlur", {"Image": image, "Size": size},
                  options={"filter_type": "FLAT", "blur_disc": True})
     return f"{key}.Image"
 
 
-def polygon_radii(rho):
-    """``((circumradius, weight), ...)``: Bokeh Blur truncates its Size to a whole
-    number, so its polygons come in circumradii a whole pixel apart; the two around
-    ``rho`` texels are mixed with the weights that give the area (and the variance)
-    of the polygon of circumradius ``rho``."""
+#: Bins of a polygonal aperture smaller than this (px, in the frame: those blurred
+#: at full size) are blurred by the disc of the polygon's variance: their sides lie
+#: within about half a pixel of that disc's edge, and Bokeh Blur costs most at full
+#: size (on the six-blade truth render the discs scored 0.26 dB higher and cut the
+#: group's time by a third).
+POLYGON_MIN_PX = 2.0 * LAYER_TEXELS
+
+
+def polygon_of(polygons, s_b):
+    """The Bokeh Image drawing bin ``s_b``'s aperture (the far or the near field's),
+    or None where the bin is blurred by a disc (:data:`POLYGON_MIN_PX`)."""
+    if abs(s_b) < POLYGON_MIN_PX:
+        return None
+    return polygons.get(1 if s_b > 0 else -1)
+
+
+def polygon_radius(rho):
+    """The circumradius (texels) Bokeh Blur draws for the polygon inscribed in the
+    circle of ``rho`` texels: it truncates its Size to a whole number, so its
+    polygons come a whole pixel apart; the one whose area is nearest. (Mixing the
+    two around ``rho`` by area, one more Bokeh Blur per bin, scored lower on the
+    six-blade truth render.)"""
     from ... import compat
 
     lo = math.floor(compat.bokeh_blur_size(rho))
     r_lo, r_hi = (rho - compat.bokeh_blur_size(rho) + lo + k for k in (0, 1))
-    t = (rho * rho - r_lo * r_lo) / (r_hi * r_hi - r_lo * r_lo)
-    return tuple((r, w) for r, w in ((r_lo, 1.0 - t), (r_hi, t)) if w > 1e-3)
+    return r_lo if rho * rho - r_lo * r_lo <= r_hi * r_hi - rho * rho else r_hi
 
 
 def _polygon_blur(g, image, rho, polygon):
     """``image`` (RGBA) blurred by the Bokeh Image ``polygon`` inscribed in the circle
-    of ``rho`` texels: the mix of :func:`polygon_radii`, alpha included."""
+    of ``rho`` texels (:func:`polygon_radius`), alpha included."""
     from ... import compat
 
-    parts = []
-    for radius, weight in polygon_radii(rho):
-        key = g.node("CompositorNodeBokehBlur", {
-            "Image": image, "Bokeh": polygon, "Size": float(round(compat.bokeh_blur_size(radius)))})
-        parts.append((f"{key}.Image", weight))
-    if len(parts) == 1:
-        return parts[0][0]
-    (a, wa), (b, wb) = parts
-    rgb = g.node("ShaderNodeVectorMath", {"#0": b, "#1": (wb,) * 3,
-                                          "#2": g.vmath("SCALE", a, scale=wa)},
-                 props={"operation": "MULTIPLY_ADD"})
-    alpha = g.math("MULTIPLY_ADD", g.separate(b)[3], wb, g.mul(g.separate(a)[3], wa))
-    return g.set_alpha(f"{rgb}.Vector", alpha)
+    size = float(round(compat.bokeh_blur_size(polygon_radius(rho))))
+    key = g.node("CompositorNodeBokehBlur", {"Image": image, "Bokeh": polygon, "Size": size})
+    return f"{key}.Image"
 
 
 def _visible(g, s_b, inner, recv, near):
@@ -250,7 +273,7 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
             # The disc less what the halvings and the bilinear way back blur by
             # themselves, each axis on its own (the core's octave_kernel).
             rho, (_, _, ratio_o) = bokeh.octave_kernel(abs(s_b), o, (blades, 0.0, ratio))
-            rgb = _disc(g, low, rho, ratio_o, polygons.get(1 if s_b > 0 else -1))
+            rgb = _disc(g, low, rho, ratio_o, polygon_of(polygons, s_b), blades)
             weight = g.separate(rgb)[3]
             inner = abs(bins[i - 1 if s_b > 0 else i + 1])
             recv = g.separate(radius_pyramid[o])[0] if o else signed
