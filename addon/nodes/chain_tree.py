@@ -14,11 +14,10 @@ import contextlib
 import bpy
 
 from .. import api, compat
-from ..core import glare as glare_core
 from ..core import pipeline
 from ..core.effects import REGISTRY
-from ..core.image import buffer_size
 from .specs import dof as dof_spec
+from .specs import glare as glare_spec
 
 #: Settings that are no socket of their group, with the one value at which the
 #: group does what the core does (the group has no branch for other values).
@@ -29,19 +28,6 @@ FIXED = {
             "blur_lookup": ("exact", "the node group computes the exact circle of "
                                      "confusion, not a lookup table")},
 }
-
-#: The glare's glow levels are its buffer at 1, 1/2 and 1/4 of its size, with even
-#: sides in the group (Blender places an odd-sized buffer half a texel off) and
-#: rounded in the core: they are the same buffers where both sides of the glare
-#: buffer are multiples of 8, and otherwise differ by a scale of about one texel in
-#: the smallest level. Measured against the core (peak-relative max error, the
-#: group's stated tolerance 1e-4): 1.3e-5 on a test frame but 1.7e-4 on the example
-#: night street with a 480x270 buffer (1920x1080), 1.1e-4 with 320x180 (1280x720),
-#: 1.1e-3 with 160x90 (640x360), float rounding (2e-7) with 256x256 (1024x1024).
-#: Where the core starts the glow from a halved buffer
-#: (:func:`addon.core.glare.glow_start`: 3840x2160 at the default Buffer and Glow
-#: Size) the group, which has no such step, is 3e-2 off.
-GLARE_EXACT_MULTIPLE = 8
 
 #: DOF's octaves are exact 2x2 halvings while their sizes stay even; the group
 #: rounds an odd half up to even, which the core does not: with the first octave
@@ -63,28 +49,13 @@ def not_as_nodes(chain, size=None):
             return ("heat_haze: this Blender's Map UV filters anisotropically, so the "
                     "group is close to the core, not equal")
         if name == "glare" and size is not None:
-            reason = _glare_size(settings, size)
+            reason = glare_spec.not_exact(settings, size)
             if reason:
                 return reason
         if name == "dof" and size is not None and any(s % DOF_SIDE_MULTIPLE for s in size):
             return (f"dof at {size[0]}x{size[1]}: the node group's octaves match the core "
                     f"only where both sides are multiples of {DOF_SIDE_MULTIPLE}")
     return ""
-
-
-def _glare_size(settings, size):
-    height, width = buffer_size(size[1], size[0], settings["buffer_size"])
-    start = glare_core.glow_start(size[1], height, settings["glow_size"], settings["glow_passes"])
-    if start != height:
-        return (f"glare at {size[0]}x{size[1]}: the core starts the glow from its buffer "
-                f"halved to {start} rows (the taps would skip texels of the {height}-row "
-                "buffer), which the node group does not build")
-    sides = (width, height)
-    if all(s % GLARE_EXACT_MULTIPLE == 0 for s in sides):
-        return ""
-    return (f"glare at {size[0]}x{size[1]}: its {width}x{height} buffer gives the node "
-            "group's glow levels other sizes than the core's (buffer sides multiples of "
-            f"{GLARE_EXACT_MULTIPLE} match)")
 
 
 def _set_sockets(node, name, settings):

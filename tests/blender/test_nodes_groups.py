@@ -155,12 +155,12 @@ def test_streak_strength_is_the_cores(nodes, strength):
 
 @pytest.mark.parametrize("streaks", [2, 6, 8])
 def test_every_streaks_value_the_socket_allows_is_the_cores(nodes, streaks):
-    """The default group (as the Add menu builds it) takes every Streaks value of its
-    socket's range: 8 lights eight full streaks, not eight-eighths of four."""
+    """A group built for eight streaks takes every Streaks value of its socket's
+    range: 8 lights eight full streaks, not eight-eighths of four."""
     from addon import compat
 
     api, _, _ = nodes
-    group = api.ensure_node_group("RTFX Glare")
+    group = api.ensure_node_group("RTFX Glare", streaks=8)
     sock = next(s for s in compat.interface_sockets(group, "INPUT") if s.name == "Streaks")
     assert (sock.min_value, sock.max_value) == (0, 8)
     _glare_matches_core(nodes, group, streaks)
@@ -188,7 +188,7 @@ def test_streaks_beyond_the_socket_range_clamp_to_it(nodes):
     from addon.core import glare
 
     api, _, run = nodes
-    group = api.ensure_node_group("RTFX Glare")
+    group = api.ensure_node_group("RTFX Glare", streaks=8)
     img = _scene_image()
     many = run.run_group(group, {"Image": img, "Streaks": 12}, output="Glare")[..., :3]
     none = run.run_group(group, {"Image": img, "Streaks": -3}, output="Glare")[..., :3]
@@ -198,13 +198,14 @@ def test_streaks_beyond_the_socket_range_clamp_to_it(nodes):
     assert np.abs(none - zero).mean() <= 0.01 * zero.mean()
 
 
-def _glare_matches_core(nodes, group, streaks, **settings):
+def _glare_matches_core(nodes, group, streaks, image=None, **settings):
     from addon import compat
     from addon.core import glare
 
     _, _, run = nodes
-    img = _scene_image()
-    inputs = {glare.EFFECT.param(k).label: v for k, v in settings.items()}
+    img = _scene_image() if image is None else image
+    inputs = {glare.EFFECT.param(k).label: v for k, v in settings.items()
+              if glare.EFFECT.param(k).socket}
     out = run.run_group(group, {"Image": img, "Streaks": streaks, **inputs},
                         output="Glare")[..., :3]
     _, ref = glare.glare(img, streaks=streaks, **settings)
@@ -240,7 +241,8 @@ def test_glare_hard_inputs_are_finite(nodes):
         assert np.isfinite(out).all(), inputs.keys()
 
 
-def test_glare_without_streaks_builds_no_streak_branch(nodes):
+def test_glare_builds_the_streak_branches_its_streaks_ask_for(nodes):
+    from addon import compat
     from addon.nodes.specs import glare
 
     api, _, _ = nodes
@@ -249,8 +251,81 @@ def test_glare_without_streaks_builds_no_streak_branch(nodes):
         return sum(1 for n in group.nodes if getattr(n, "node_tree", None)
                    and n.node_tree.name == glare.STREAK_PASS)
 
-    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=4)) == glare.MAX_STREAKS * 3
-    assert streak_passes(api.ensure_node_group("RTFX Glare", streaks=0)) == 0
+    for streaks in (0, 2, 4, 8):
+        group = api.ensure_node_group("RTFX Glare", streaks=streaks)
+        assert streak_passes(group) == streaks * glare.core.STREAK_PASSES
+        sock = next(s for s in compat.interface_sockets(group, "INPUT") if s.name == "Streaks")
+        assert (sock.min_value, sock.max_value) == (0, streaks)
+
+
+#: Frames whose glare buffer, glow start and levels have odd sides and ratios that
+#: are no power of two, tiny frames, and every Buffer Size tier: the group computes
+#: the core's sizes from the frame and its sockets, so one build per variant is
+#: held to the same tolerance at all of them. ``start`` is how many times the core
+#: halves the buffer before the glow (glow_start), so that the case is what it says.
+GLARE_SIZES = [
+    ((333, 197), {}, 0),                                    # buffer 83x49, levels 42x24, 21x12
+    ((240, 135), {"glow_size": 0.25}, 1),                   # 60x34 -> start 30x17
+    ((101, 77), {"buffer_size": 0.5, "streaks": 6, "streak_angle": 10.0}, 0),
+    ((120, 68), {"buffer_size": 1.0, "glow_size": 0.25}, 2),  # 68 -> 34 -> 17 rows
+    ((160, 120), {"buffer_size": 1.0, "glow_size": 0.25}, 3),  # 120 -> 60 -> 30 -> 15
+    ((150, 90), {"buffer_size": 0.3}, 0),                   # 45x27, ratio 3.33
+    ((97, 61), {"buffer_size": 0.1}, 0),                    # 10x6, tier of 18 taps
+    ((5, 4), {"buffer_size": 0.5}, 0),                      # Blender's smallest frames
+    ((4, 9), {"buffer_size": 1.0, "glow_size": 0.25}, 0),
+]
+
+
+@pytest.mark.parametrize("size, settings, start", GLARE_SIZES)
+def test_glare_matches_core_at_any_frame_size(nodes, size, settings, start):
+    from addon.core import glare as core
+    from addon.core.image import buffer_size
+    from addon.nodes.specs import glare
+
+    api, _, _ = nodes
+    s = core.EFFECT.settings(settings)
+    h0, _ = buffer_size(size[1], size[0], s["buffer_size"])
+    assert glare._glow_start_steps(size[1], h0, s)[0] == start
+    assert glare.not_exact(settings, size) == ""
+    group = api.ensure_node_group("RTFX Glare", **settings)
+    rest = {k: v for k, v in settings.items() if k != "streaks"}
+    _glare_matches_core(nodes, group, s["streaks"], image=_sized_image(*size), **rest)
+
+
+#: Where :func:`not_exact` names a reason the group really is off the core (beyond
+#: its tolerance; 3e-4 of the peak with one halving short at 400x240): more
+#: glow-start halvings than it unrolls, and a buffer side that single precision
+#: rounds the other way (95 * 0.3 = 28.5 in double, 28.500001 in float32).
+@pytest.mark.parametrize("size, settings, reason", [
+    ((400, 240), {"buffer_size": 1.0, "glow_size": 0.25}, "halved 4 times"),
+    ((190, 95), {"buffer_size": 0.3}, "rounds to 28 texels"),
+])
+def test_glare_is_off_the_core_where_not_exact_says_so(nodes, size, settings, reason):
+    from addon.core import glare as core
+    from addon.nodes.specs import glare
+
+    api, _, run = nodes
+    assert reason in glare.not_exact(settings, size)
+    img = _sized_image(*size)
+    s = core.EFFECT.settings(settings)
+    group = api.ensure_node_group("RTFX Glare", **settings)
+    inputs = {core.EFFECT.param(k).label: v for k, v in settings.items()}
+    out = run.run_group(group, {"Image": img, **inputs}, output="Glare")[..., :3]
+    _, ref = core.glare(img, **s)
+    assert np.abs(out - ref).max() > GLARE_PEAK_REL * ref.max()
+
+
+def _sized_image(width, height):
+    """HDR spots (some a texel wide, some at the border) on gradients, any size."""
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+    img = np.ones((height, width, 4), np.float32)
+    img[..., 0] = xx / width * 0.8
+    img[..., 1] = yy / height * 0.5
+    img[..., 2] = 0.2
+    for fy, fx, value in ((0.3, 0.2, 40.0), (0.7, 0.65, 200.0), (0.0, 0.95, 25.0)):
+        y, x = int(fy * (height - 1)), int(fx * (width - 1))
+        img[y: y + max(1, height // 20), x: x + 1, :3] = value
+    return img
 
 
 #: The filters are the core's formulas node for node; only float rounding differs

@@ -13,7 +13,7 @@ from tests.blender._cli_scene import frame_lines, make_scene, rtfx
 
 pytestmark = pytest.mark.blender
 
-#: Even at every glare buffer level and DOF octave (see test_nodes_groups).
+#: Even at every DOF octave (see test_nodes_groups; the glare matches at any size).
 SIZE = "128x64"
 #: Each group's tolerance against the core on 5.x (test_nodes_groups,
 #: test_haze_group), relative to the frame's peak: glare and heat haze 1e-4,
@@ -96,6 +96,30 @@ def test_node_path_equals_the_numpy_path_within_the_groups_tolerance(bpy, scene,
     else:
         assert err.mean() <= MEAN_REL_45 * changed.mean()
     np.testing.assert_array_equal(got[..., 3], want[..., 3])
+
+
+#: A frame whose glare buffer (25x14), glow levels (12x7, 6x4) and frame-to-buffer
+#: ratio (3.96 by 4.07) are neither even nor powers of two.
+ODD_SIZE = "99x57"
+
+
+def test_node_path_takes_glare_at_an_odd_frame_size(bpy, scene, tmp_path):
+    from addon import compat
+
+    runs = {}
+    for path in ("numpy", "nodes"):
+        runs[path] = rtfx("render", scene, "--frame", 2, "--resolution", ODD_SIZE,
+                          "-o", tmp_path / path, *CHAINS["glare"], "--path", path)
+        assert runs[path].returncode == 0, runs[path].stderr[-2000:]
+    assert _path_line(runs["nodes"]).startswith("rtfx: render path nodes: asked for")
+    want = _read(tmp_path / "numpy" / "tiny_0002.exr")
+    got = _read(tmp_path / "nodes" / "tiny_0002.exr")
+    assert got.shape == want.shape == (57, 99, 4)
+    err = np.abs(got[..., :3] - want[..., :3])
+    if compat.has_extend():
+        assert err.max() <= PEAK_REL["glare"] * float(np.abs(want[..., :3]).max())
+    else:
+        assert err.mean() <= MEAN_REL_45 * float(np.abs(want[..., :3]).mean())
 
 
 def test_auto_says_which_path_and_why(bpy, scene, tmp_path):
@@ -262,14 +286,19 @@ def test_a_frame_that_fails_to_build_restores_everything(bpy, own_scene, tmp_pat
 
 
 @pytest.mark.parametrize("chain, size, reason", [
-    ([("glare", {})], (1920, 1080), "its 480x270 buffer"),
+    ([("glare", {})], (1920, 1080), ""),
     ([("glare", {})], (2048, 1024), ""),
     ([("glare", {})], (128, 64), ""),
-    ([("glare", {})], (1024, 1024), ""),
-    ([("glare", {})], (640, 360), "its 160x90 buffer"),
-    ([("glare", {})], (1280, 720), "its 320x180 buffer"),
-    ([("glare", {})], (3840, 2160), "halved to 270 rows"),
-    ([("glare", {"buffer_size": 0.5})], (2048, 1024), "halved to"),
+    ([("glare", {})], (640, 360), ""),
+    ([("glare", {})], (333, 197), ""),
+    ([("glare", {})], (5, 4), ""),
+    ([("glare", {})], (3840, 2160), ""),  # the glow starts from the buffer halved
+    ([("glare", {"buffer_size": 0.5})], (1920, 1080), ""),
+    ([("glare", {"buffer_size": 0.3, "streaks": 6})], (1001, 563), ""),
+    ([("glare", {"buffer_size": 0.01})], (1920, 1080), "below 0.0625"),
+    ([("glare", {"buffer_size": 0.3})], (190, 95), "single precision"),
+    ([("glare", {"glow_size": 0.25})], (1920, 1080), "halved 4 times"),
+    ([("glare", {"buffer_size": 1.0})], (3840, 2160), "the star's source"),
     ([("dof", {})], (3840, 2160), ""),
     ([("dof", {})], (96, 54), "multiples of 4"),
     ([("dof", {"blur_lookup": "table_w"})], (128, 64), "dof.blur_lookup = 'table_w'"),
