@@ -90,10 +90,9 @@ def test_glare_near_the_border_on_4_5_reads_zero_outside(bpy, empty_scene):
         assert want * 0.99 < got < want * (1 - SAME_MEAN)  # dimmer, by less than 1%
 
 
-@pytest.mark.xfail(strict=True, reason="Scale places odd sizes differently per version")
 def test_glare_at_an_odd_frame_height_agrees_with_the_core(bpy, empty_scene):
-    """At 135 px no Blender version holds the core's mean within SAME_MEAN (the
-    buffer chain is not even at every level; each version resamples it its own way)."""
+    """At 135 px (a 34-row buffer, levels of 17 and 8 rows) every version holds the
+    core's mean: the group builds the core's sizes and resamples texel by texel."""
     from addon.core import glare
 
     img, _ = _frame(135)
