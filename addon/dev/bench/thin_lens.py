@@ -152,13 +152,19 @@ def measure_scene(name, *, folder=CACHE, quick=False, repeats=3, log=print):
     bokeh = settings_of(lens, blur_px, w, quality="bokeh", near_blur=1.0)
     pics, secs = {"truth": truth, "none": image}, {"none": 0.0}
     with tempfile.TemporaryDirectory(prefix="rtfx-truth-") as tmp:
-        pics["defocus"], secs["defocus"] = _composite(scene, pin_exr, (w, h), tmp,
-                                                      _defocus_node(lens, blur_px))
-        try:
-            pics["group"], secs["group"] = _composite(scene, pin_exr, (w, h), tmp,
-                                                      _group_node(bokeh, w, "bokeh"))
+        composites = {"defocus": _defocus_node(lens, blur_px),
+                      "group": _group_node(bokeh, w, "bokeh")}
+        try:  # builds the group, and warms the compositor up (untimed)
+            _composite(scene, pin_exr, (w, h), tmp, composites["group"])
         except (ValueError, KeyError, TypeError, RuntimeError) as exc:
             log(f"truth {name}: node group not measured: {exc}")
+            del composites["group"]
+        got = {key: [] for key in composites}
+        for _ in range(max(1, repeats)):  # interleaved, so that a change in load falls on both
+            for key, add_node in composites.items():
+                pics[key], seconds = _composite(scene, pin_exr, (w, h), tmp, add_node)
+                got[key].append(seconds)
+        secs.update({key: statistics.median(v) for key, v in got.items()})
     for key, s in (("fast", fast), ("bokeh", bokeh)):
         secs[key], pics[key] = timed(
             lambda s=s: dof.apply(image, passes, sensor_fit="HORIZONTAL", **s), repeats,
@@ -173,7 +179,9 @@ def measure_scene(name, *, folder=CACHE, quick=False, repeats=3, log=print):
         rows.append({"effect": "dof vs Cycles lens", "path": label, "size": f"{w}x{h}",
                      "seconds": secs[key], "error": {"psnr_db": psnr(pics[key], truth)},
                      "note": f"{name}; max blur {blur_px} px"
-                     + ("; includes the EXR load" if key in ("defocus", "group") else ""),
+                     + (f"; includes the EXR load; median of {repeats}, interleaved with "
+                        + ("the group" if key == "defocus" else "Defocus")
+                        if key in ("defocus", "group") else ""),
                      "scene": name, "method": key})
     log(f"truth {name}: " + ", ".join(f"{r['method']} {r['error']['psnr_db']:.2f} dB"
                                       for r in rows))
