@@ -380,9 +380,10 @@ DOC_TEMPLATE = """# Depth of field against Cycles' thin lens
 
 Each scene is rendered by Cycles twice with the same samples and seed: through a
 pinhole (image and Z, what every method below gets) and through the camera's own
-thin lens (the truth). PSNR is measured after the ``x / (1 + x)`` tone map; RTFX's
-seconds are medians of 3 runs after a warm-up; Defocus runs once per scene (its time
-includes loading the pinhole EXR into the compositor), as does the reference. Made by `python -m addon.dev.bench.thin_lens -o docs`
+thin lens (the truth). PSNR is measured after the ``x / (1 + x)`` tone map; the
+core's seconds are medians of 3 runs after a warm-up; Defocus and the node group are
+medians of 3 runs interleaved with each other after a warm-up (their times include
+loading the pinhole EXR into the compositor); the reference runs once. Made by `python -m addon.dev.bench.thin_lens -o docs`
 (renders cached in `.cache/dof_truth`). Measured on {machine}, a machine whose 2
 cores were shared with other work: timings are noisy.
 
