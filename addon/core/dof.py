@@ -19,6 +19,7 @@ import numpy as np
 from .image import (
     CEILING,
     area_downsample,
+    bilinear_axis,
     check_image,
     double_axis,
     kawase_pass,
@@ -542,34 +543,14 @@ def level_weight(radius, j, out=None):
     return out
 
 
-def _weighted(image, weight):
-    """The premultiplied pair ``(image * weight, weight)``; RGB and weight share one
-    RGBA buffer so that one blur pass serves both. One channel at a time: a
-    broadcast over an inner axis of 3 or 4 runs numpy's slowest loops."""
-    channels = image.shape[2]
-    out = np.empty(image.shape[:2] + (4 if channels == 3 else channels,), np.float32)
-    for c in range(channels):
-        np.multiply(image[..., c], weight, out=out[..., c])
-    if channels == 3:
-        out[..., 3] = weight
-        return out, None
-    return out, weight
-
-
-def _blur_pair(pair, passes, scale=True):
-    colour, weight = pair
-    return (_passes(colour, passes, scale),
-            None if weight is None else _passes(weight, passes, scale))
-
-
 #: Bytes of image per band of :func:`_weighted_planes`.
 WEIGHT_BAND_BYTES = 256 * 1024
 
 
-def _weighted_planes(image, radius, j):
-    """The premultiplied planes ``image * w`` and ``w``, ``w`` level ``j``'s
-    :func:`level_weight` of ``radius``, channel first ``(C + 1, H, W)``, band by band
-    of rows: one blur pass per plane serves colour and weight, and the ratio and the
+def _weighted_planes(image, weight):
+    """The premultiplied planes ``image * w`` and ``w``, channel first ``(C + 1, H, W)``,
+    band by band of rows, ``weight(rows, out)`` writing the weight of those rows into
+    ``out``: one blur pass per plane serves colour and weight, and the ratio and the
     mixes then run on contiguous planes (an operation on one channel of an interleaved
     image strides, and runs at a fraction of numpy's contiguous rate)."""
     h, w, channels = image.shape
@@ -577,10 +558,10 @@ def _weighted_planes(image, radius, j):
     rows = max(1, WEIGHT_BAND_BYTES // max(1, w * channels * 4))
 
     def work(r0):
-        r1 = r0 + rows
-        weight = level_weight(radius[r0:r1], j, out[channels, r0:r1])
+        band = slice(r0, r0 + rows)
+        weight(band, out[channels, band])
         for c in range(channels):
-            np.multiply(image[r0:r1, :, c], weight, out=out[c, r0:r1])
+            np.multiply(image[band, :, c], out[channels, band], out=out[c, band])
 
     run_bands(work, range(0, h, rows))
     return out
@@ -618,7 +599,9 @@ class _Levels:
             if i > 1 and i % 2 == 1:
                 sums, passes = self._sums(i - 1), passes[len(level_spec(i - 1)[1]):]
             else:
-                sums = _weighted_planes(self.scaled[octave], self.radii[octave], i)
+                radius = self.radii[octave]
+                sums = _weighted_planes(self.scaled[octave], lambda rows, out:
+                                        level_weight(radius[rows], i, out))
             for k in passes:
                 sums = kawase_planes(sums, k, scale=False)
             self.sums[i] = sums
@@ -663,7 +646,7 @@ def _expand(t):
 
 def _mix_into(b, a, t):
     """``a + (b - a) * t`` computed in ``b``'s memory (a 2-D ``t`` one channel at a
-    time: see :func:`_weighted`)."""
+    time: see :func:`_weighted_planes`)."""
     b -= a
     if t.ndim == 2 and b.ndim == 3:
         for c in range(b.shape[2]):
@@ -686,8 +669,9 @@ def _upsample_planes(planes, height, width):
     """:func:`upsample` of ``(C, h, w)`` planes (the same sums per texel)."""
     c, h, w = planes.shape
     if (2 * h, 2 * w) != (height, width):
+        moved = np.moveaxis(planes, 0, 2)  # bilinear_upsample's sums, any plane count
         return np.ascontiguousarray(np.moveaxis(
-            upsample(np.moveaxis(planes, 0, 2), height, width), 2, 0))
+            bilinear_axis(bilinear_axis(moved, width, 1), height, 0), 2, 0))
     wide = double_axis(planes.reshape(c * h, w), 1).reshape(c, h, 2 * w)
     return double_axis(wide, 1)
 
@@ -874,50 +858,48 @@ def _near_sums(near, sizes, scaled):
     """Premultiplied near-field layer: every pixel scatters its colour with the blur
     levels of its own near radius (hat weights), summed coarse to fine. ``sizes`` and
     ``scaled``: the frame's pyramid (at least as deep as the near levels need).
-    Returns the layer's colour sum and coverage at octave 1 (coverage ``None`` when it
-    is the colour's fourth channel, for an RGB frame)."""
+    Returns the layer's colour sums and coverage at octave 1 as ``(C + 1, H, W)``
+    planes (coverage last)."""
     n = levels_needed(float(near.max()))
     top = level_spec(n)[0]
     _, radii = _pyramid(near, top)
     total = None
     for octave in range(top, 0, -1):
         if total is not None:
-            total = tuple(None if a is None else upsample(a, *sizes[octave]) for a in total)
+            total = _upsample_planes(total, *sizes[octave])
+        radius = radii[octave]
         for j in range(1, n + 1):
             if level_spec(j)[0] != octave:
                 continue
-            pair = _blur_pair(_weighted(scaled[octave], hat_weight(radii[octave], j, n)),
-                              level_spec(j)[1])
+            sums = _weighted_planes(scaled[octave], lambda rows, out, j=j, radius=radius:
+                                    np.copyto(out, hat_weight(radius[rows], j, n)))
+            for k in level_spec(j)[1]:
+                sums = kawase_planes(sums, k)
             if total is None:
-                total = pair
+                total = sums
             else:
-                for acc, add in zip(total, pair, strict=True):
-                    if acc is not None:
-                        acc += add
+                total += sums
     return total
 
 
 def _near_layer(near, sizes, scaled):
-    """:func:`_near_sums` at full size: ``(colour, coverage)``."""
-    colour, weight = (None if a is None else upsample(a, *sizes[0])
-                      for a in _near_sums(near, sizes, scaled))
-    if weight is None:
-        return colour[..., :3], colour[..., 3]
-    return colour, weight
+    """:func:`_near_sums` at full size, ``(C + 1, H, W)`` planes."""
+    return _upsample_planes(_near_sums(near, sizes, scaled), *sizes[0])
 
 
-def _near_mix(target, colour, coverage, near, n, strength):
-    """Mix the near layer (full size) into ``target`` where its coverage exceeds the
-    sharp frame's own share: ``target + (colour / coverage - target) * excess``."""
+def _near_mix(target, planes, near, n, strength):
+    """Mix the near layer (``planes`` of colour sums and coverage, full size) into
+    ``target`` where its coverage exceeds the sharp frame's own share: ``target +
+    (colour / coverage - target) * excess``. The planes' colour is divided in place."""
+    colour, coverage = planes[:-1], planes[-1]
     own = np.float32(1.0) - hat_weight(near, 0, n)
     excess = np.clip(coverage - own, 0.0, 1.0) * np.float32(strength)
-    floor = np.maximum(coverage, np.float32(1e-6))
-    for c in range(colour.shape[2]):  # one channel at a time (see _weighted)
-        colour[..., c] /= floor
-    colour -= target
-    for c in range(colour.shape[2]):
-        colour[..., c] *= excess
-    target += colour
+    colour /= np.maximum(coverage, np.float32(1e-6))
+    layer = _interleaved(colour, temporary("near layer", target.shape))
+    layer -= target
+    for c in range(layer.shape[2]):  # one channel at a time (see _weighted_planes)
+        layer[..., c] *= excess
+    target += layer
 
 
 #: Output rows per band of the near layer's doubling and mix (two per row of octave 1).
@@ -925,29 +907,23 @@ NEAR_BAND = 32
 
 
 def _near_tail(target, sums, near, n, strength):
-    """:func:`_near_mix` of the octave-1 sums doubled to ``target``'s size (exactly
-    twice theirs), band by band of rows, so the full-size layer is never stored (the
-    sums of :func:`upsample`, so the same result)."""
-    colour1, weight1 = sums
-    h = colour1.shape[0]
+    """:func:`_near_mix` of the octave-1 sums (planes) doubled to ``target``'s size
+    (exactly twice theirs), band by band of rows, so the full-size layer is never
+    stored (the sums of :func:`_upsample_planes`, so the same result)."""
+    planes, h, w = sums.shape
     rows = max(1, NEAR_BAND // 2)
-
-    def doubled(a, name, i0, i1, lo, hi):
-        wide = double_axis(a[lo:hi], 1, temporary(name + " columns",
-                                                  (hi - lo, 2 * a.shape[1]) + a.shape[2:]))
-        out = temporary(name, (2 * (i1 - i0), 2 * a.shape[1]) + a.shape[2:])
-        return _double_rows(wide, i0 - lo, i1 - lo, out)
 
     def work(i0):
         i1 = min(h, i0 + rows)
         lo, hi = max(i0 - 1, 0), min(i1 + 1, h)  # octave-1 rows the doubling reads
-        colour = doubled(colour1, "near colour", i0, i1, lo, hi)
-        if weight1 is None:
-            colour, coverage = colour[..., :3], colour[..., 3]
-        else:
-            coverage = doubled(weight1, "near coverage", i0, i1, lo, hi)
-        _near_mix(target[2 * i0 : 2 * i1], colour, coverage, near[2 * i0 : 2 * i1], n,
-                  strength)
+        band = temporary("near rows", (planes, hi - lo, w))
+        band[...] = sums[:, lo:hi]
+        wide = double_axis(band.reshape(planes * (hi - lo), w), 1,
+                           temporary("near columns", (planes * (hi - lo), 2 * w)))
+        wide = wide.reshape(planes, hi - lo, 2 * w)
+        doubled = temporary("near doubled", (planes, 2 * (i1 - i0), 2 * w))
+        _double_rows(wide.transpose(1, 0, 2), i0 - lo, i1 - lo, doubled.transpose(1, 0, 2))
+        _near_mix(target[2 * i0 : 2 * i1], doubled, near[2 * i0 : 2 * i1], n, strength)
 
     run_bands(work, range(0, h, rows))
 
@@ -990,7 +966,7 @@ def near_spread(out, sharp, signed_radius, strength, pyramid=None):
     if sizes[0] == (2 * sizes[1][0], 2 * sizes[1][1]) and sizes[1][0] >= 2:
         _near_tail(target, _near_sums(near, sizes, scaled), near, n, strength)
     else:
-        _near_mix(target, *_near_layer(near, sizes, scaled), near, n, strength)
+        _near_mix(target, _near_layer(near, sizes, scaled), near, n, strength)
     return out
 
 

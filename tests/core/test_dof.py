@@ -568,7 +568,8 @@ def test_near_layer_in_bands_is_the_whole_layer_bit_for_bit(monkeypatch, shape):
     n = dof.levels_needed(float(near.max()))
     pyramid = dof._pyramid(sharp, dof.level_spec(n)[0])
     base = rng.uniform(0.0, 8.0, shape).astype(np.float32)
-    colour, coverage = dof._near_layer(near, *pyramid)
+    layer = dof._near_layer(near, *pyramid)
+    colour, coverage = np.moveaxis(layer[:-1], 0, 2), layer[-1]
     excess = np.clip(coverage - (1.0 - dof.hat_weight(near, 0, n)), 0.0, 1.0) * np.float32(0.7)
     layer = colour / np.maximum(coverage, np.float32(1e-6))[..., None]
     expected = base + (layer - base) * excess[..., None]
