@@ -121,6 +121,11 @@ def set_blur_disc(node, on=True):
         node.use_bokeh = on
 
 
+#: Translate's "extend" edge handling (the border texel repeated outside the image):
+#: 5.x. On 4.5 outside samples read zero, so an image cannot be put on a larger grid
+#: with its edge pixels repeated.
+HAS_EXTEND = IS_5X
+
 #: Blender's Bokeh Blur node is fast enough to blur a frame per depth layer (5.x; on
 #: 4.5 one 640x360 blur of Size 5 costs 14-18 s, more than Defocus on the frame).
 HAS_USABLE_BOKEH_BLUR = IS_5X

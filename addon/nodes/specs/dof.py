@@ -68,15 +68,19 @@ def sensor_fit_code(fit):
     return core.SENSOR_FITS.index(str(fit).upper())
 
 
-def _radius(g, spread=None):
-    """Signed blur radius in pixels (near negative), clamped to Max Blur * W.
+def _radius(g):
+    """Signed blur radius in pixels (near negative), clamped to Max Blur * W, and that
+    limit."""
+    lens = lens_terms(g)
+    return radius_of(g, lens), lens["limit"]
 
-    spread: optional ``spread(g, inverse_depth)`` run on 1 / z (metres^-1, positive)
-    before the radius is made (the bokeh quality takes its 3x3 maximum: the radius of
-    the 3x3 minimum depth)."""
+
+def lens_terms(g):
+    """The per-frame terms of the circle of confusion, as references: ``scale`` (the
+    aperture times the focal length, in pixel units), ``inv_zf`` (1 / focus distance,
+    mm^-1), ``z`` (the depth in mm, sanitised) and ``limit`` (Max Blur in px)."""
     f = g.max(1e-3, g.param("focal_length"))
     zf = g.max(g.mul(g.param("focus_distance"), 1000.0), g.mul(f, core.MIN_FOCUS_FACTOR))
-    inv_zf = g.div(1.0, zf)
     # Pixels along the fitted axis: the larger side (Auto), the width or the height.
     span = common.to_pixels(g, 1.0, g.param("image"), "Greater")
     for code, axis in ((1.0, "X"), (2.0, "Y")):
@@ -85,17 +89,23 @@ def _radius(g, spread=None):
                       g.sub(common.to_pixels(g, 1.0, g.param("image"), axis), span), span)
     ppm = g.div(span, g.max(1e-3, g.param("sensor_width")))
     aperture = g.div(f, g.max(1e-3, g.param("f_stop")))
-    scale = g.mul(g.mul(aperture, f), ppm)
     # NaN and +Inf depth are background; z <= f (z = 0, -Inf) counts as z = f.
-    z = g.max(f, g.min(1e20, g.mul(g.param("depth"), 1000.0)))
-    if spread is None:
-        c = g.sub(g.mul(scale, inv_zf), g.div(scale, z))
+    return {"scale": g.mul(g.mul(aperture, f), ppm), "inv_zf": g.div(1.0, zf),
+            "z": g.max(f, g.min(1e20, g.mul(g.param("depth"), 1000.0))),
+            "limit": g.mul(g.param("max_blur"), common.to_pixels(g, 1.0, g.param("image"), "X"))}
+
+
+def radius_of(g, lens, inv_z=None):
+    """Signed radius (px, clamped to the limit) of the inverse depth ``inv_z`` (mm^-1;
+    default the depth's own) with the terms of :func:`lens_terms`."""
+    scale = lens["scale"]
+    if inv_z is None:
+        c = g.sub(g.mul(scale, lens["inv_zf"]), g.div(scale, lens["z"]))
     else:
-        c = g.mul(scale, g.sub(inv_zf, spread(g, g.div(1.0, z))))
+        c = g.mul(scale, g.sub(lens["inv_zf"], inv_z))
     c = g.mul(c, g.sub(1.0, g.param("ortho")))  # an orthographic camera: no depth blur
-    limit = g.mul(g.param("max_blur"), common.to_pixels(g, 1.0, g.param("image"), "X"))
-    r = g.math("MINIMUM", limit, g.max(g.mul(limit, -1.0), g.mul(c, 0.5)))
-    return r, limit
+    limit = lens["limit"]
+    return g.math("MINIMUM", limit, g.max(g.mul(limit, -1.0), g.mul(c, 0.5)))
 
 
 def _passes(g, image, passes, *, alpha=False):

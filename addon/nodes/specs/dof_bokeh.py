@@ -24,7 +24,7 @@ from ..graph import Graph, fed_by_passes, socket
 from . import common
 from . import dof as fast
 
-VERSION = 1
+VERSION = 2
 #: Bins are blurred at the coarsest octave where their radius is this many texels.
 LAYER_TEXELS = bokeh.LAYER_TEXELS
 
@@ -229,13 +229,103 @@ def _polygon_blur(g, image, rho, polygon):
     return f"{key}.Image"
 
 
-def _visible(g, s_b, inner, recv, near):
+def _edge_radius(g):
+    """Signed radius (px) and its limit: the core's
+    :func:`~addon.core.dof.bokeh_radius`. The radius of the 3x3 minimum depth (the 3x3
+    maximum of 1 / z), so that the anti-aliased edge pixels of a small light blur with
+    the light; but a pixel that its own depth blurs by at least
+    :data:`~addon.core.dof_bokeh.SHARP_RADIUS` keeps its own radius where the minimum
+    would make it sharp (beside an in-focus subject the blurred background does not
+    become a sharp rim)."""
+    lens = fast.lens_terms(g)
+    own = fast.radius_of(g, lens)
+    signed = fast.radius_of(g, lens, _max3(g, g.div(1.0, lens["z"])))
+    sharp = bokeh.SHARP_RADIUS
+    pulled = g.mul(g.math("LESS_THAN", g.math("ABSOLUTE", signed), sharp),
+                   g.math("GREATER_THAN", g.math("ABSOLUTE", own), sharp - 1e-6))
+    return g.math("MULTIPLY_ADD", pulled, g.sub(own, signed), signed), lens["limit"]
+
+
+def border_pad(blur_px, levels):
+    """Pixels the frame is extended by on each side: the largest radius built plus
+    one (as far as what the lens sees past the frame reaches in), rounded up so that
+    the padded size halves as the frame does at every octave."""
+    step = 1 << max(levels - 1, 0)
+    return -(-(math.ceil(blur_px) + 1) // step) * step
+
+
+def _canvas(g, image, pad):
+    """A grid ``pad`` pixels larger than ``image`` on every side, centred on it (its
+    pixels are not used). Blender realises a scaled image on the scaled size rounded
+    up, and the scale factor (new size over old) is a float: asked for exactly 400
+    rows from 360 it made 401, half a texel off the frame's grid; a quarter texel
+    less makes it the whole number."""
+    size = tuple(g.add(common.to_pixels(g, 1.0, image, axis), 2.0 * pad - 0.25)
+                 for axis in "XY")
+    return common.resize(g, image, size)
+
+
+def _extend(g, image, canvas):
+    """``image`` on the grid of ``canvas``, its edge texels repeated outside it (the
+    core's ``_extend_border``); RGB only."""
+    return common.onto(g, canvas, g.translate(image, 0.0, 0.0, extension="EXTEND",
+                                              interpolation="NEAREST"))
+
+
+def _symmetric(blades):
+    """Whether the aperture is its own turn by 180 degrees (a circle, an ellipse, an
+    even polygon): the near and far fields' kernels are then the same."""
+    return blades % 2 == 0
+
+
+def _open_share(g, signed, bins, hats, ratio, polygons, blades):
+    """The core's :func:`~addon.core.dof_bokeh._open_share` as nodes: per pixel the
+    share of its own aperture disc (radius ``|s_p|``, the hat blend ``hats`` of the
+    bins under :data:`~addon.core.dof_bokeh.OPEN_LIMIT` px) over pixels behind it by
+    more than :data:`~addon.core.dof_bokeh.OPEN_JUMP` px; 1 where the bins are larger.
+    Each bin's "behind" mask is blurred at full size by the receiver's disc (the
+    gather: the far field's kernel turned, as the core's); the masks of the bins
+    ``+s`` and ``-s`` share one blur (red and green) where the aperture is symmetric."""
+    small = [i for i, s_b in enumerate(bins) if abs(s_b) < bokeh.OPEN_LIMIT]
+    shares = {}
+
+    def behind(s_b):
+        return g.math("GREATER_THAN", signed, s_b + bokeh.OPEN_JUMP)
+
+    for i in small:
+        s_b = bins[i]
+        if i in shares:
+            continue
+        if s_b == 0.0:
+            shares[i] = behind(0.0)
+            continue
+        twin = bins.index(-s_b) if -s_b in bins and _symmetric(blades) else None
+        if twin is not None and twin in small:
+            masks = g.combine(behind(s_b), behind(-s_b), 0.0, 1.0)
+        else:
+            m = behind(s_b)
+            masks, twin = g.combine(m, m, m, 1.0), None
+        blurred = g.separate(_disc(g, masks, abs(s_b), ratio,
+                                   polygons.get(-1 if s_b > 0 else 1)))
+        shares[i] = blurred[0]
+        if twin is not None:
+            shares[twin] = blurred[1]
+    share = 1.0
+    for i in small:  # 1 + sum of hat_i (share_i - 1)
+        share = g.math("MULTIPLY_ADD", hats[i], g.sub(shares[i], 1.0), share)
+    return share
+
+
+def _visible(g, s_b, inner, recv, near, open_share):
     """Share of bin ``s_b`` (px) a receiver of signed radius ``recv`` sees (the core's
-    occlusion rule; ``inner`` the bin's neighbour toward the focus plane)."""
+    occlusion rule; ``inner`` the bin's neighbour toward the focus plane); a far bin
+    is hidden from a receiver in front of it at least by ``1 - open_share``."""
     big = abs(s_b)
     r_p = g.math("ABSOLUTE", recv)
     hidden = g.math("MULTIPLY_ADD", r_p, -1.0 / big, (big + 0.5) / big, clamp=True)
     hidden = g.mul(hidden, hidden)
+    if s_b > 0:
+        hidden = g.max(hidden, g.sub(1.0, open_share))
     hidden = g.mul(hidden, g.math("LESS_THAN", r_p, inner))
     if s_b < 0:  # near bin: hidden where the receiver is at or behind it, by 1 - Near Blur
         hidden = g.mul(hidden, g.sub(1.0, g.math("LESS_THAN", recv, s_b)))
@@ -247,6 +337,8 @@ def _visible(g, s_b, inner, recv, near):
 
 
 def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, rotation=0.0):
+    from ... import compat
+
     g = Graph(effect=EFFECT)
     polygons = {}
     if blades:  # the far field's polygon, and the near field's turned by 180 degrees
@@ -256,16 +348,24 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
             polygons[side] = f"{key}.Image"
     alpha = g.sanitize(g.separate(g.param("image"))[3])
     sharp = g.vsanitize(g.param("image"))
-    signed, limit = fast._radius(g, spread=_max3)
+    signed, limit = _edge_radius(g)
     bins = [float(b) for b in bokeh.bin_radii(float(blur_px))]
     levels = octaves(blur_px)
-    radius_pyramid = [g.combine(signed, signed, signed, 1.0)]
+    frame, frame_signed = sharp, signed
+    if compat.HAS_EXTEND:  # the lens sees past the frame: its edge pixels, not nothing
+        canvas = _canvas(g, sharp, border_pad(blur_px, levels))
+        sharp = _extend(g, sharp, canvas)
+        signed = g.separate(_extend(g, g.combine(signed, signed, signed, 1.0), canvas))[0]
+    hats = [_hat(g, signed, bins, i) for i in range(len(bins))]
+    opens = _open_share(g, signed, bins, hats, ratio, polygons, blades)
+    # The receivers' radius (red) and open share (green), area-scaled per octave.
+    radius_pyramid = [g.combine(signed, opens, opens, 1.0)]
     for _ in range(levels):
         radius_pyramid.append(common.halve(g, radius_pyramid[-1], 1))
     acc = [None] * (levels + 1)
     for i, s_b in enumerate(bins):
         o = bin_octave(s_b, levels)
-        w = _hat(g, signed, bins, i)
+        w = hats[i]
         pair = g.set_alpha(common.scale_colour(g, sharp, g.combine(w, w, w, 1.0)), w)
         low = common.halve(g, pair, o)
         rgb, weight = low, g.separate(low)[3]
@@ -276,8 +376,8 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
             rgb = _disc(g, low, rho, ratio_o, polygon_of(polygons, s_b), blades)
             weight = g.separate(rgb)[3]
             inner = abs(bins[i - 1 if s_b > 0 else i + 1])
-            recv = g.separate(radius_pyramid[o])[0] if o else signed
-            vis = _visible(g, s_b, inner, recv, near)
+            recv, open_o = g.separate(radius_pyramid[o])[:2] if o else (signed, opens)
+            vis = _visible(g, s_b, inner, recv, near, open_o)
             rgb = common.scale_colour(g, rgb, g.combine(vis, vis, vis, 1.0))
             weight = g.mul(weight, vis)
         if acc[o] is None:
@@ -294,8 +394,12 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
         else:
             rgb, weight = g.vmath("ADD", acc[o - 1][0], up_rgb), g.add(acc[o - 1][1], up_w)
     inv = g.div(1.0, g.max(1e-12, weight))
-    out = g.set_alpha(common.scale_colour(g, rgb, g.combine(inv, inv, inv, 1.0)), alpha)
-    g.link(fast.debug_tint(g, out, g.math("ABSOLUTE", signed), signed, limit), "out.Image")
+    out = common.scale_colour(g, rgb, g.combine(inv, inv, inv, 1.0))
+    if frame is not sharp:  # back onto the frame's own grid
+        out = common.onto(g, frame, out)
+    out = g.set_alpha(out, alpha)
+    g.link(fast.debug_tint(g, out, g.math("ABSOLUTE", frame_signed), frame_signed, limit),
+           "out.Image")
     return g.spec(
         fast.NAME, version=VERSION,
         inputs=fast.group_inputs(near, fast.max_blur_socket(float(blur_px), width)),
