@@ -12,9 +12,11 @@ pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 H, W = 64, 128
 #: The group against the core's bokeh on the test scene (PSNR after x / (1 + x)):
-#: measured 42.3 dB on 5.0 (the fast quality scores 30.7 dB against it). The group
-#: has no highlight sprites and hard-edged discs; see nodes/specs/dof_bokeh.py.
-GROUP_CORE_DB = 39.0
+#: measured 41.16 dB on 4.5, 5.0 and 5.3 (the fast quality scores 30.8 dB against it).
+#: The group has no highlight sprites (the most of what is left here: the group
+#: without the open share, the frame extension or the edge rule scores the same)
+#: and hard-edged discs; see nodes/specs/dof_bokeh.py.
+GROUP_CORE_DB = 40.5
 #: ... and it must be far closer to the core's bokeh than the fast quality is.
 GROUP_OVER_FAST_DB = 8.0
 #: A lone point light: the disc's area radius against the bin radius (px), the
@@ -310,3 +312,78 @@ def test_blur_disc_whole_size_takes_the_same_texels(nodes, k):
     assert float(outs[0].sum()) == pytest.approx(1.0, rel=1e-5)
     assert spec._texel_size(k * k) == float(k)
     assert spec._texel_size(25) == pytest.approx(math.sqrt(25.5))  # (3, 4) on the circle
+
+
+#: Frames of several sizes, a smooth pattern at Blender's 1e10 depth blurred by about
+#: 13 px (two octaves down): the group against the core, largest difference at most
+#: this (measured 0.0012-0.0031 on 5.0; a grid one row off, as the 360-row frame was
+#: before the extended frame's size was made exact, 0.059).
+IN_PLACE_ATOL = 0.005
+
+
+def test_bokeh_group_keeps_frames_of_any_size_in_place(nodes):
+    from addon.core import dof
+
+    api, run = nodes
+    # 18 px at 128 wide: two octaves, the frame extended by 20 px per side (5.x).
+    settings = dict(focal_length=50.0, f_stop=0.4, focus_distance=5.0, max_blur=18.0 / W)
+    group = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", **settings)
+    sockets = {"Focal Length": 50.0, "F-Stop": 0.4, "Focus Distance": 5.0,
+               "Max Blur": 18.0 / W}
+    for h, w in ((H, W), (90, 160), (360, 640), (75, 131)):
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        img = np.ones((h, w, 4), np.float32)
+        img[..., 0] = 0.5 + 0.4 * np.sin(yy / 5.0)
+        img[..., 1] = 0.5 + 0.4 * np.sin(xx / 5.0)
+        img[..., 2] = 0.3
+        depth = np.full((h, w), 1e10, np.float32)
+        s = dict(settings, max_blur=18.0 / w)  # the same pixels at every width
+        out = run.run_group(group, {"Image": img, "Depth": depth, **sockets,
+                                    "Max Blur": s["max_blur"]})
+        ref = dof.apply(img[..., :3], {"depth": depth}, quality="bokeh", **s)
+        assert np.abs(out[..., :3] - ref).max() <= IN_PLACE_ATOL, (h, w)
+
+
+#: A far background blurred by 11 px with a blurred near square (radius -3.7 px) in
+#: front of it: 6 px and more inside the square, the background (0.8 against the
+#: square's 0.1) shows by at most this (measured 0.0007 on 5.0; 0.058 without the
+#: open share, with the jump rule alone).
+HIDDEN_ATOL = 0.005
+#: A far frame whose colour grows along x: within 12 px of the border, against the
+#: core (which extends the frame by its edge pixels), mean over rows at most this
+#: (measured 1.1e-4 on 5.0; the Blur node repeating each octave's edge texel instead,
+#: as on 4.5 where nothing else can extend it, 0.0056).
+BORDER_ATOL = 5e-4
+BORDER_ATOL_45 = 0.01
+
+
+def test_bokeh_group_occlusion_and_border_follow_the_core(nodes):
+    from addon import compat
+    from addon.core import dof
+
+    api, run = nodes
+    h, w = 96, 160
+    camera = dict(focal_length=50.0, f_stop=0.25, focus_distance=2.0, max_blur=0.08)
+    sockets = {"Focal Length": 50.0, "F-Stop": 0.25, "Focus Distance": 2.0,
+               "Max Blur": 0.08, "Near Blur": 1.0}
+    group = api.ensure_node_group("RTFX Z Defocus", width=w, quality="bokeh", near_blur=1.0,
+                                  **camera)
+    image = np.ones((h, w, 4), np.float32)
+    image[..., :3] = 0.8
+    depth = np.full((h, w), 1e10, np.float32)
+    image[28:68, 50:110, :3] = 0.1
+    depth[28:68, 50:110] = 1.5
+    assert float(dof.signed_radius(depth, dof.EFFECT.settings(camera))[48, 80]) == \
+        pytest.approx(-3.7, abs=0.1)
+    out = run.run_group(group, {"Image": image, "Depth": depth, **sockets})
+    assert np.abs(out[34:62, 56:104, :3] - 0.1).max() <= HIDDEN_ATOL
+    # Past the frame the lens sees the frame's edge pixels continued, as in the core.
+    ramp = np.ones((h, w, 4), np.float32)
+    ramp[..., :3] = np.linspace(0.0, 1.0, w, dtype=np.float32)[None, :, None]
+    far = np.full((h, w), 1e10, np.float32)
+    out = run.run_group(group, {"Image": ramp, "Depth": far, **sockets})
+    ref = dof.apply(ramp[..., :3], {"depth": far}, quality="bokeh", near_blur=1.0, **camera)
+    assert np.abs(out[:, 40:52, :3] - ref[:, 40:52]).max() <= 1e-5  # a ramp stays a ramp
+    err = np.abs(out[..., :3] - ref).mean(axis=(0, 2))
+    border = max(err[:12].max(), err[-12:].max())
+    assert border <= (BORDER_ATOL if compat.HAS_EXTEND else BORDER_ATOL_45)
