@@ -322,10 +322,14 @@ IN_PLACE_ATOL = 0.005
 
 
 def test_bokeh_group_keeps_frames_of_any_size_in_place(nodes):
+    from addon import compat
     from addon.core import dof
 
     api, run = nodes
-    # 18 px at 128 wide: two octaves, the frame extended by 20 px per side (5.x).
+    # 18 px at 128 wide: two octaves, the frame extended by at least 19 px per side
+    # (5.x; 4.5 cannot extend it, so its border differs from the core's, as tested
+    # below: there only the inside is compared).
+    inside = np.s_[:, :] if compat.HAS_EXTEND else np.s_[20:-20, 20:-20]
     settings = dict(focal_length=50.0, f_stop=0.4, focus_distance=5.0, max_blur=18.0 / W)
     group = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", **settings)
     sockets = {"Focal Length": 50.0, "F-Stop": 0.4, "Focus Distance": 5.0,
@@ -341,7 +345,7 @@ def test_bokeh_group_keeps_frames_of_any_size_in_place(nodes):
         out = run.run_group(group, {"Image": img, "Depth": depth, **sockets,
                                     "Max Blur": s["max_blur"]})
         ref = dof.apply(img[..., :3], {"depth": depth}, quality="bokeh", **s)
-        assert np.abs(out[..., :3] - ref).max() <= IN_PLACE_ATOL, (h, w)
+        assert np.abs(out[inside][..., :3] - ref[inside]).max() <= IN_PLACE_ATOL, (h, w)
 
 
 #: A far background blurred by 11 px with a blurred near square (radius -3.7 px) in

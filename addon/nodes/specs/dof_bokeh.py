@@ -246,23 +246,31 @@ def _edge_radius(g):
     return g.math("MULTIPLY_ADD", pulled, g.sub(own, signed), signed), lens["limit"]
 
 
-def border_pad(blur_px, levels):
-    """Pixels the frame is extended by on each side: the largest radius built plus
-    one (as far as what the lens sees past the frame reaches in), rounded up so that
-    the padded size halves as the frame does at every octave."""
-    step = 1 << max(levels - 1, 0)
-    return -(-(math.ceil(blur_px) + 1) // step) * step
+def border_pad(blur_px):
+    """Pixels the frame is extended by on each side at least: the largest radius
+    built plus one (as far as what the lens sees past the frame reaches in)."""
+    return math.ceil(blur_px) + 1
 
 
-def _canvas(g, image, pad):
-    """A grid ``pad`` pixels larger than ``image`` on every side, centred on it (its
-    pixels are not used). Blender realises a scaled image on the scaled size rounded
-    up, and the scale factor (new size over old) is a float: asked for exactly 400
-    rows from 360 it made 401, half a texel off the frame's grid; a quarter texel
-    less makes it the whole number."""
-    size = tuple(g.add(common.to_pixels(g, 1.0, image, axis), 2.0 * pad - 0.25)
-                 for axis in "XY")
-    return common.resize(g, image, size)
+def _canvas(g, image, pad, levels):
+    """A grid at least ``pad`` pixels larger than ``image`` on every side, centred on
+    it (its pixels are not used), and as much more, the same on both sides, as makes
+    each size a multiple of ``2**(levels + 1)`` where the image's size is even: then
+    every octave down to ``levels`` has even sizes and halves exactly (an odd size
+    is rounded to even, a scale a little off 1/2).
+
+    Blender realises a scaled image on the scaled size rounded up, and the scale
+    factor (new size over old) is a float: asked for exactly 400 rows from 360 it
+    made 401, half a texel off the frame's grid; a quarter texel less makes it the
+    whole number."""
+    step = float(1 << (levels + 1))
+    size = []
+    for axis in "XY":
+        total = g.add(common.to_pixels(g, 1.0, image, axis), 2.0 * pad)
+        extra = g.math("MODULO", g.sub(step, g.math("MODULO", total, step)), step)
+        extra = g.mul(2.0, g.math("FLOOR", g.mul(extra, 0.5)))  # odd sizes stay centred
+        size.append(g.sub(g.add(total, extra), 0.25))
+    return common.resize(g, image, tuple(size))
 
 
 def _extend(g, image, canvas):
@@ -353,7 +361,7 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
     levels = octaves(blur_px)
     frame, frame_signed = sharp, signed
     if compat.HAS_EXTEND:  # the lens sees past the frame: its edge pixels, not nothing
-        canvas = _canvas(g, sharp, border_pad(blur_px, levels))
+        canvas = _canvas(g, sharp, border_pad(blur_px), levels)
         sharp = _extend(g, sharp, canvas)
         signed = g.separate(_extend(g, g.combine(signed, signed, signed, 1.0), canvas))[0]
     hats = [_hat(g, signed, bins, i) for i in range(len(bins))]
