@@ -280,20 +280,16 @@ def _extend(g, image, canvas):
                                               interpolation="NEAREST"))
 
 
-def _symmetric(blades):
-    """Whether the aperture is its own turn by 180 degrees (a circle, an ellipse, an
-    even polygon): the near and far fields' kernels are then the same."""
-    return blades % 2 == 0
-
-
 def _open_share(g, signed, bins, hats, ratio, polygons, blades):
     """The core's :func:`~addon.core.dof_bokeh._open_share` as nodes: per pixel the
     share of its own aperture disc (radius ``|s_p|``, the hat blend ``hats`` of the
     bins under :data:`~addon.core.dof_bokeh.OPEN_LIMIT` px) over pixels behind it by
     more than :data:`~addon.core.dof_bokeh.OPEN_JUMP` px; 1 where the bins are larger.
-    Each bin's "behind" mask is blurred at full size by the receiver's disc (the
-    gather: the far field's kernel turned, as the core's); the masks of the bins
-    ``+s`` and ``-s`` share one blur (red and green) where the aperture is symmetric."""
+    Each bin's "behind" mask is blurred at full size by the receiver's aperture (the
+    gather: the far field's kernel turned, as the core's; a polygon bin too small
+    for Bokeh Blur takes the disc of its variance, :func:`polygon_of`); the masks of
+    the bins ``+s`` and ``-s`` share one blur (red and green) where that kernel is
+    its own turn by 180 degrees (a disc, an ellipse, an even polygon)."""
     small = [i for i, s_b in enumerate(bins) if abs(s_b) < bokeh.OPEN_LIMIT]
     shares = {}
 
@@ -307,14 +303,15 @@ def _open_share(g, signed, bins, hats, ratio, polygons, blades):
         if s_b == 0.0:
             shares[i] = behind(0.0)
             continue
-        twin = bins.index(-s_b) if -s_b in bins and _symmetric(blades) else None
+        polygon = polygon_of(polygons, -s_b)
+        symmetric = polygon is None or blades % 2 == 0
+        twin = bins.index(-s_b) if -s_b in bins and symmetric else None
         if twin is not None and twin in small:
             masks = g.combine(behind(s_b), behind(-s_b), 0.0, 1.0)
         else:
             m = behind(s_b)
             masks, twin = g.combine(m, m, m, 1.0), None
-        blurred = g.separate(_disc(g, masks, abs(s_b), ratio,
-                                   polygons.get(-1 if s_b > 0 else 1)))
+        blurred = g.separate(_disc(g, masks, abs(s_b), ratio, polygon, blades))
         shares[i] = blurred[0]
         if twin is not None:
             shares[twin] = blurred[1]
