@@ -169,7 +169,11 @@ def test_bokeh_group_variant_and_refusals(nodes, bpy):
         drawn = [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBokehBlur"]
         assert len(drawn) == sum(abs(b) >= bokeh_spec.POLYGON_MIN_PX for b in bins) >= 2
         discs = [n for n in polygon.nodes if n.bl_idname == "CompositorNodeBlur"]
-        assert len(discs) == sum(0 < abs(b) < bokeh_spec.POLYGON_MIN_PX for b in bins)
+        # ... and the open share's: one per radius under OPEN_LIMIT (+s and -s in one:
+        # six blades are their own turn by 180 degrees)
+        shares = {abs(b) for b in bins if 0 < abs(b) < dof_bokeh.OPEN_LIMIT}
+        assert len(discs) == sum(0 < abs(b) < bokeh_spec.POLYGON_MIN_PX for b in bins) + len(
+            shares)
     circle = api.ensure_node_group("RTFX Z Defocus", width=W, quality="bokeh", max_blur=0.03,
                                    aperture_blades=2, aperture_rotation=40.0)
     assert builder.meta(circle)["variant"] == variant  # rotation means nothing to a circle
