@@ -50,18 +50,28 @@ def _executor(count):
         return _pool
 
 
-_local = threading.local()
+#: Each thread's scratch: thread id -> (views by (name, dtype, shape), buffers by
+#: (name, dtype)). Kept here, not in thread-local storage, so that :func:`release`
+#: can give back every thread's buffers at once.
+_stores = {}
 
 #: Views of a thread's scratch buffers kept for their shapes (beyond this many, dropped).
 _VIEWS_KEPT = 256
 
 
-def _views():
-    try:
-        return _local.views
-    except AttributeError:
-        _local.views, _local.buffers = {}, {}
-        return _local.views
+def _store():
+    ident = threading.get_ident()
+    store = _stores.get(ident)
+    if store is None:
+        store = _stores[ident] = ({}, {})
+    return store
+
+
+def release():
+    """Give back every thread's scratch buffers (a render job calls it when its last
+    frame is done: the buffers are reused from frame to frame, and are not worth
+    keeping between jobs). Call it when no bands are running."""
+    _stores.clear()
 
 
 def scratch(name, shape, dtype=np.float32):
@@ -70,15 +80,15 @@ def scratch(name, shape, dtype=np.float32):
     that core's cache instead of being allocated and faulted in for every band). Its
     contents are whatever the last use left; it is valid until the thread asks for
     ``name`` again."""
-    views = _views()
+    views, buffers = _store()
     key = (name, dtype, shape)
     view = views.get(key)
     if view is not None:  # the common case, a band of the shape before: no allocation
         return view
     size = math.prod(shape)
-    buf = _local.buffers.get((name, dtype))
+    buf = buffers.get((name, dtype))
     if buf is None or buf.size < size:
-        buf = _local.buffers[(name, dtype)] = np.empty(size, dtype)
+        buf = buffers[(name, dtype)] = np.empty(size, dtype)
         for old in [k for k in views if k[:2] == (name, dtype)]:
             del views[old]  # views of the buffer given up
     if len(views) >= _VIEWS_KEPT:
@@ -96,7 +106,7 @@ def temporary(name, shape, dtype=np.float32):
     numpy's fresh arrays of more than a few hundred KiB come from the system as new
     pages, and faulting them in costs more than the arithmetic done on them), else a
     new array (a whole image's is not kept)."""
-    view = _views().get((name, dtype, shape))
+    view = _store()[0].get((name, dtype, shape))
     if view is not None:
         return view
     if math.prod(shape) * np.dtype(dtype).itemsize > TEMPORARY_BYTES:

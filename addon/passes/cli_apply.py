@@ -189,7 +189,7 @@ def _with_camera(chain, given, source):
 def run(args):
     import time
 
-    from ..core import pipeline
+    from ..core import pipeline, threads
     from .job import new_afterimage
     from .write import finish_alpha, output_scene, remove_scene, write_image
 
@@ -230,6 +230,7 @@ def run(args):
         finally:
             if scene is not None:
                 remove_scene(scene)
+    threads.release()  # the effects' scratch buffers, kept from frame to frame
     if failed:
         print(f"rtfx: {len(failed)} of {len(paths)} inputs failed", file=sys.stderr)
         return 1

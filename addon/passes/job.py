@@ -16,7 +16,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from ..core import pipeline
+from ..core import pipeline, threads
 from ..core.chain import Chain
 from ..scene.camera import chain_with_camera, own_dof_off, stamped_camera
 from ..util.atomic import TMP_PREFIX, atomic_path, owned_prefix, remove_stale, temp_folder
@@ -230,6 +230,7 @@ def frames(scene, chain, frame_list, path_of, *, view_layer=None, keep_passes=Fa
                        keep_passes and write, write, reduced, keep_compositor)
     finally:
         scene.frame_set(start_frame)
+        threads.release()
 
 
 def _nodes_frames(scene, chain, jobs, view_layer, start_frame):

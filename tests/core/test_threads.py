@@ -95,6 +95,18 @@ def test_temporaries_are_kept_per_thread_up_to_a_size(monkeypatch):
     assert not np.shares_memory(threads.temporary("test t", (10, 101)), big)
 
 
+def test_release_gives_back_every_threads_buffers(monkeypatch):
+    monkeypatch.setenv(threads.ENV, "2")
+    kept = []
+    threads.run_bands(lambda start: kept.append(threads.scratch("test r", (64, 64))), range(4))
+    mine = threads.scratch("test r", (64, 64))
+    assert np.shares_memory(threads.scratch("test r", (64, 64)), mine)
+    threads.release()
+    assert threads._stores == {}  # no thread holds a buffer now
+    again = threads.scratch("test r", (64, 64))
+    assert again.shape == (64, 64) and not np.shares_memory(again, mine)
+
+
 def test_map_in_order_yields_every_result_in_order_and_raises_a_tasks_error(monkeypatch):
     import time
 
