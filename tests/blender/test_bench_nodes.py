@@ -73,3 +73,25 @@ def test_quick_run_reports_every_row_with_ratios(bench):
     # Every group equals the numpy core closely (relative to the image's peak).
     for effect in ("glare", "edges", "illustration", "camera", "projector"):
         assert groups[effect]["error"]["psnr_db"] > 40.0, effect
+
+
+#: The node group rebuilds the numpy fast quality: its PSNR against the sweep's exact
+#: reference is within this many dB of the core's (measured 1e-4 dB on 64x36 at 2 px,
+#: 0.5 dB at 2 px and 0.7 at 4 px on 240x135).
+GROUP_VS_CORE_DB = 1.5
+
+
+def test_sweep_node_group_points_beside_the_core(bench):
+    from addon.dev.bench import sweeps
+    from addon.dev.bench.dof import scene
+
+    image, depth = scene(36, 64)
+    core, refs = sweeps.dof_rows(image, depth, 1, blurs=(2,), slow_repeats=1)
+    rows = sweeps._group_dof_rows(image, depth, refs, 1)
+    assert [(r["panel"], r["face"], r["quality"]) for r in rows] == [
+        ("dof, max blur 2 px", "node group", "fast")]
+    group = rows[0]["error"]["psnr_db"]
+    fast = next(r for r in core if r["setting"] == "fast")["error"]["psnr_db"]
+    sharp = next(r for r in core if r["setting"] == "none (sharp)")["error"]["psnr_db"]
+    assert np.isfinite(group) and rows[0]["seconds"] >= 0
+    assert abs(group - fast) < GROUP_VS_CORE_DB and group > sharp

@@ -79,3 +79,55 @@ def test_sweep_rows_plots_and_budget_table(tmp_path):
     assert "| glare |" in budget and "commit" in budget and folder
     md = (tmp_path / "r" / "report.md").read_text()
     assert "at commit" in md and "sweep_dof.png" in md
+
+
+#: Least margin (dB) by which the bokeh quality beats the sharp frame on the small scene
+#: at 2 px (measured 4.2 dB: the reference is a disc scatter, which bokeh renders).
+BOKEH_OVER_SHARP_DB = 2.0
+#: The z table holds the focus distance in an entry: at most this far (dB) from exact.
+TABLE_Z_DB = 0.5
+
+
+def test_dof_panel_has_every_quality_and_blur_table():
+    from addon.dev.bench import sweeps
+    from addon.dev.bench.dof import scene
+
+    image, depth = scene(36, 64)
+    rows, _ = sweeps.dof_rows(image, depth, 1, blurs=(2,), slow_repeats=1)
+    by = {r["setting"]: r for r in rows}
+    assert set(by) == {"reference", "none (sharp)"} | {p[0] for p in sweeps.DOF_CORE_POINTS}
+    for label, extra, _ in sweeps.DOF_CORE_POINTS:
+        r = by[label]
+        assert math.isfinite(r["error"]["psnr_db"]) and r["seconds"] > 0, label
+        assert (r["face"], r["quality"]) == ("core", extra.get("quality", "fast")), label
+        assert r["lookup"] == extra.get("blur_lookup", "exact"), label
+    psnr = {k: r["error"]["psnr_db"] for k, r in by.items()}
+    sharp = psnr["none (sharp)"]
+    assert psnr["bokeh"] > sharp + BOKEH_OVER_SHARP_DB
+    assert psnr["bokeh + near blur 1"] > sharp + BOKEH_OVER_SHARP_DB
+    # table_z is the exact CoC to within an entry; table_w, in view depth, blurs the
+    # far background too much: the talk's mistake costs accuracy.
+    assert abs(psnr["fast, table_z"] - psnr["fast"]) < TABLE_Z_DB
+    assert psnr["fast, table_w"] < psnr["fast, table_z"] - 1.0
+    # Each kind of point is drawn apart: bokeh from fast, tables from the exact CoC,
+    # node group from the core, RTFX from Blender.
+    kinds = {sweeps.style(by[k]) for k in ("fast", "fast, table_w", "bokeh")}
+    group = dict(by["fast"], face="node group", lookup="exact")
+    blender = {"family": "blender", "setting": "Defocus", "quality": None}
+    assert len(kinds | {sweeps.style(group), sweeps.style(blender)}) == 5
+
+
+def test_budget_table_recommends_bokeh_on_the_front():
+    from addon.dev.bench import sweeps
+
+    panel, err = "dof, max blur 8 px", lambda db: {"psnr_db": db}
+    rows = [sweeps._row(panel, "rtfx", "fast", 0.05, "1920x1080", err(39.0)),
+            sweeps._row(panel, "rtfx", "bokeh", 1.2, "1920x1080", err(42.0), quality="bokeh"),
+            sweeps._row(panel, "rtfx", "bokeh + near blur 1", 1.5, "1920x1080", err(41.9),
+                        quality="bokeh"),
+            sweeps._row(panel, "blender", "Defocus max blur 8", 6.0, "1920x1080", err(44.0))]
+    lines = sweeps.budget_table(rows).splitlines()[2:]
+    picks = [(line.split(" | ")[1], line.split(" | ")[2]) for line in lines]
+    # The bokeh point beaten by the plain bokeh (slower and worse) is never picked.
+    assert picks == [("100 ms", "RTFX fast"), ("3000 ms", "RTFX bokeh"),
+                     ("10000 ms", "Blender Defocus max blur 8")]

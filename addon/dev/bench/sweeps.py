@@ -12,9 +12,19 @@ Panels (one reference each; a plot never mixes references on one axis):
   Simple Star, at Low and Medium against the same type at High (the node's own best;
   its looks are not RTFX's, so RTFX's reference does not apply to them): a panel per
   type, whose reference is that type's High.
-- ``dof, max blur N px`` (N = 8, 16, 32, 64): RTFX fast, fast + near blur and
-  Blender's Defocus (Z buffer, the same camera, max blur N) against the exact disc
-  gather with the same camera and the same N: PSNR after the ``x / (1 + x)`` tone map.
+- ``dof, max blur N px`` (N = 8, 16, 32, 64): against the exact disc scatter with the
+  same camera and the same N (``dof.reference``), PSNR after the ``x / (1 + x)`` tone
+  map, the numpy core's fast quality (alone, with near blur 0.5 and 1, and with the
+  talk's 256-entry blur tables ``table_z`` and ``table_w`` in place of the exact
+  thin-lens formula: the table's error at its cost), its bokeh quality (alone and
+  with near blur 1; fewer repeats, being several times slower), the RTFX Z Defocus
+  node group of the fast quality, and Blender's Defocus (Z buffer, the same camera,
+  max blur N).
+
+The bokeh quality of the node group is left out of the sweep: on this repository's
+2-core machine its compositor render took about 21 s per 1920x1080 frame at max blur
+8 px (the numpy bokeh 1.4 s), so four panels would add minutes to the run;
+:mod:`addon.dev.bench.thin_lens` times it against the Cycles truth scenes.
 
 Streak count and the streak pass count change the look (the star's arms and their
 length), not its quality, so they are not swept against one reference; nor are the
@@ -22,8 +32,10 @@ filters (exact as specified: thickness sets the look) and the water grid (the sc
 is exact against its own dispersion relation at any size): :mod:`addon.dev.bench.filters`
 and :mod:`addon.dev.bench.water` time them.
 
-Blender points need the bpy module; without it only the RTFX points are measured.
-Each row carries ``panel`` (the plot panel), ``family`` ("rtfx" or "blender") and
+Blender points (built-in nodes and node groups) need the bpy module; without it only
+the numpy core's points are measured. Each row carries ``panel`` (the plot panel),
+``family`` ("rtfx" or "blender"), ``face`` ("core", "node group" or "built-in"),
+``quality`` ("fast" or "bokeh" for RTFX depth of field, else ``None``) and
 ``setting`` (the swept values, short).
 """
 
@@ -43,10 +55,29 @@ QUALITIES = ("LOW", "MEDIUM", "HIGH")
 DEFOCUS_BLURS = (8, 16, 32, 64)
 
 
-def _row(panel, family, setting, seconds, size, error, note=""):
+#: The numpy core's points of each depth-of-field panel: (setting, settings beyond the
+#: panel's camera, slow). Slow points (the bokeh quality, several times the fast one's
+#: time) are timed with fewer repeats.
+DOF_CORE_POINTS = (
+    ("fast", {}, False),
+    ("fast + near blur 0.5", {"near_blur": 0.5}, False),
+    ("fast + near blur 1", {"near_blur": 1.0}, False),
+    ("fast, table_z", {"blur_lookup": "table_z"}, False),
+    ("fast, table_w", {"blur_lookup": "table_w"}, False),
+    ("bokeh", {"quality": "bokeh"}, True),
+    ("bokeh + near blur 1", {"quality": "bokeh", "near_blur": 1.0}, True),
+)
+
+
+def _row(panel, family, setting, seconds, size, error, note="", *, face=None, quality=None):
     return {"effect": panel.split(",")[0], "path": f"{family}: {setting}", "panel": panel,
             "family": family, "setting": setting, "seconds": seconds, "size": size,
-            "error": error, "note": note}
+            "error": error, "note": note,
+            "face": face or ("core" if family == "rtfx" else "built-in"), "quality": quality}
+
+
+def _image_errors(out, ref):
+    return {"psnr_db": psnr(out, ref), "max_abs": max_abs(out, ref)}
 
 
 def glare_rows(image, repeats):
@@ -69,7 +100,10 @@ def _dof_reference(image, depth, blur_px):
     return settings, timed(lambda: dof.reference(image, {"depth": depth}, **settings), 1)
 
 
-def dof_rows(image, depth, repeats, blurs=DEFOCUS_BLURS):
+def dof_rows(image, depth, repeats, blurs=DEFOCUS_BLURS, slow_repeats=None):
+    """The numpy core's rows of each ``dof, max blur N px`` panel (N in ``blurs``) and
+    ``{N: reference}``; the slow points (:data:`DOF_CORE_POINTS`) take ``slow_repeats``
+    (default ``repeats``)."""
     size = f"{image.shape[1]}x{image.shape[0]}"
     rows, refs = [], {}
     for px in blurs:
@@ -78,15 +112,20 @@ def dof_rows(image, depth, repeats, blurs=DEFOCUS_BLURS):
         refs[px] = ref
         rows.append(_row(panel, "rtfx", "reference", t_ref, size, {"psnr_db": 99.0},
                          "exact disc gather of the thin-lens CoC"))
-        rows.append(_row(panel, "rtfx", "none (sharp)", 0.0, size,
-                         {"psnr_db": psnr(image, ref), "max_abs": max_abs(image, ref)}))
-        for label, extra in (("fast", {}), ("fast + near blur 0.5", {"near_blur": 0.5}),
-                             ("fast + near blur 1", {"near_blur": 1.0})):
+        rows.append(_row(panel, "rtfx", "none (sharp)", 0.0, size, _image_errors(image, ref)))
+        for label, extra, slow in DOF_CORE_POINTS:
             s = dict(settings, **extra)
-            t, out = timed(lambda s=s: dof.apply(image, {"depth": depth}, **s), repeats,
+            n = slow_repeats if slow and slow_repeats else repeats
+            t, out = timed(lambda s=s: dof.apply(image, {"depth": depth}, **s), n,
                            warmup=True)
-            rows.append(_row(panel, "rtfx", label, t, size,
-                             {"psnr_db": psnr(out, ref), "max_abs": max_abs(out, ref)}))
+            note = f"median of {n}" if slow else ""
+            if "blur_lookup" in extra:
+                note = (f"{dof.TABLE_ENTRIES}-entry table from {dof.EFFECT.param('table_near').default:g} "
+                        f"to {dof.EFFECT.param('table_far').default:g} m")
+            row = _row(panel, "rtfx", label, t, size, _image_errors(out, ref), note,
+                       quality=s.get("quality", "fast"))
+            row["lookup"] = s.get("blur_lookup", "exact")
+            rows.append(row)
     return rows, refs
 
 
@@ -173,6 +212,32 @@ def _blender_defocus_rows(image, depth, refs, repeats):
     return rows
 
 
+def _group_dof_rows(image, depth, refs, repeats):
+    """The RTFX Z Defocus node group of the fast quality in each depth-of-field panel
+    (``refs``: ``{N: reference}``), the same camera as the core's points: its
+    compositor cost beyond a pass-through tree, all panels in one set of rounds."""
+    from .nodes import _group, _nudge_socket, _Rounds
+
+    h, w = image.shape[:2]
+    rgba = np.concatenate([image, np.ones((h, w, 1), np.float32)], 2)
+    rounds = _Rounds(rgba)
+    try:
+        for px in refs:
+            s = dict(DOF_SETTINGS, max_blur=px / w)
+            values = {p.label: s[p.name] for p in dof.PARAMS if p.name in s}
+            rounds.add(px, _group("RTFX Z Defocus", values, extra={"Depth": depth}, width=w,
+                                  max_blur=s["max_blur"]), _nudge_socket("F-Stop", s["f_stop"]))
+        got = rounds.run(repeats)
+    finally:
+        rounds.close()
+    return [_row(f"dof, max blur {px} px", "rtfx", "node group fast", got[px][0], f"{w}x{h}",
+                 _image_errors(got[px][1][..., :3], ref),
+                 f"RTFX Z Defocus at max blur {px} px, cost beyond a pass-through tree",
+                 face="node group",
+                 quality="fast")
+            for px, ref in refs.items()]
+
+
 def _has_bpy():
     try:
         import bpy  # noqa: F401
@@ -187,10 +252,11 @@ def run(quick=False):
     image, depth = scene(h, w)
     blurs = (2, 4) if quick else DEFOCUS_BLURS
     rows = glare_rows(image, repeats)
-    dof_part, refs = dof_rows(image, depth, repeats, blurs)
+    dof_part, refs = dof_rows(image, depth, repeats, blurs, slow_repeats=1 if quick else 2)
     rows += dof_part
     if _has_bpy():
         rows += _blender_glare_rows(image, repeats)
+        rows += _group_dof_rows(image, depth, refs, repeats if quick else 3)
         rows += _blender_defocus_rows(image, depth, refs, 1 if quick else 3)
     return rows
 
@@ -214,6 +280,32 @@ def _panels(rows):
         if "panel" in r and r["seconds"] == r["seconds"]:
             panels.setdefault(r["panel"], []).append(r)
     return panels
+
+
+#: Plot style of each kind of point, by (family, face, quality): (legend, marker, colour).
+#: Colour tells the face apart (numpy core, node group, Blender's node), the marker the
+#: quality (circle and triangle fast, diamond bokeh; a plus the fast quality through
+#: the talk's blur table).
+STYLES = {
+    ("rtfx", "core", None): ("RTFX", "o", "C0"),
+    ("rtfx", "core", "fast"): ("RTFX fast (numpy)", "o", "C0"),
+    ("rtfx", "core", "fast, table"): ("RTFX fast, blur table (numpy)", "P", "C0"),
+    ("rtfx", "core", "bokeh"): ("RTFX bokeh (numpy)", "D", "C1"),
+    ("rtfx", "node group", "fast"): ("RTFX fast (node group)", "^", "C2"),
+    ("rtfx", "node group", "bokeh"): ("RTFX bokeh (node group)", "d", "C4"),
+    ("blender", "built-in", None): ("Blender built-in", "s", "C3"),
+}
+
+
+def style(row):
+    """``(legend, marker, colour)`` of a sweep row (:data:`STYLES`)."""
+    rtfx = row["family"] == "rtfx"
+    face = row.get("face") or ("core" if rtfx else "built-in")
+    quality = row.get("quality")
+    if row.get("lookup", "exact") != "exact":
+        quality += ", table"
+    fallback = ("rtfx", "core", None) if rtfx else ("blender", "built-in", None)
+    return STYLES.get((row["family"], face, quality), STYLES[fallback])
 
 
 def plot(rows, folder):
@@ -244,16 +336,18 @@ def plot(rows, folder):
             refs = [r for r in panels[name] if r["error"]["psnr_db"] >= 99.0]
             mine = [r for r in panels[name] if r["seconds"] > 0 and r not in refs]
             pts = [(r["seconds"], min(r["error"]["psnr_db"], 99.0)) for r in mine]
-            for family, marker, colour in (("rtfx", "o", "C0"), ("blender", "s", "C3")):
-                sel = [i for i, r in enumerate(mine) if r["family"] == family]
-                if sel:
-                    ax.scatter([pts[i][0] for i in sel], [pts[i][1] for i in sel],
-                               marker=marker, color=colour, label="RTFX" if family == "rtfx"
-                               else "Blender built-in", zorder=3)
+            kinds = [style(r) for r in mine]
+            for kind in dict.fromkeys(kinds):
+                sel = [i for i, k in enumerate(kinds) if k == kind]
+                ax.scatter([pts[i][0] for i in sel], [pts[i][1] for i in sel],
+                           marker=kind[1], color=kind[2], label=kind[0], zorder=3)
             front = pareto(pts)
             ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "k--", lw=1,
                     label="Pareto front", zorder=2)
-            for i in front:
+            # The front's points are named, and the blur tables (which table, off it).
+            named = set(front) | {i for i, r in enumerate(mine)
+                                  if r.get("lookup", "exact") != "exact"}
+            for i in sorted(named):
                 ax.annotate(mine[i]["setting"], pts[i], fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
             ax.set_xscale("log")
@@ -273,7 +367,9 @@ BUDGETS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 
 def budget_table(rows):
     """Markdown: for each panel and frame budget, the most accurate measured setting
-    that fits (RTFX or Blender), from the Pareto front."""
+    that fits, whichever it is (RTFX fast or bokeh, numpy core or node group, or
+    Blender's node): a point of the panel's Pareto front, listed where it improves on
+    the smaller budget's."""
     lines = ["| panel | budget per 1080p frame | best setting within it | seconds | PSNR dB |",
              "|---|---|---|---|---|"]
     for name, mine in _panels(rows).items():
