@@ -308,6 +308,10 @@ def style(row):
     return STYLES.get((row["family"], face, quality), STYLES[fallback])
 
 
+def _seconds_label(value, _pos):
+    return f"{value:.2g}"
+
+
 def plot(rows, folder):
     """One PNG per effect (``sweep_glare.png``, ``sweep_dof.png``), a panel per
     reference, the Pareto front of each panel drawn; returns the paths written."""
@@ -316,6 +320,7 @@ def plot(rows, folder):
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        from matplotlib import ticker
     except ImportError:
         return []
     import os
@@ -351,6 +356,11 @@ def plot(rows, folder):
                 ax.annotate(mine[i]["setting"], pts[i], fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
             ax.set_xscale("log")
+            # A panel within one decade gets labelled minor ticks: short, and turned so
+            # that they do not run into each other.
+            ax.xaxis.set_major_formatter(ticker.FuncFormatter(_seconds_label))
+            ax.xaxis.set_minor_formatter(ticker.FuncFormatter(_seconds_label))
+            ax.tick_params(axis="x", which="both", labelsize=7, labelrotation=30)
             ax.set_xlabel(f"seconds per {mine[0]['size'] if mine else ''} frame (log)")
             ref = "the node's own High" if "Blender" in name else "the exact reference"
             ax.set_ylabel(f"PSNR (dB) against {ref}")
