@@ -22,9 +22,13 @@ Panels (one reference each; a plot never mixes references on one axis):
   max blur N).
 
 The bokeh quality of the node group is left out of the sweep: on this repository's
-2-core machine its compositor render took about 21 s per 1920x1080 frame at max blur
-8 px (the numpy bokeh 1.4 s), so four panels would add minutes to the run;
-:mod:`addon.dev.bench.thin_lens` times it against the Cycles truth scenes.
+2-core machine (shared with other work) its compositor render cost about 21 s per
+1920x1080 frame at max blur 8 px beyond a pass-through tree, against 1.1-1.4 s for the
+fast group and 1.0-1.3 s for the numpy bokeh in the same hour, so four panels (one
+warm-up render and one timed each, the build besides) would add over three minutes to
+the run; :mod:`addon.dev.bench.thin_lens` times it against the Cycles truth scenes.
+The points added to each panel (the blur tables, the numpy bokeh and the fast group)
+cost about 75 s of the run in all, measured on the same shared machine.
 
 Streak count and the streak pass count change the look (the star's arms and their
 length), not its quality, so they are not swept against one reference; nor are the
