@@ -84,8 +84,10 @@ def test_sweep_rows_plots_and_budget_table(tmp_path):
 #: Least margin (dB) by which the bokeh quality beats the sharp frame on the small scene
 #: at 2 px (measured 4.2 dB: the reference is a disc scatter, which bokeh renders).
 BOKEH_OVER_SHARP_DB = 2.0
-#: The z table holds the focus distance in an entry: at most this far (dB) from exact.
-TABLE_Z_DB = 0.5
+#: The z table holds the focus distance in an entry: at most this far (dB) from the exact
+#: CoC (measured 0.0 dB here, where Max Blur clamps most of the frame; 0.3-0.5 dB at
+#: 1920x1080, 8 and 32 px). The w table lost 2.8 dB here, 6.6-14.9 at 1920x1080.
+TABLE_Z_DB = 1.0
 
 
 def test_dof_panel_has_every_quality_and_blur_table():
