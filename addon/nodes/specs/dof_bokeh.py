@@ -341,6 +341,24 @@ def _visible(g, s_b, inner, recv, near, open_share):
     return g.sub(1.0, hidden)
 
 
+#: Far layers blurred at this octave or coarser are weakened by the receivers'
+#: visibility on the next finer grid (and added into that octave's sums): the blur
+#: is smooth over its radius, but the visibility has the edges of the sharp things in
+#: front (the open share is 0 on a sharp subject and 1 on the background behind it),
+#: and at the layer's own octave a receiver texel straddling such an edge takes their
+#: mean, which the way back spreads over 1.5 texels into the subject (the sky truth
+#: scene: the far sky leaking into the first rows of the in-focus board; 39.27 dB
+#: with the visibility at the layer's octave, 39.38 from octave 2, 39.45 from 1).
+FINE_VISIBILITY_FROM = 1
+
+
+def _doubled(g, grid, rgb, weight):
+    """``(rgb, weight)`` bilinearly magnified onto the grid of ``grid`` (colour and
+    weight each; the magnification drops alpha)."""
+    up_w = g.separate(common.upscale_onto(g, grid, g.combine(weight, weight, weight, 1.0)))[0]
+    return common.upscale_onto(g, grid, rgb), up_w
+
+
 def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, rotation=0.0):
     from ... import compat
 
@@ -381,6 +399,9 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
             rgb = _disc(g, low, rho, ratio_o, polygon_of(polygons, s_b), blades)
             weight = g.separate(rgb)[3]
             inner = abs(bins[i - 1 if s_b > 0 else i + 1])
+            if s_b > 0 and o >= FINE_VISIBILITY_FROM:
+                o = o - 1  # weakened on the next finer grid (FINE_VISIBILITY_FROM)
+                rgb, weight = _doubled(g, radius_pyramid[o], rgb, weight)
             recv, open_o = g.separate(radius_pyramid[o])[:2] if o else (signed, opens)
             vis = _visible(g, s_b, inner, recv, near, open_o)
             rgb = common.scale_colour(g, rgb, g.combine(vis, vis, vis, 1.0))
@@ -389,11 +410,10 @@ def spec(*, blur_px, near=False, width=fast.DEFAULT_WIDTH, ratio=1.0, blades=0, 
             acc[o] = (rgb, weight)
         else:
             acc[o] = (g.vmath("ADD", acc[o][0], rgb), g.add(acc[o][1], weight))
-    rgb, weight = acc[levels]
-    for o in range(levels, 0, -1):
-        grid = acc[o - 1][0] if acc[o - 1] is not None else radius_pyramid[o - 1]
-        up_rgb = common.upscale_onto(g, grid, rgb)
-        up_w = g.separate(common.upscale_onto(g, grid, g.combine(weight, weight, weight, 1.0)))[0]
+    top = max(o for o in range(levels + 1) if acc[o] is not None)
+    rgb, weight = acc[top]
+    for o in range(top, 0, -1):
+        up_rgb, up_w = _doubled(g, radius_pyramid[o - 1], rgb, weight)
         if acc[o - 1] is None:
             rgb, weight = up_rgb, up_w
         else:
