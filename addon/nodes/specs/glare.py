@@ -36,11 +36,11 @@ VERSION = 14
 #: The most streak branches a group can have: the most the parameter allows.
 MAX_STREAKS = core.EFFECT.param("streaks").max
 
-#: Texels per output texel and axis of the frame's average into the glare buffer,
-#: by power-of-two tier of Buffer Size: a build covers Buffer Size down to
-#: ``1 / (taps - 2)`` (a ratio of frame to buffer up to ``taps - 2``, plus the
-#: rounding of the buffer's sides). The last tier is the smallest Buffer Size a
-#: group covers: 1/16.
+#: Buffer Size tiers: a build of tier t (Buffer Size in (2^-(t+1), 2^-t]) averages
+#: the frame over ``2^(t+1) + 2`` texels per buffer texel and axis, enough down to
+#: Buffer Size 2^-(t+1) (a frame-to-buffer ratio up to 2^(t+1), plus the rounding
+#: of the buffer's sides). Tier 3 is the last: a group clamps Buffer Size to 1/16
+#: and up (its socket's range), and the node path refuses smaller ones.
 MAX_TIER = 3
 
 #: Halvings of the glare buffer the glow start can make (the core's
