@@ -329,11 +329,14 @@ def test_thin_lens_page_states_each_target_from_the_rows():
             row("lights", "group", 32.0, 0.1), row("close", "defocus", 37.0, 9.0),
             row("close", "bokeh", 38.99, 0.4)]
     timing = [{"method": "fast", "seconds": 0.25, "path": "fast", "size": "", "note": ""},
+              {"method": "fast_near", "seconds": 0.5, "path": "fast", "size": "", "note": ""},
               {"method": "bokeh", "seconds": 1.25, "path": "bokeh", "size": "", "note": ""}]
     lines = thin_lens.targets(rows, timing).splitlines()
     assert "bokeh +2.50 dB (met)" in lines[0] and "group +1.00 dB (missed)" in lines[0]
     assert "group time 1/60 of Defocus (met)" in lines[0]
     assert "bokeh +1.99 dB (missed)" in lines[1] and "group: not measured" in lines[1]
-    assert "5.0x" in lines[2] and "missed" in lines[2]
+    # Like for like (both spreading the near field) 2.5x: met; the plain fast path 5x.
+    assert "bokeh 2.5x the wall time" in lines[2] and "(near blur 1; met" in lines[2]
+    assert "5.0x the fast path without it (missed)" in lines[2]
     page = thin_lens.page(rows, timing, "test machine")
     assert "| close | - | 37.00 dB, 9 s | - | 38.99 dB, 0.4 s | - | - |" in page

@@ -190,9 +190,10 @@ def measure_scene(name, *, folder=CACHE, quick=False, repeats=3, log=print):
 
 
 def timing_rows(*, folder=CACHE, repeats=7, log=print):
-    """RTFX fast and bokeh (core) on the 1920x1080 frame, in the same run: one warm-up
-    each, then ``repeats`` rounds of fast then bokeh (interleaved, so that a change in
-    the machine's load falls on both), medians of wall and of CPU seconds."""
+    """RTFX fast (without and with near blur) and bokeh (core) on the 1920x1080 frame,
+    in the same run: one warm-up each, then ``repeats`` rounds of each in turn
+    (interleaved, so that a change in the machine's load falls on all), medians of
+    wall and of CPU seconds."""
     t = truth_scenes.TIMING
     pin_exr, _ = truth_scenes.render_truth(folder, t["name"], width=t["width"],
                                            height=t["height"], pinhole_samples=t["samples"],
@@ -201,8 +202,11 @@ def timing_rows(*, folder=CACHE, repeats=7, log=print):
     h, w = image.shape[:2]
     lens = truth_scenes.lens(t["name"])
     blur_px = math.ceil(largest_radius(depth, lens, w)) + 1
+    # The bokeh quality always spreads the near field over what lies behind it; the
+    # fast path does so only with near blur, so it is timed both ways.
     runs = {key: settings_of(lens, blur_px, w, **extra) for key, extra in
-            (("fast", {}), ("bokeh", {"quality": "bokeh", "near_blur": 1.0}))}
+            (("fast", {}), ("fast_near", {"near_blur": 1.0}),
+             ("bokeh", {"quality": "bokeh", "near_blur": 1.0}))}
     walls, cpus = {key: [] for key in runs}, {key: [] for key in runs}
     for round_ in range(repeats + 1):
         for key, s in runs.items():
@@ -218,9 +222,11 @@ def timing_rows(*, folder=CACHE, repeats=7, log=print):
         note = (f"{t['name']} scene, max blur {blur_px} px; CPU {cpu[key]:.2f} s per run "
                 f"(all threads); medians of {repeats}, interleaved")
         if key == "bokeh":
-            note += (f"; bokeh / fast {secs['bokeh'] / secs['fast']:.2f}x wall, "
-                     f"{cpu['bokeh'] / cpu['fast']:.2f}x CPU")
-        rows.append({"effect": "dof 1080p timing", "path": f"RTFX {key} (core)",
+            note += "".join(f"; bokeh / {label} {secs['bokeh'] / secs[k]:.2f}x wall, "
+                            f"{cpu['bokeh'] / cpu[k]:.2f}x CPU"
+                            for k, label in (("fast", "fast"), ("fast_near", "fast + near blur")))
+        label = "fast + near blur 1" if key == "fast_near" else key
+        rows.append({"effect": "dof 1080p timing", "path": f"RTFX {label} (core)",
                      "size": f"{w}x{h}", "seconds": secs[key], "error": {}, "note": note,
                      "method": key})
     return rows
@@ -359,10 +365,14 @@ def targets(rows, timing):
                             f"({'met' if ratio <= 1 / 30 else 'missed'})")
         out.append(f"- {name}: against Defocus, " + ", ".join(bits))
     speed = {r["method"]: r for r in timing}
-    if "fast" in speed and "bokeh" in speed:
-        ratio = speed["bokeh"]["seconds"] / speed["fast"]["seconds"]
-        out.append(f"- 1920x1080: bokeh {ratio:.1f}x the fast path's wall time "
-                   f"({'met' if ratio <= 4 else 'missed'}: within 4x)")
+    if {"fast", "fast_near", "bokeh"} <= set(speed):
+        plain, like = (speed["bokeh"]["seconds"] / speed[k]["seconds"]
+                       for k in ("fast", "fast_near"))
+        out.append(f"- 1920x1080: bokeh {like:.1f}x the wall time of the fast path with the "
+                   f"same near-field spread (near blur 1; {'met' if like <= 4 else 'missed'}: "
+                   f"within 4x), {plain:.1f}x the fast path without it "
+                   f"({'met' if plain <= 4 else 'missed'}); the bokeh quality always spreads "
+                   "the near field")
     return "\n".join(out)
 
 
