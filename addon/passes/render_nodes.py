@@ -36,20 +36,21 @@ PATH_HELP = {
 #: What each effect costs per megapixel on each path, ``(numpy, nodes)`` in
 #: seconds: the numpy chain (median of 3) and the group in Blender's CPU compositor
 #: beyond a pass-through tree (interleaved rounds, as ``bench nodes`` measures),
-#: each effect at its defaults at 1920x1080 on 2 shared cores (bpy 5.0.1, numpy
-#: 1.26); ``bench render`` prints both paths per frame beside what this predicts.
+#: each effect at its defaults at 1920x1080 on 2 cores with nothing else running
+#: (bpy 5.0.1, numpy 1.26; ``bench all``); ``bench render`` prints both paths per
+#: frame beside what this predicts.
 COST_PER_MPX = {
-    "glare": (0.073, 0.68),
-    "dof": (0.15, 0.61),
-    "heat_haze": (0.69, 0.44),
-    "edges": (0.072, 0.37),
-    "illustration": (0.088, 0.42),
-    "camera": (0.10, 0.23),
-    "projector": (0.038, 0.18),
+    "glare": (0.022, 0.23),
+    "dof": (0.045, 0.14),
+    "heat_haze": (0.23, 0.11),
+    "edges": (0.019, 0.080),
+    "illustration": (0.021, 0.10),
+    "camera": (0.020, 0.060),
+    "projector": (0.009, 0.048),
 }
 #: The numpy path's own steps per megapixel and pass: writing the passes EXR and
-#: reading it back (the node path has neither; 0.30 s for three passes at 1920x1080).
-PASSES_FILE_PER_MPX = 0.05
+#: reading it back (the node path has neither; 0.12 s for three passes at 1920x1080).
+PASSES_FILE_PER_MPX = 0.02
 #: The cores those figures were measured on. Blender's compositor scaled 1.8-2.1x
 #: from 1 to 2 cores here and is taken to scale on with the cores (unmeasured
 #: beyond 2); the numpy chain, bound by memory, gained nothing from a second
@@ -69,8 +70,8 @@ def render_cores(scene):
 def estimate(chain, size, cores):
     """``(numpy, nodes)``: the estimated seconds per frame each path adds to the
     render for ``chain`` at ``size`` (width, height) with ``cores`` (from
-    :data:`COST_PER_MPX`; the result's write, about the same on both, left out: 0.57
-    against 0.71 s at 1920x1080, 2.39 against 2.36 s at 3840x2160 as PNG)."""
+    :data:`COST_PER_MPX`; the result's write, about the same on both, left out: 0.29
+    against 0.29 s at 1920x1080, 1.25 against 1.29 s at 3840x2160 as PNG)."""
     mpx = size[0] * size[1] / 1e6
     items = pipeline.active(chain)
     numpy_s = sum(COST_PER_MPX[name][0] for name, _ in items)
