@@ -541,13 +541,16 @@ def normals(h, *, strength=1.0, edge="wrap"):
 
     def work(r0):
         r1 = min(height, r0 + rows)
-        i = np.arange(r0, r1)
-        hi = (i + 1) % height if edge == "wrap" else np.minimum(i + 1, height - 1)
-        lo = (i - 1) % height if edge == "wrap" else np.maximum(i - 1, 0)
         gx = _central(arr[r0:r1], 1, edge)
         gx *= half
-        gy = np.take(arr, hi, axis=0)
-        gy -= np.take(arr, lo, axis=0)
+        if r0 >= 1 and r1 < height:  # inner band: its neighbour rows are plain slices
+            gy = np.subtract(arr[r0 + 1:r1 + 1], arr[r0 - 1:r1 - 1])
+        else:
+            i = np.arange(r0, r1)
+            hi = (i + 1) % height if edge == "wrap" else np.minimum(i + 1, height - 1)
+            lo = (i - 1) % height if edge == "wrap" else np.maximum(i - 1, 0)
+            gy = np.take(arr, hi, axis=0)
+            gy -= np.take(arr, lo, axis=0)
         gy *= half
         inv = gx * gx
         inv += gy * gy
