@@ -360,10 +360,14 @@ def plot(rows, folder):
                 ax.annotate(mine[i]["setting"], pts[i], fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
             ax.set_xscale("log")
-            # A panel within one decade gets labelled minor ticks: short, and turned so
-            # that they do not run into each other.
+            # Labelled ticks at 1, 2 and 5 of each decade (every step of it where the
+            # panel spans less than a decade), short, and turned so that they never
+            # run into each other; the other minor ticks stay unlabelled.
+            span = max(p[0] for p in pts) / min(p[0] for p in pts) if pts else 10.0
+            subs = (1.0, 2.0, 5.0) if span >= 10.0 else tuple(range(1, 10))
+            ax.xaxis.set_major_locator(ticker.LogLocator(base=10.0, subs=subs))
             ax.xaxis.set_major_formatter(ticker.FuncFormatter(_seconds_label))
-            ax.xaxis.set_minor_formatter(ticker.FuncFormatter(_seconds_label))
+            ax.xaxis.set_minor_formatter(ticker.NullFormatter())
             ax.tick_params(axis="x", which="both", labelsize=7, labelrotation=30)
             ax.set_xlabel(f"seconds per {mine[0]['size'] if mine else ''} frame (log)")
             ref = "the node's own High" if "Blender" in name else "the exact reference"
