@@ -448,6 +448,11 @@ def _glow_passes(plane, series, u):
     m = max(int(math.floor(d)) + 1 for d in offsets)
     a = np.empty((c, h + 2 * m, w + 2 * m), np.float32)
     b = np.empty_like(a)
+    # The pass along the rows reads a few texels of b's top and bottom margin rows
+    # (which the column pass does not write) into margin columns it then throws
+    # away: zeros there, so no leftover memory makes NaN or overflow warnings.
+    b[:, :m] = 0.0
+    b[:, m + h :] = 0.0
     tmp = np.empty((c, h * (w + 2 * m)), np.float32)
     a[:, m : m + h, m : m + w] = plane
     for d in offsets:

@@ -192,6 +192,31 @@ def test_glow_passes_on_margined_buffers_are_the_chained_glow_passes(shape, u):
     np.testing.assert_array_equal(gl._glow_passes(buf, series, u), chained)
 
 
+def test_glow_passes_never_compute_on_leftover_memory(monkeypatch):
+    # A fresh buffer holds whatever memory held before (here +inf and -inf, whose
+    # sum warns): the passes must give the same sums without ever adding it.
+    import warnings
+
+    real = np.empty_like
+
+    def leftover(a, *args, **kwargs):
+        out = real(a, *args, **kwargs)
+        out.reshape(-1)[0::2] = np.inf
+        out.reshape(-1)[1::2] = -np.inf
+        return out
+
+    buf = np.random.default_rng(6).random((3, 40, 56), dtype=np.float32) * 9
+    series = gl.GLOW_SERIES[:5]
+    chained = buf
+    for k in series:
+        chained = gl.glow_pass(chained, (k + 0.5) * 2.3)
+    monkeypatch.setattr(np, "empty_like", leftover)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        got = gl._glow_passes(buf, series, 2.3)
+    np.testing.assert_array_equal(got, chained)
+
+
 def test_glow_offsets_at_the_classic_setting():
     # 1080 rows, quarter buffer, Glow Size 0.02: sigma 21.6 px = 5.4 texels, which
     # the classic series gives with u just above 1 (minus the resampling blur).
