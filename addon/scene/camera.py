@@ -120,19 +120,24 @@ def view_settings(scene, camera_object=None):
             "tan_x": float(tan_x), "tan_y": float(tan_y)}
 
 
+def _camera_steps(chain):
+    """``(index, settings)`` of each enabled DOF item whose Use Scene Camera is on."""
+    from ..core import pipeline
+
+    for index, name, settings, enabled in pipeline.chain_items(chain):
+        if name == EFFECT.name and enabled and settings.get(
+                "use_camera", EFFECT.param("use_camera").default):
+            yield index, settings
+
+
 def ignored_lens(chain, lens):
     """What Use Scene Camera replaces: for each DOF item with it on, the lens values
     it holds that are not the defaults and differ from the camera's, as lines of text
     (empty when nothing is ignored or there is no camera)."""
-    from ..core import pipeline
-
     if not lens:
         return []
     out = []
-    for index, name, settings, enabled in pipeline.chain_items(chain):
-        if name != "dof" or not enabled or not settings.get(
-                "use_camera", EFFECT.param("use_camera").default):
-            continue
+    for index, settings in _camera_steps(chain):
         lost = [f"{k}={settings[k]:g} (camera {lens[k]:g})" for k in LENS_KEYS
                 if k in settings and k in lens and settings[k] != EFFECT.param(k).default
                 and abs(settings[k] - _clamped(k, lens[k])) > 1e-6 * max(1.0, abs(lens[k]))]
@@ -146,13 +151,8 @@ def ignored_lens(chain, lens):
 def cameraless_lens(chain):
     """For each DOF item with Use Scene Camera on, when there is no camera to read:
     a line saying that its own lens values are used instead, and which."""
-    from ..core import pipeline
-
     out = []
-    for index, name, settings, enabled in pipeline.chain_items(chain):
-        if name != "dof" or not enabled or not settings.get(
-                "use_camera", EFFECT.param("use_camera").default):
-            continue
+    for index, settings in _camera_steps(chain):
         full = EFFECT.settings(settings)
         used = ", ".join(f"{k}={full[k]:g}" for k in LENS_KEYS)
         out.append(f"dof (effect {index + 1}): Use Scene Camera is on but there is no "
